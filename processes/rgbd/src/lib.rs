@@ -1,0 +1,360 @@
+//! The simulated RGB-D camera: a pinhole depth image ray cast against the 3D world, with
+//! Kinect-like depth noise and a per-pixel object instance id (the stand-in for the colour image
+//! a detector would read).
+//!
+//! Architecture invariant: pure logic. No IPC, no wall clock; the noise comes from a
+//! `ChaCha8Rng` seeded from [`RgbdConfig::seed`], one normal draw per pixel whether it has depth
+//! or not, so the random stream never depends on the scene.
+//!
+//! # Frames
+//!
+//! - The map frame: x east, y north, z up.
+//! - The camera's mount frame, the one [`Frame::camera_pose`] places in the map frame: x forward
+//!   along the optical axis, y left, z up (the ROS `camera_link` convention). The camera sits
+//!   `mount_x_m` ahead of the robot's centre, `height_m` above the floor, and is pitched down by
+//!   `tilt_down_rad` about its y axis.
+//! - The optical frame of the pixel grid: x right, y down, z forward (the ROS
+//!   `camera_optical_frame` convention, OpenCV's). A direction `(x_o, y_o, z_o)` there is
+//!   `(z_o, -x_o, -y_o)` in the mount frame.
+//!
+//! # Pixels and depth
+//!
+//! Images are row-major from the top-left: pixel `(u, v)` (column, row) is index
+//! `v * width + u`, and its centre is at integer coordinates (OpenCV): it looks along
+//! `((u - cx) / fx, (v - cy) / fy, 1)` in the optical frame, with `cx = (width - 1) / 2`,
+//! `cy = (height - 1) / 2`, `fx = (width / 2) / tan(hfov / 2)`, `fy = (height / 2) / tan(vfov / 2)`,
+//! so the image's outer edges span exactly the fields of view.
+//!
+//! `depth_m` is the z-depth along the optical axis, as a real RGB-D camera reports it (not the
+//! length of the ray): a fronto-parallel wall has the same depth in every pixel. 0.0 means no
+//! valid depth: nothing was hit, or the hit's true z-depth lies outside
+//! `[range_min_m, range_max_m]`. Valid depths carry Gaussian noise of standard deviation
+//! `sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2` m (Nguyen, Izadi and Lovell, 2012) and are clamped to
+//! the range. `instance` holds [`vantage_world::Part::instance_id`] of the surface seen, 0 for
+//! structure (walls, floor, furniture) and wherever the depth is 0.
+
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use vantage_geometry::{Pose2, Pose3};
+use vantage_world::World;
+
+/// The depth of a pixel without a valid measurement.
+pub const NO_DEPTH: f32 = 0.0;
+
+/// Mixed into [`RgbdConfig::seed`] to seed the depth noise.
+const NOISE_SEED_SALT: u64 = 0x2B6D_3000_0000_0003;
+
+/// The axial depth noise model `sigma(z) = base_m + quad_per_m * (z - offset_m)^2`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthNoise {
+    pub base_m: f64,
+    pub quad_per_m: f64,
+    pub offset_m: f64,
+}
+
+impl DepthNoise {
+    /// The Kinect v1 model of Nguyen, Izadi and Lovell (2012), for surfaces facing the camera.
+    pub const KINECT: DepthNoise = DepthNoise { base_m: 0.0012, quad_per_m: 0.0019, offset_m: 0.4 };
+    /// Exact depth.
+    pub const NONE: DepthNoise = DepthNoise { base_m: 0.0, quad_per_m: 0.0, offset_m: 0.0 };
+
+    /// The standard deviation at z-depth `z_m`.
+    pub fn sigma_m(&self, z_m: f64) -> f64 {
+        self.base_m + self.quad_per_m * (z_m - self.offset_m).powi(2)
+    }
+}
+
+/// The camera's parameters. Defaults are the RGB-D camera of DESIGN.md section 6.
+///
+/// The default tilt of 20 degrees with the 45 degree vertical field of view sees from 2.5 degrees
+/// above the horizon to 42.5 degrees below it: the tops of 0.75 m tables and the objects on them
+/// from about 1 m to beyond 3 m, and the floor from 1.3 m on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RgbdConfig {
+    pub width: usize,
+    pub height: usize,
+    pub hfov_rad: f64,
+    pub vfov_rad: f64,
+    pub range_min_m: f64,
+    pub range_max_m: f64,
+    /// How far ahead of the robot's centre the camera sits.
+    pub mount_x_m: f64,
+    /// The camera's height above the floor.
+    pub height_m: f64,
+    /// How far the optical axis is pitched below the horizontal.
+    pub tilt_down_rad: f64,
+    pub noise: DepthNoise,
+    pub rate_hz: f64,
+    /// The run's seed; the noise seed is derived from it.
+    pub seed: u64,
+}
+
+impl Default for RgbdConfig {
+    fn default() -> Self {
+        RgbdConfig {
+            width: 160,
+            height: 120,
+            hfov_rad: 58f64.to_radians(),
+            vfov_rad: 45f64.to_radians(),
+            range_min_m: 0.5,
+            range_max_m: 4.5,
+            mount_x_m: 0.0,
+            height_m: 1.2,
+            tilt_down_rad: 20f64.to_radians(),
+            noise: DepthNoise::KINECT,
+            rate_hz: 5.0,
+            seed: 0,
+        }
+    }
+}
+
+impl RgbdConfig {
+    /// The pinhole intrinsics `(fx, fy, cx, cy)` matching the fields of view.
+    pub fn intrinsics(&self) -> (f64, f64, f64, f64) {
+        let fx = 0.5 * self.width as f64 / (0.5 * self.hfov_rad).tan();
+        let fy = 0.5 * self.height as f64 / (0.5 * self.vfov_rad).tan();
+        (fx, fy, 0.5 * (self.width as f64 - 1.0), 0.5 * (self.height as f64 - 1.0))
+    }
+
+    /// The camera's mount frame in the map frame for a robot at `robot`. Consumers that must
+    /// not read ground truth call this with their own pose estimate.
+    pub fn camera_pose(&self, robot: &Pose2) -> Pose3 {
+        Pose3::sensor_on_robot(robot, self.mount_x_m, self.height_m, self.tilt_down_rad)
+    }
+
+    /// Whether a frame is due at `tick` of a clock running at `tick_hz` (every
+    /// `round(tick_hz / rate_hz)` ticks, starting at tick 0).
+    pub fn is_due(&self, tick: u64, tick_hz: f64) -> bool {
+        let period = (tick_hz / self.rate_hz).round().max(1.0) as u64;
+        tick.is_multiple_of(period)
+    }
+}
+
+/// Maps a direction from the optical frame (x right, y down, z forward) to the mount frame
+/// (x forward, y left, z up).
+pub fn optical_to_mount(v: [f64; 3]) -> [f64; 3] {
+    [v[2], -v[0], -v[1]]
+}
+
+/// Maps a direction from the mount frame to the optical frame.
+pub fn mount_to_optical(v: [f64; 3]) -> [f64; 3] {
+    [-v[1], -v[2], v[0]]
+}
+
+/// One depth frame with its instance image, in the layout of the `DepthFrame` message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub width: usize,
+    pub height: usize,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// The camera's mount frame (x forward, y left, z up) in the map frame, from the pose the
+    /// frame was rendered at (the ground truth, in the simulator).
+    pub camera_pose: Pose3,
+    pub range_min_m: f64,
+    pub range_max_m: f64,
+    pub mount_x_m: f64,
+    pub mount_z_m: f64,
+    pub tilt_down_rad: f64,
+    /// Row-major z-depth in metres; [`NO_DEPTH`] where there is no valid measurement.
+    pub depth_m: Vec<f32>,
+    /// Row-major instance ids: `i + 1` for object `i`, 0 for structure and no depth.
+    pub instance: Vec<u16>,
+}
+
+impl Frame {
+    /// The index of pixel `(u, v)` in `depth_m` and `instance`.
+    pub fn index(&self, u: usize, v: usize) -> usize {
+        v * self.width + u
+    }
+
+    pub fn depth_at(&self, u: usize, v: usize) -> f32 {
+        self.depth_m.get(self.index(u, v)).copied().unwrap_or(NO_DEPTH)
+    }
+
+    pub fn instance_at(&self, u: usize, v: usize) -> u16 {
+        self.instance.get(self.index(u, v)).copied().unwrap_or(0)
+    }
+
+    /// The unnormalised optical-frame direction `((u - cx) / fx, (v - cy) / fy, 1)` through the
+    /// image point `(u, v)` (pixel centres at integers): scaled by a z-depth it is the point.
+    pub fn pixel_ray_optical(&self, u: f64, v: f64) -> [f64; 3] {
+        [(u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0]
+    }
+
+    /// The unit map-frame direction of the ray through the image point `(u, v)`.
+    pub fn pixel_ray_map(&self, u: f64, v: f64) -> [f64; 3] {
+        let d = optical_to_mount(self.pixel_ray_optical(u, v));
+        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        self.camera_pose.rotate_vector([d[0] / n, d[1] / n, d[2] / n])
+    }
+
+    /// The map-frame point seen at pixel `(u, v)`, or `None` without valid depth.
+    pub fn point_at(&self, u: usize, v: usize) -> Option<[f64; 3]> {
+        if u >= self.width || v >= self.height {
+            return None;
+        }
+        let z = f64::from(self.depth_at(u, v));
+        if z <= 0.0 {
+            return None;
+        }
+        let r = self.pixel_ray_optical(u as f64, v as f64);
+        Some(self.camera_pose.transform_point(optical_to_mount([r[0] * z, r[1] * z, z])))
+    }
+
+    /// Calls `f(u, v, point, instance)` for every pixel with valid depth, `point` in the map
+    /// frame. Faster than [`Frame::point_at`] per pixel: the rotation is computed once.
+    pub fn for_each_point(&self, mut f: impl FnMut(usize, usize, [f64; 3], u16)) {
+        let m = self.camera_pose.rotation_matrix();
+        let t = self.camera_pose.translation;
+        for v in 0..self.height {
+            for u in 0..self.width {
+                let i = self.index(u, v);
+                let z = f64::from(self.depth_m.get(i).copied().unwrap_or(NO_DEPTH));
+                if z <= 0.0 {
+                    continue;
+                }
+                let r = self.pixel_ray_optical(u as f64, v as f64);
+                let p = optical_to_mount([r[0] * z, r[1] * z, z]);
+                let q = mat_vec(&m, p);
+                f(u, v, [q[0] + t[0], q[1] + t[1], q[2] + t[2]], self.instance.get(i).copied().unwrap_or(0));
+            }
+        }
+    }
+
+    /// The image point `[u, v]` and z-depth of the map-frame point `p`, or `None` when it is
+    /// behind the camera. The point may fall outside the image.
+    pub fn project_point(&self, p: [f64; 3]) -> Option<[f64; 3]> {
+        let t = self.camera_pose.translation;
+        let m = self.camera_pose.rotation_matrix();
+        let d = [p[0] - t[0], p[1] - t[1], p[2] - t[2]];
+        // The mount-frame coordinates: the transposed rotation.
+        let local = [
+            m[0][0] * d[0] + m[1][0] * d[1] + m[2][0] * d[2],
+            m[0][1] * d[0] + m[1][1] * d[1] + m[2][1] * d[2],
+            m[0][2] * d[0] + m[1][2] * d[1] + m[2][2] * d[2],
+        ];
+        let o = mount_to_optical(local);
+        if o[2] <= 0.0 {
+            return None;
+        }
+        Some([self.cx + self.fx * o[0] / o[2], self.cy + self.fy * o[1] / o[2], o[2]])
+    }
+}
+
+/// The camera: its configuration, the per-pixel ray table and its noise generator.
+#[derive(Debug, Clone)]
+pub struct Rgbd {
+    config: RgbdConfig,
+    /// Per pixel, the unit ray in the mount frame and the z-depth per metre along it.
+    rays: Vec<([f64; 3], f64)>,
+    rng: ChaCha8Rng,
+}
+
+impl Rgbd {
+    pub fn new(config: &RgbdConfig) -> Rgbd {
+        let (fx, fy, cx, cy) = config.intrinsics();
+        let mut rays = Vec::with_capacity(config.width * config.height);
+        for v in 0..config.height {
+            for u in 0..config.width {
+                let o = [(u as f64 - cx) / fx, (v as f64 - cy) / fy, 1.0];
+                let n = (o[0] * o[0] + o[1] * o[1] + 1.0).sqrt();
+                let d = optical_to_mount([o[0] / n, o[1] / n, o[2] / n]);
+                rays.push((d, 1.0 / n));
+            }
+        }
+        Rgbd { config: *config, rays, rng: ChaCha8Rng::seed_from_u64(config.seed ^ NOISE_SEED_SALT) }
+    }
+
+    pub fn config(&self) -> &RgbdConfig {
+        &self.config
+    }
+
+    /// A frame from the robot at `robot` (its true pose).
+    pub fn render(&mut self, world: &World, robot: &Pose2) -> Frame {
+        let mut frame = Frame {
+            width: 0,
+            height: 0,
+            fx: 0.0,
+            fy: 0.0,
+            cx: 0.0,
+            cy: 0.0,
+            camera_pose: self.config.camera_pose(robot),
+            range_min_m: 0.0,
+            range_max_m: 0.0,
+            mount_x_m: 0.0,
+            mount_z_m: 0.0,
+            tilt_down_rad: 0.0,
+            depth_m: Vec::new(),
+            instance: Vec::new(),
+        };
+        self.render_into(world, robot, &mut frame);
+        frame
+    }
+
+    /// Like [`Rgbd::render`], reusing `out`'s buffers.
+    pub fn render_into(&mut self, world: &World, robot: &Pose2, out: &mut Frame) {
+        let c = &self.config;
+        let (fx, fy, cx, cy) = c.intrinsics();
+        let pose = c.camera_pose(robot);
+        *out = Frame {
+            width: c.width,
+            height: c.height,
+            fx,
+            fy,
+            cx,
+            cy,
+            camera_pose: pose,
+            range_min_m: c.range_min_m,
+            range_max_m: c.range_max_m,
+            mount_x_m: c.mount_x_m,
+            mount_z_m: c.height_m,
+            tilt_down_rad: c.tilt_down_rad,
+            depth_m: std::mem::take(&mut out.depth_m),
+            instance: std::mem::take(&mut out.instance),
+        };
+        out.depth_m.clear();
+        out.instance.clear();
+        out.depth_m.reserve(self.rays.len());
+        out.instance.reserve(self.rays.len());
+
+        let m = pose.rotation_matrix();
+        let origin = pose.translation;
+        for &(ray, z_per_m) in &self.rays {
+            let dir = mat_vec(&m, ray);
+            let noise: f64 = StandardNormal.sample(&mut self.rng);
+            // The longest ray whose z-depth is still in range, plus a little for rounding.
+            let max_len = c.range_max_m / z_per_m + 1e-3;
+            let (depth, id) = match world.cast_ray(origin, dir, max_len) {
+                Some(hit) => {
+                    let z = hit.distance_m * z_per_m;
+                    if (c.range_min_m..=c.range_max_m).contains(&z) {
+                        let noisy = (z + c.noise.sigma_m(z) * noise).clamp(c.range_min_m, c.range_max_m);
+                        (noisy as f32, hit.part.instance_id())
+                    } else {
+                        (NO_DEPTH, 0)
+                    }
+                }
+                None => (NO_DEPTH, 0),
+            };
+            out.depth_m.push(depth);
+            out.instance.push(id);
+        }
+    }
+}
+
+fn mat_vec(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
+    [
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    ]
+}
+
+#[cfg(test)]
+mod tests;

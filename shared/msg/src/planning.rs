@@ -1,0 +1,194 @@
+//! What the viewpoint generator, the planner, the navigator (and the test driver) produce.
+
+use crate::header::{Header, Pose2Msg, impl_message};
+use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
+
+/// The kind of a viewpoint.
+pub mod viewpoint_kind {
+    /// V_e: the exploration viewpoint (a frontier).
+    pub const EXPLORATION: u8 = 1;
+    /// V_c: a coverage viewpoint (sees informative-region targets).
+    pub const COVERAGE: u8 = 2;
+    /// V_v: a verification viewpoint (near low-confidence objects).
+    pub const VERIFICATION: u8 = 3;
+}
+
+/// The most headings a viewpoint can ask for, and the most objects it can verify.
+pub const MAX_VIEWPOINT_HEADINGS: usize = 8;
+
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
+#[type_name("vantage::msg::Viewpoint/v1")]
+#[repr(C)]
+pub struct Viewpoint {
+    /// Stable while the viewpoint exists; new viewpoints get new ids.
+    pub id: u32,
+    /// One of [`viewpoint_kind`].
+    pub kind: u8,
+    pub n_headings: u8,
+    pub n_objects: u8,
+    pub reserved: u8,
+    pub x_m: f64,
+    pub y_m: f64,
+    /// Headings the robot turns to at the viewpoint to see its targets or objects.
+    pub headings_rad: [f32; MAX_VIEWPOINT_HEADINGS],
+    /// For a verification viewpoint: the ids of the objects it verifies.
+    pub object_ids: [u32; MAX_VIEWPOINT_HEADINGS],
+    /// For a coverage viewpoint: how many targets it covers.
+    pub n_targets: u32,
+    pub reserved2: u32,
+}
+
+/// Which regeneration rule fired (bits).
+pub mod viewpoint_trigger {
+    /// V_e: the grid was updated.
+    pub const GRID_UPDATE: u32 = 1;
+    /// V_c: the free area grew by more than th_f since the last generation.
+    pub const FREE_AREA_GROWTH: u32 = 2;
+    /// V_c: exploration is complete.
+    pub const EXPLORATION_COMPLETE: u32 = 4;
+    /// V_v: a new low-confidence object was detected.
+    pub const NEW_LOW_CONFIDENCE_OBJECT: u32 = 8;
+}
+
+/// The most viewpoints of all kinds in one set message.
+pub const MAX_VIEWPOINTS: usize = 512;
+
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, PlacementDefault)]
+#[type_name("vantage::msg::ViewpointSets/v1")]
+#[repr(C)]
+pub struct ViewpointSets {
+    pub header: Header,
+    /// Bits of [`viewpoint_trigger`] that caused this publication.
+    pub triggers: u32,
+    pub n_viewpoints: u32,
+    /// Grows by one per change of any set.
+    pub version: u64,
+    pub exploration_complete: u8,
+    pub coverage_complete: u8,
+    pub verification_complete: u8,
+    pub reserved: [u8; 5],
+    /// Coverage targets: covered, coverable, uncoverable.
+    pub n_targets_covered: u32,
+    pub n_targets_coverable: u32,
+    pub n_targets_uncoverable: u32,
+    /// Low-confidence objects that no reachable viewpoint can verify.
+    pub n_objects_unverifiable: u32,
+    pub viewpoints: [Viewpoint; MAX_VIEWPOINTS],
+}
+
+impl ViewpointSets {
+    pub fn viewpoints(&self) -> &[Viewpoint] {
+        &self.viewpoints[..(self.n_viewpoints as usize).min(MAX_VIEWPOINTS)]
+    }
+}
+
+/// The planner's tour over the current viewpoints and its first element, the target.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, PlacementDefault)]
+#[type_name("vantage::msg::Tour/v1")]
+#[repr(C)]
+pub struct Tour {
+    pub header: Header,
+    pub n_stops: u32,
+    /// 1 when `target` is valid.
+    pub has_target: u8,
+    pub reserved: [u8; 3],
+    /// Grows by one per new target; the navigator reports against it.
+    pub target_seq: u64,
+    pub target: Viewpoint,
+    /// Path length of the tour over the map, metres.
+    pub length_m: f64,
+    pub stops: [Viewpoint; MAX_VIEWPOINTS],
+}
+
+/// Mission phases.
+pub mod mission_phase {
+    pub const STARTING: u8 = 0;
+    pub const EXPLORING: u8 = 1;
+    pub const COVERING: u8 = 2;
+    pub const VERIFYING: u8 = 3;
+    /// Exploration, coverage and verification together (the integrated strategy).
+    pub const INTEGRATED: u8 = 4;
+    /// The test driver follows its waypoint route.
+    pub const ROUTE: u8 = 5;
+    pub const DONE: u8 = 6;
+}
+
+/// Why a mission ended.
+pub mod termination {
+    pub const RUNNING: u32 = 0;
+    pub const COMPLETED: u32 = 1;
+    pub const TIME_LIMIT: u32 = 2;
+    pub const NO_REACHABLE_GOAL: u32 = 3;
+}
+
+/// The mission's state, published by the planner (or the test driver) every tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
+#[type_name("vantage::msg::MissionState/v1")]
+#[repr(C)]
+pub struct MissionState {
+    pub header: Header,
+    /// One of [`mission_phase`].
+    pub phase: u8,
+    /// 1 once the mission is over; the launcher then stops the run.
+    pub done: u8,
+    /// 1 when it ended because everything was done.
+    pub completed: u8,
+    pub reserved: u8,
+    /// One of [`termination`].
+    pub termination: u32,
+    pub n_replans: u32,
+    /// Targets (viewpoints or waypoints) reached so far, by kind: exploration, coverage,
+    /// verification, route waypoint.
+    pub n_reached: [u32; 4],
+    pub n_dropped: u32,
+}
+
+/// The most points of a path.
+pub const MAX_PATH_POINTS: usize = 2048;
+
+/// The navigator's current path to the target.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, PlacementDefault)]
+#[type_name("vantage::msg::PlannedPath/v1")]
+#[repr(C)]
+pub struct PlannedPath {
+    pub header: Header,
+    /// The `Tour::target_seq` this path leads to.
+    pub target_seq: u64,
+    pub n_points: u32,
+    pub reserved: u32,
+    pub length_m: f64,
+    pub points: [[f32; 2]; MAX_PATH_POINTS],
+}
+
+impl PlannedPath {
+    pub fn points(&self) -> &[[f32; 2]] {
+        &self.points[..(self.n_points as usize).min(MAX_PATH_POINTS)]
+    }
+}
+
+/// Navigator states.
+pub mod nav_state {
+    pub const IDLE: u8 = 0;
+    pub const DRIVING: u8 = 1;
+    pub const TURNING: u8 = 2;
+    pub const ARRIVED: u8 = 3;
+    pub const UNREACHABLE: u8 = 4;
+    pub const STUCK: u8 = 5;
+}
+
+/// The navigator's report on the current target.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
+#[type_name("vantage::msg::NavStatus/v1")]
+#[repr(C)]
+pub struct NavStatus {
+    pub header: Header,
+    pub target_seq: u64,
+    /// One of [`nav_state`].
+    pub state: u8,
+    pub reserved: [u8; 7],
+    pub pose: Pose2Msg,
+    pub n_replans: u32,
+    pub reserved2: u32,
+}
+
+impl_message!(ViewpointSets, Tour, MissionState, PlannedPath, NavStatus);

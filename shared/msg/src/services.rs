@@ -1,0 +1,128 @@
+//! Every service of the pipeline with its settings: the one place that lists them.
+//!
+//! A run isolates its services from every other run by an iceoryx2 prefix (see the runtime
+//! crate), so the names below are the same in every run.
+
+use crate::*;
+use std::marker::PhantomData;
+
+/// A publish-subscribe service carrying messages of type `T`.
+#[derive(Debug)]
+pub struct Topic<T: ?Sized> {
+    pub name: &'static str,
+    /// How many messages a subscriber buffers before the oldest is dropped.
+    pub subscriber_buffer: usize,
+    pub max_subscribers: usize,
+    pub max_publishers: usize,
+    /// How many messages a subscriber may hold back (lockstep defers messages of the current tick).
+    pub max_borrowed: usize,
+    /// How many of the last messages a late subscriber receives.
+    pub history: usize,
+    _payload: PhantomData<fn() -> Box<T>>,
+}
+
+impl<T: ?Sized> Clone for Topic<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T: ?Sized> Copy for Topic<T> {}
+
+impl<T: ?Sized> Topic<T> {
+    const fn new(name: &'static str, subscriber_buffer: usize, max_subscribers: usize) -> Self {
+        Topic {
+            name,
+            subscriber_buffer,
+            max_subscribers,
+            max_publishers: 2,
+            max_borrowed: subscriber_buffer,
+            history: 0,
+            _payload: PhantomData,
+        }
+    }
+
+    const fn publishers(mut self, n: usize) -> Self {
+        self.max_publishers = n;
+        self
+    }
+
+    const fn history(mut self, n: usize) -> Self {
+        self.history = n;
+        self
+    }
+}
+
+/// Lockstep and control.
+pub const CLOCK: Topic<ClockTick> = Topic::new("vantage/clock", 16, 32);
+pub const CONTROL: Topic<Control> = Topic::new("vantage/control", 8, 8).history(4);
+pub const ACK: Topic<StageAck> = Topic::new("vantage/ack", 256, 4).publishers(MAX_STAGES as usize);
+/// Each stage's final report, bincode-encoded [`crate::StageReport`] in a byte slice.
+pub const STATS: Topic<[u8]> = Topic::new("vantage/stats", 64, 4).publishers(MAX_STAGES as usize);
+
+/// Event service the simulator notifies after each tick.
+pub const CLOCK_EVENT: &str = "vantage/clock/wake";
+/// Event service stages notify after each acknowledgement.
+pub const ACK_EVENT: &str = "vantage/ack/wake";
+
+/// The robot.
+pub const CMD_VEL: Topic<VelocityCmd> = Topic::new("vantage/cmd_vel", 16, 8);
+pub const ODOMETRY: Topic<Odometry> = Topic::new("vantage/sim/odometry", 16, 16);
+pub const GROUND_TRUTH: Topic<GroundTruthPose> = Topic::new("vantage/sim/ground_truth", 16, 16);
+pub const CONTACT: Topic<ContactEvent> = Topic::new("vantage/sim/contact", 16, 8);
+
+/// Sensors.
+pub const SCAN: Topic<LaserScan> = Topic::new("vantage/lrf/scan", 8, 8);
+pub const DEPTH: Topic<DepthFrame> = Topic::new("vantage/rgbd/frame", 4, 6);
+
+/// Mapping.
+pub const POSE_ESTIMATE: Topic<PoseEstimate> = Topic::new("vantage/slam/pose", 16, 16);
+pub const GRID: Topic<OccupancyGrid> = Topic::new("vantage/slam/grid", 2, 6);
+pub const OBJECTS: Topic<ObjectMap> = Topic::new("vantage/detector/objects", 4, 8);
+
+/// Planning and navigation.
+pub const VIEWPOINTS: Topic<ViewpointSets> = Topic::new("vantage/viewpoints/sets", 4, 8);
+pub const TOUR: Topic<Tour> = Topic::new("vantage/planner/tour", 4, 8);
+pub const MISSION: Topic<MissionState> = Topic::new("vantage/planner/mission", 16, 8);
+pub const PATH: Topic<PlannedPath> = Topic::new("vantage/navigator/path", 4, 8);
+pub const NAV_STATUS: Topic<NavStatus> = Topic::new("vantage/navigator/status", 16, 8);
+
+/// One row of [`ALL`]: a service's name, payload type name and payload size.
+#[derive(Debug, Clone, Copy)]
+pub struct ServiceInfo {
+    pub name: &'static str,
+    pub type_name: &'static str,
+    pub payload_bytes: usize,
+}
+
+macro_rules! service_table {
+    ($($topic:ident: $t:ty),* $(,)?) => {
+        /// Every fixed-layout publish-subscribe service of the pipeline.
+        pub const ALL: &[ServiceInfo] = &[
+            $(ServiceInfo {
+                name: $topic.name,
+                type_name: stringify!($t),
+                payload_bytes: std::mem::size_of::<$t>(),
+            }),*
+        ];
+    };
+}
+
+service_table!(
+    CLOCK: ClockTick,
+    CONTROL: Control,
+    ACK: StageAck,
+    CMD_VEL: VelocityCmd,
+    ODOMETRY: Odometry,
+    GROUND_TRUTH: GroundTruthPose,
+    CONTACT: ContactEvent,
+    SCAN: LaserScan,
+    DEPTH: DepthFrame,
+    POSE_ESTIMATE: PoseEstimate,
+    GRID: OccupancyGrid,
+    OBJECTS: ObjectMap,
+    VIEWPOINTS: ViewpointSets,
+    TOUR: Tour,
+    MISSION: MissionState,
+    PATH: PlannedPath,
+    NAV_STATUS: NavStatus,
+);

@@ -1,0 +1,109 @@
+//! Layout assertions: a change of any message's size or alignment is a change of the contract
+//! and must be deliberate (bump the `/vN` of its type name).
+
+use super::*;
+use std::mem::{align_of, size_of};
+
+macro_rules! assert_layout {
+    ($($t:ty => ($size:expr, $align:expr)),* $(,)?) => {
+        $(const _: () = assert!(size_of::<$t>() == $size && align_of::<$t>() == $align);)*
+        #[test]
+        fn layouts_are_as_documented() {
+            $(assert_eq!((size_of::<$t>(), align_of::<$t>()), ($size, $align), stringify!($t));)*
+        }
+    };
+}
+
+assert_layout!(
+    Header => (56, 8),
+    Pose2Msg => (24, 8),
+    ClockTick => (80, 8),
+    Control => (88, 8),
+    StageAck => (104, 8),
+    VelocityCmd => (72, 8),
+    Odometry => (96, 8),
+    GroundTruthPose => (104, 8),
+    ContactEvent => (88, 8),
+    LaserScan => (56 + 32 + 4 * MAX_BEAMS, 8),
+    DepthFrame => (56 + 48 + 6 * MAX_PIXELS, 8),
+    PoseEstimate => (160, 8),
+    OccupancyGrid => (56 + 48 + MAX_GRID_CELLS, 8),
+    MapObject => (64, 8),
+    ObjectMap => (56 + 16 + 64 * MAX_OBJECTS, 8),
+    Viewpoint => (96, 8),
+    ViewpointSets => (56 + 40 + 96 * MAX_VIEWPOINTS, 8),
+    Tour => (56 + 120 + 96 * MAX_VIEWPOINTS, 8),
+    MissionState => (88, 8),
+    PlannedPath => (56 + 24 + 8 * MAX_PATH_POINTS, 8),
+    NavStatus => (104, 8),
+);
+
+#[test]
+fn type_names_are_stable_and_versioned() {
+    // SAFETY: `type_name` only returns a static string; it has no preconditions.
+    #[allow(unsafe_code)]
+    let names = unsafe {
+        [
+            <LaserScan as ZeroCopySend>::type_name(),
+            <OccupancyGrid as ZeroCopySend>::type_name(),
+            <ClockTick as ZeroCopySend>::type_name(),
+        ]
+    };
+    assert_eq!(
+        names,
+        [
+            "vantage::msg::LaserScan/v1",
+            "vantage::msg::OccupancyGrid/v1",
+            "vantage::msg::ClockTick/v1"
+        ]
+    );
+}
+
+#[test]
+fn service_names_are_unique() {
+    let mut names: Vec<&str> = services::ALL.iter().map(|s| s.name).collect();
+    names.push(services::STATS.name);
+    names.push(services::CLOCK_EVENT);
+    names.push(services::ACK_EVENT);
+    let n = names.len();
+    names.sort();
+    names.dedup();
+    assert_eq!(names.len(), n);
+}
+
+#[test]
+fn stage_report_round_trips_through_bincode() {
+    let report = StageReport {
+        stage: "lrf".into(),
+        stage_id: 2,
+        pid: 42,
+        ticks: 10,
+        tick_compute: LatencySummary {
+            count: 10,
+            p50_ns: 5,
+            p99_ns: 9,
+            max_ns: 10,
+        },
+        inputs: vec![InputReport {
+            service: "a".into(),
+            received: 3,
+            ..Default::default()
+        }],
+        outputs: vec![OutputReport {
+            service: "b".into(),
+            published: 4,
+            ..Default::default()
+        }],
+        extra: vec![("raycast_ns".into(), 1.5)],
+    };
+    assert_eq!(StageReport::decode(&report.encode()), Ok(report));
+    assert!(StageReport::decode(&[0xff, 0xff]).is_err());
+}
+
+#[test]
+fn fixed_strings_round_trip_and_truncate() {
+    let s: [u8; 8] = fixed_str("detector");
+    assert_eq!(read_fixed_str(&s), "detector");
+    let t: [u8; 4] = fixed_str("navigator");
+    assert_eq!(read_fixed_str(&t), "navi");
+}

@@ -1,0 +1,61 @@
+//! The arguments every stage process takes, and loading a stage's TOML configuration.
+
+use anyhow::Context;
+use serde::de::DeserializeOwned;
+use std::path::{Path, PathBuf};
+
+/// Arguments common to every stage process. The launcher passes them as flags; each has an
+/// environment-variable fallback so that a swapped-in process can read them either way.
+#[derive(Debug, Clone, clap::Args)]
+pub struct StageArgs {
+    /// The run's iceoryx2 prefix: every service of the run carries it.
+    #[arg(long, env = "VANTAGE_RUN_PREFIX", default_value = "vantage_")]
+    pub run_prefix: String,
+    /// The stage's id, its index in the launch file (0 is the simulator).
+    #[arg(long, env = "VANTAGE_STAGE_ID", default_value_t = 1)]
+    pub stage_id: u32,
+    /// The stage's name in the launch file.
+    #[arg(long, env = "VANTAGE_STAGE_NAME", default_value = "stage")]
+    pub stage_name: String,
+    /// The run's seed; each stage derives its own random streams from it.
+    #[arg(long, env = "VANTAGE_SEED", default_value_t = 1)]
+    pub seed: u64,
+    /// A built-in environment name (A-D) or an environment file.
+    #[arg(long, env = "VANTAGE_ENV", default_value = "A")]
+    pub env: String,
+    /// The stage's configuration file (TOML); defaults apply to what it leaves out.
+    #[arg(long, env = "VANTAGE_CONFIG")]
+    pub config: Option<PathBuf>,
+    /// Seconds to wait for the first tick before giving up.
+    #[arg(long, default_value_t = 60.0)]
+    pub start_timeout_s: f64,
+}
+
+impl StageArgs {
+    /// A seed for one random stream of this stage, distinct per stage and per stream.
+    pub fn stream_seed(&self, stream: u64) -> u64 {
+        let mut z = self.seed
+            ^ (u64::from(self.stage_id) << 32)
+            ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        // SplitMix64 finaliser: nearby inputs give unrelated seeds.
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// The stage's configuration: the file given with `--config`, or `T::default()`.
+    pub fn load_config<T: DeserializeOwned + Default>(&self) -> anyhow::Result<T> {
+        match &self.config {
+            Some(path) => load_config(path),
+            None => Ok(T::default()),
+        }
+    }
+}
+
+/// Reads a TOML configuration file; unknown keys are errors when `T` denies them.
+pub fn load_config<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config {}", path.display()))?;
+    toml::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))
+}

@@ -1,0 +1,34 @@
+//! The runtime every process shares: the iceoryx2 node and its ports, the lockstep stage loop,
+//! the clock owner's side of it, stage timing, and configuration loading.
+//!
+//! Architecture invariant: this is the only crate (besides the launcher) that talks to iceoryx2.
+//! Algorithm code never sees it: a process's `node.rs` uses [`Stage`] to wait for a tick, take its
+//! inputs, call its library's `step`, and publish the result.
+//!
+//! # The lockstep protocol
+//!
+//! The simulator owns the clock. For tick `n` it publishes its own outputs (odometry, ground
+//! truth), then a [`ClockTick`](vantage_msg::ClockTick) and a wake-up event. Every participant
+//! wakes, takes the messages of earlier ticks (and the simulator's messages of tick `n`, which
+//! were published before the tick itself), computes, publishes its outputs stamped `n`, and
+//! acknowledges. Messages other stages published during tick `n` are held back until tick
+//! `n + 1`, so what a stage sees never depends on scheduling. The simulator starts tick `n + 1`
+//! when every participant acknowledged tick `n`. So each hop between stages costs one tick of
+//! simulated time, and two runs with one seed are identical.
+//!
+//! In real-time mode the simulator ticks on the wall clock scaled by the real-time factor, nobody
+//! waits for anybody, and a stage takes whatever has arrived when it wakes.
+
+mod config;
+mod control;
+mod iox;
+pub(crate) mod ports;
+mod stage;
+mod stats;
+
+pub use config::{StageArgs, load_config};
+pub use control::{RunControl, StageSeen};
+pub use iox::{cleanup_run, iox_config, monotonic_ns, run_files};
+pub use ports::{Input, Output};
+pub use stage::{ClockStart, Stage, StageError, Tick};
+pub use stats::Histogram;

@@ -1,0 +1,583 @@
+//! A stage's side of the lockstep protocol, and the clock owner's (the simulator's).
+
+use crate::config::StageArgs;
+use crate::iox::{iox_config, monotonic_ns};
+use crate::ports::{
+    Input, Output, PortStats, SharedStats, Svc, loan_default, open_byte_service, open_service,
+};
+use crate::stats::Histogram;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::cell::RefCell;
+use std::fmt::Debug;
+use std::rc::Rc;
+use std::time::{Duration, Instant};
+use vantage_msg::services::{ACK, ACK_EVENT, CLOCK, CLOCK_EVENT, CONTROL, STATS};
+use vantage_msg::{
+    ClockTick, Control, Header, Message, StageAck, StageReport, Topic, ack_kind, clock_mode,
+    control_command, fixed_str,
+};
+
+/// The largest encoded stage report.
+const MAX_REPORT_BYTES: usize = 64 * 1024;
+
+#[derive(Debug, thiserror::Error)]
+pub enum StageError {
+    #[error("transport: {0}")]
+    Transport(String),
+    #[error("termination requested")]
+    Interrupted,
+    #[error("timed out: {0}")]
+    Timeout(String),
+}
+
+/// One tick as a stage sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick {
+    pub tick: u64,
+    pub sim_time_ns: u64,
+    pub period_ns: u64,
+    /// The last tick of the run: finish it, then call [`Stage::finish`].
+    pub shutdown: bool,
+    pub lockstep: bool,
+    /// Monotonic time at which this stage woke for the tick.
+    pub woke_ns: u64,
+    /// Monotonic time at which the simulator published the tick.
+    pub clock_publish_ns: u64,
+}
+
+impl Tick {
+    pub fn time_s(&self) -> f64 {
+        self.sim_time_ns as f64 * 1e-9
+    }
+
+    /// True on ticks where a sensor or stage running at `rate_hz` should produce output, for a
+    /// clock at `1 / period_ns`: tick 0 and then every `tick_hz / rate_hz` ticks.
+    pub fn is_due(&self, rate_hz: f64) -> bool {
+        if rate_hz <= 0.0 || self.period_ns == 0 {
+            return false;
+        }
+        let tick_hz = 1e9 / self.period_ns as f64;
+        let every = (tick_hz / rate_hz).round().max(1.0) as u64;
+        self.tick % every == 0
+    }
+}
+
+/// What the launcher's start command told the clock owner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClockStart {
+    pub participants_mask: u64,
+    pub lockstep: bool,
+    pub real_time_factor: f64,
+}
+
+#[derive(Debug)]
+struct ClockOwner {
+    clock: Publisher<Svc, ClockTick, ()>,
+    notifier: Notifier<Svc>,
+    acks: Subscriber<Svc, StageAck, ()>,
+    ack_listener: Listener<Svc>,
+    control: Subscriber<Svc, Control, ()>,
+    sequence: u64,
+    start: Option<ClockStart>,
+    stop_reason: Option<u32>,
+    wall_start: Option<Instant>,
+}
+
+#[derive(Debug)]
+enum Role {
+    Follower {
+        clock: Subscriber<Svc, ClockTick, ()>,
+        listener: Listener<Svc>,
+    },
+    Owner(Box<ClockOwner>),
+}
+
+/// A process's membership in the pipeline: its iceoryx2 node, its ports and its statistics.
+#[derive(Debug)]
+pub struct Stage {
+    node: Node<Svc>,
+    stage_id: u32,
+    stage_name: String,
+    pid: u32,
+    timeout: Duration,
+    ports: Vec<SharedStats>,
+    ack: Publisher<Svc, StageAck, ()>,
+    ack_notifier: Notifier<Svc>,
+    ack_sequence: u64,
+    stats: Publisher<Svc, [u8], ()>,
+    role: Role,
+    ticks: u64,
+    tick_compute: Histogram,
+    extra: Vec<(String, f64)>,
+}
+
+fn transport(what: &str) -> impl Fn(&dyn Debug) -> StageError + '_ {
+    move |e| StageError::Transport(format!("{what}: {e:?}"))
+}
+
+fn open_event(
+    node: &Node<Svc>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, StageError> {
+    let service_name: ServiceName = name.try_into().map_err(|e| transport(name)(&e))?;
+    node.service_builder(&service_name)
+        .event()
+        .max_listeners(vantage_msg::MAX_STAGES as usize)
+        .max_notifiers(vantage_msg::MAX_STAGES as usize)
+        .max_nodes(vantage_msg::MAX_STAGES as usize)
+        .open_or_create()
+        .map_err(|e| transport(name)(&e))
+}
+
+impl Stage {
+    /// Joins the run as a stage that follows the clock.
+    pub fn new(args: &StageArgs) -> Result<Stage, StageError> {
+        Self::create(args, false)
+    }
+
+    /// Joins the run as the clock's owner (the simulator).
+    pub fn new_clock_owner(args: &StageArgs) -> Result<Stage, StageError> {
+        Self::create(args, true)
+    }
+
+    fn create(args: &StageArgs, owner: bool) -> Result<Stage, StageError> {
+        let config =
+            iox_config(&args.run_prefix).map_err(|e| StageError::Transport(e.to_string()))?;
+        let node_name: NodeName = args
+            .stage_name
+            .as_str()
+            .try_into()
+            .map_err(|e| transport("node name")(&e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&config)
+            .create::<Svc>()
+            .map_err(|e| transport("cannot create iceoryx2 node")(&e))?;
+        let ack = open_service(&node, &ACK)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| transport(ACK.name)(&e))?;
+        let ack_notifier = open_event(&node, ACK_EVENT)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| transport(ACK_EVENT)(&e))?;
+        let stats = open_byte_service(&node, &STATS)?
+            .publisher_builder()
+            // A fixed maximum: iceoryx2 0.10's growing slice allocation lost samples here.
+            .initial_max_slice_len(MAX_REPORT_BYTES)
+            .create()
+            .map_err(|e| transport(STATS.name)(&e))?;
+        let role = if owner {
+            let clock = open_service(&node, &CLOCK)?
+                .publisher_builder()
+                .create()
+                .map_err(|e| transport(CLOCK.name)(&e))?;
+            let notifier = open_event(&node, CLOCK_EVENT)?
+                .notifier_builder()
+                .create()
+                .map_err(|e| transport(CLOCK_EVENT)(&e))?;
+            let acks = open_service(&node, &ACK)?
+                .subscriber_builder()
+                .create()
+                .map_err(|e| transport(ACK.name)(&e))?;
+            let ack_listener = open_event(&node, ACK_EVENT)?
+                .listener_builder()
+                .create()
+                .map_err(|e| transport(ACK_EVENT)(&e))?;
+            let control = open_service(&node, &CONTROL)?
+                .subscriber_builder()
+                .create()
+                .map_err(|e| transport(CONTROL.name)(&e))?;
+            Role::Owner(Box::new(ClockOwner {
+                clock,
+                notifier,
+                acks,
+                ack_listener,
+                control,
+                sequence: 0,
+                start: None,
+                stop_reason: None,
+                wall_start: None,
+            }))
+        } else {
+            let clock = open_service(&node, &CLOCK)?
+                .subscriber_builder()
+                .create()
+                .map_err(|e| transport(CLOCK.name)(&e))?;
+            let listener = open_event(&node, CLOCK_EVENT)?
+                .listener_builder()
+                .create()
+                .map_err(|e| transport(CLOCK_EVENT)(&e))?;
+            Role::Follower { clock, listener }
+        };
+        Ok(Stage {
+            node,
+            stage_id: args.stage_id,
+            stage_name: args.stage_name.clone(),
+            pid: std::process::id(),
+            timeout: Duration::from_secs_f64(args.start_timeout_s.max(0.1)),
+            ports: Vec::new(),
+            ack,
+            ack_notifier,
+            ack_sequence: 0,
+            stats,
+            role,
+            ticks: 0,
+            tick_compute: Histogram::new(),
+            extra: Vec::new(),
+        })
+    }
+
+    pub fn stage_id(&self) -> u32 {
+        self.stage_id
+    }
+
+    pub fn name(&self) -> &str {
+        &self.stage_name
+    }
+
+    fn port_stats(&mut self, service: &str, is_input: bool) -> SharedStats {
+        let stats = Rc::new(RefCell::new(PortStats {
+            service: service.to_string(),
+            is_input,
+            ..Default::default()
+        }));
+        self.ports.push(stats.clone());
+        stats
+    }
+
+    /// Subscribes to a service.
+    pub fn input<T: Debug + ZeroCopySend + Message + 'static>(
+        &mut self,
+        topic: &Topic<T>,
+    ) -> Result<Input<T>, StageError> {
+        let subscriber = open_service(&self.node, topic)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| transport(topic.name)(&e))?;
+        let stats = self.port_stats(topic.name, true);
+        Ok(Input::new(topic.name, subscriber, stats))
+    }
+
+    /// Creates a publisher on a service.
+    pub fn output<T: Debug + ZeroCopySend + PlacementDefault + Message + 'static>(
+        &mut self,
+        topic: &Topic<T>,
+    ) -> Result<Output<T>, StageError> {
+        let publisher = open_service(&self.node, topic)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| transport(topic.name)(&e))?;
+        let stats = self.port_stats(topic.name, false);
+        Ok(Output::new(topic.name, publisher, self.stage_id, stats))
+    }
+
+    /// Adds a stage-specific figure to the final report.
+    pub fn report_extra(&mut self, name: &str, value: f64) {
+        match self.extra.iter_mut().find(|(n, _)| n == name) {
+            Some(entry) => entry.1 = value,
+            None => self.extra.push((name.to_string(), value)),
+        }
+    }
+
+    fn check_termination(&self) -> Result<(), StageError> {
+        self.node
+            .wait(Duration::ZERO)
+            .map_err(|_| StageError::Interrupted)
+    }
+
+    fn send_ack(&mut self, kind: u32, tick: u64, compute_ns: u64) -> Result<(), StageError> {
+        let now = monotonic_ns();
+        let ack = StageAck {
+            header: Header {
+                tick,
+                sequence: self.ack_sequence,
+                stamp_ns: 0,
+                source_ns: now,
+                compute_start_ns: now,
+                publish_ns: now,
+                stage_id: self.stage_id,
+                reserved: 0,
+            },
+            kind,
+            pid: self.pid,
+            compute_ns,
+            stage_name: fixed_str(&self.stage_name),
+        };
+        self.ack
+            .send_copy(ack)
+            .map_err(|e| transport(ACK.name)(&e))?;
+        self.ack_sequence += 1;
+        self.ack_notifier
+            .notify()
+            .map_err(|e| transport(ACK_EVENT)(&e))?;
+        Ok(())
+    }
+
+    /// Tells the launcher that every port exists and the stage waits for the first tick.
+    pub fn ready(&mut self) -> Result<(), StageError> {
+        self.send_ack(ack_kind::READY, 0, 0)
+    }
+
+    /// Waits for the next tick (follower). In real time, ticks that arrived while the stage was
+    /// busy are skipped and the newest is returned.
+    pub fn next_tick(&mut self) -> Result<Tick, StageError> {
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            let Role::Follower { clock, listener } = &self.role else {
+                return Err(StageError::Transport(
+                    "next_tick is for stages that follow the clock".into(),
+                ));
+            };
+            let mut newest: Option<(ClockTick, u64)> = None;
+            while let Some(sample) = clock.receive().map_err(|e| transport(CLOCK.name)(&e))? {
+                newest = Some((*sample.payload(), monotonic_ns()));
+            }
+            if let Some((t, woke_ns)) = newest {
+                return Ok(Tick {
+                    tick: t.header.tick,
+                    sim_time_ns: t.sim_time_ns,
+                    period_ns: t.tick_period_ns,
+                    shutdown: t.shutdown != 0,
+                    lockstep: t.mode == clock_mode::LOCKSTEP,
+                    woke_ns,
+                    clock_publish_ns: t.header.publish_ns,
+                });
+            }
+            listener
+                .timed_wait(|_| {}, Duration::from_millis(100))
+                .map_err(|e| transport(CLOCK_EVENT)(&e))?;
+            self.check_termination()?;
+            if Instant::now() > deadline {
+                return Err(StageError::Timeout(format!(
+                    "no clock tick for {:.0} s: is the simulator running with the same run prefix?",
+                    self.timeout.as_secs_f64()
+                )));
+            }
+        }
+    }
+
+    /// Marks the tick as finished: everything of it is published.
+    pub fn tick_done(&mut self, tick: &Tick) -> Result<(), StageError> {
+        let compute_ns = monotonic_ns().saturating_sub(tick.woke_ns);
+        self.ticks += 1;
+        self.tick_compute.record_ns(compute_ns);
+        if tick.lockstep && matches!(self.role, Role::Follower { .. }) {
+            self.send_ack(ack_kind::TICK_DONE, tick.tick, compute_ns)?;
+        }
+        Ok(())
+    }
+
+    /// The stage's report so far.
+    pub fn report(&self) -> StageReport {
+        let ports = self.ports.iter().map(|p| p.borrow());
+        let (inputs, outputs): (Vec<_>, Vec<_>) = ports.partition(|p| p.is_input);
+        StageReport {
+            stage: self.stage_name.clone(),
+            stage_id: self.stage_id,
+            pid: self.pid,
+            ticks: self.ticks,
+            tick_compute: self.tick_compute.summary(),
+            inputs: inputs.iter().map(|p| p.input_report()).collect(),
+            outputs: outputs.iter().map(|p| p.output_report()).collect(),
+            extra: self.extra.clone(),
+        }
+    }
+
+    /// Publishes the final report and says goodbye. Call after the shutdown tick.
+    pub fn finish(mut self, last_tick: u64) -> Result<(), StageError> {
+        let bytes = self.report().encode();
+        let sample = self
+            .stats
+            .loan_slice_uninit(bytes.len())
+            .map_err(|e| transport(STATS.name)(&e))?;
+        let sample = sample.write_from_slice(&bytes);
+        sample.send().map_err(|e| transport(STATS.name)(&e))?;
+        self.send_ack(ack_kind::EXITING, last_tick, 0)
+    }
+
+    // ---- The clock owner's side. ----
+
+    fn owner(&mut self) -> Result<&mut ClockOwner, StageError> {
+        match &mut self.role {
+            Role::Owner(owner) => Ok(owner),
+            Role::Follower { .. } => Err(StageError::Transport(
+                "only the clock owner runs the clock".into(),
+            )),
+        }
+    }
+
+    /// Reads the launcher's commands; remembers the first start and the first stop.
+    fn poll_control(&mut self) -> Result<(), StageError> {
+        let owner = self.owner()?;
+        while let Some(sample) = owner
+            .control
+            .receive()
+            .map_err(|e| transport(CONTROL.name)(&e))?
+        {
+            let c = *sample.payload();
+            match c.command {
+                control_command::START if owner.start.is_none() => {
+                    owner.start = Some(ClockStart {
+                        participants_mask: c.participants_mask,
+                        lockstep: c.mode == clock_mode::LOCKSTEP,
+                        real_time_factor: if c.real_time_factor > 0.0 {
+                            c.real_time_factor
+                        } else {
+                            1.0
+                        },
+                    });
+                }
+                control_command::STOP if owner.stop_reason.is_none() => {
+                    owner.stop_reason = Some(c.reason)
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits for the launcher's start command (clock owner).
+    pub fn wait_for_start(&mut self) -> Result<ClockStart, StageError> {
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            self.poll_control()?;
+            if let Some(start) = self.owner()?.start {
+                self.owner()?.wall_start = Some(Instant::now());
+                return Ok(start);
+            }
+            self.node
+                .wait(Duration::from_millis(2))
+                .map_err(|_| StageError::Interrupted)?;
+            if Instant::now() > deadline {
+                return Err(StageError::Timeout(
+                    "no start command from the launcher".into(),
+                ));
+            }
+        }
+    }
+
+    /// The stop reason, once the launcher asked to stop.
+    pub fn stop_requested(&mut self) -> Result<Option<u32>, StageError> {
+        self.poll_control()?;
+        Ok(self.owner()?.stop_reason)
+    }
+
+    /// Starts a tick (clock owner): the returned tick stamps the owner's outputs.
+    pub fn begin_tick(&self, tick: u64, period_ns: u64, shutdown: bool) -> Tick {
+        let lockstep = match &self.role {
+            Role::Owner(o) => o.start.is_none_or(|s| s.lockstep),
+            Role::Follower { .. } => true,
+        };
+        Tick {
+            tick,
+            sim_time_ns: tick * period_ns,
+            period_ns,
+            shutdown,
+            lockstep,
+            woke_ns: monotonic_ns(),
+            clock_publish_ns: 0,
+        }
+    }
+
+    /// Publishes the tick and wakes every stage (clock owner). Call after the owner's own
+    /// outputs of the tick are published.
+    pub fn publish_tick(&mut self, tick: &Tick) -> Result<(), StageError> {
+        let stage_id = self.stage_id;
+        let owner = self.owner()?;
+        let mut sample = loan_default(&owner.clock)
+            .map_err(|e| StageError::Transport(format!("{}: {e}", CLOCK.name)))?;
+        let now = monotonic_ns();
+        *sample.payload_mut() = ClockTick {
+            header: Header {
+                tick: tick.tick,
+                sequence: owner.sequence,
+                stamp_ns: tick.sim_time_ns,
+                source_ns: tick.woke_ns,
+                compute_start_ns: tick.woke_ns,
+                publish_ns: now,
+                stage_id,
+                reserved: 0,
+            },
+            sim_time_ns: tick.sim_time_ns,
+            tick_period_ns: tick.period_ns,
+            mode: if tick.lockstep {
+                clock_mode::LOCKSTEP
+            } else {
+                clock_mode::REALTIME
+            },
+            shutdown: u8::from(tick.shutdown),
+            reserved: [0; 6],
+        };
+        sample.send().map_err(|e| transport(CLOCK.name)(&e))?;
+        owner.sequence += 1;
+        owner
+            .notifier
+            .notify()
+            .map_err(|e| transport(CLOCK_EVENT)(&e))?;
+        Ok(())
+    }
+
+    /// Waits until the next tick may start (clock owner): in lockstep until every participant
+    /// acknowledged `tick`, in real time until its wall-clock deadline. A stop command ends the
+    /// wait early only in real time; in lockstep the acknowledgements still complete the tick.
+    pub fn wait_for_acks(&mut self, tick: &Tick) -> Result<(), StageError> {
+        let start = self
+            .owner()?
+            .start
+            .ok_or_else(|| StageError::Transport("the clock was not started".into()))?;
+        if !start.lockstep {
+            let wall_start = self.owner()?.wall_start.unwrap_or_else(Instant::now);
+            let due = Duration::from_secs_f64(
+                (tick.sim_time_ns + tick.period_ns) as f64 * 1e-9 / start.real_time_factor,
+            );
+            loop {
+                let elapsed = wall_start.elapsed();
+                if elapsed >= due {
+                    return Ok(());
+                }
+                self.node
+                    .wait((due - elapsed).min(Duration::from_millis(5)))
+                    .map_err(|_| StageError::Interrupted)?;
+            }
+        }
+        let mut missing = start.participants_mask;
+        let mut last_progress = Instant::now();
+        loop {
+            let owner = self.owner()?;
+            while let Some(sample) = owner.acks.receive().map_err(|e| transport(ACK.name)(&e))? {
+                let ack = sample.payload();
+                if ack.header.tick == tick.tick
+                    && ack.kind != ack_kind::READY
+                    && ack.header.stage_id < 64
+                {
+                    missing &= !(1u64 << ack.header.stage_id);
+                    last_progress = Instant::now();
+                }
+            }
+            if missing == 0 {
+                return Ok(());
+            }
+            owner
+                .ack_listener
+                .timed_wait(|_| {}, Duration::from_millis(100))
+                .map_err(|e| transport(ACK_EVENT)(&e))?;
+            self.check_termination()?;
+            if last_progress.elapsed() > self.timeout {
+                let ids: Vec<String> = (0..64)
+                    .filter(|i| missing & (1u64 << i) != 0)
+                    .map(|i| i.to_string())
+                    .collect();
+                return Err(StageError::Timeout(format!(
+                    "lockstep stalled at tick {}: no acknowledgement from stage ids {}",
+                    tick.tick,
+                    ids.join(", ")
+                )));
+            }
+        }
+    }
+}
