@@ -1,1 +1,204 @@
+//! The launcher `vantage`: runs pipelines of processes described by launch files, lists and
+//! checks environments.
+//!
+//! Architecture invariant: the launcher is the evaluator. It may read ground truth (the
+//! environment and the simulator's ground-truth pose) to score a run, but it never feeds
+//! anything back into the pipeline except the clock's start and stop commands.
 
+pub mod launchfile;
+pub mod recorder;
+pub mod report;
+pub mod run;
+
+use anyhow::bail;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use vantage_world::{Environment, GroundTruthGrid};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "vantage",
+    version,
+    about = "Indoor semantic mapping by a mobile robot: run pipelines, list environments"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Cmd {
+    /// Run a pipeline on an environment and write its outputs to a folder.
+    Run(RunArgs),
+    /// List the built-in environments.
+    Envs {
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Check an environment file and summarise it.
+    CheckEnv { file: PathBuf },
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// A built-in environment (A, B, C, D) or an environment file.
+    #[arg(long, default_value = "A")]
+    pub env: String,
+    /// A built-in pipeline (drive) or a launch file.
+    #[arg(long, default_value = "drive")]
+    pub pipeline: String,
+    /// End the run at this simulated time, seconds.
+    #[arg(long, default_value_t = 600.0)]
+    pub max_sim_time: f64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder [default: runs/ENV-PIPELINE-sSEED].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Clock mode: lockstep (deterministic, as fast as the stages allow) or realtime.
+    #[arg(long, value_enum, default_value_t = ClockArg::Lockstep)]
+    pub clock: ClockArg,
+    /// Real-time factor in realtime mode (2.0 runs twice as fast as the wall clock).
+    #[arg(long, default_value_t = 1.0)]
+    pub rtf: f64,
+    /// Replace one process of the pipeline: NAME=COMMAND (may be repeated).
+    #[arg(long = "swap", value_name = "NAME=COMMAND")]
+    pub swaps: Vec<String>,
+    /// Seconds the processes may take to become ready.
+    #[arg(long, default_value_t = 60.0)]
+    pub ready_timeout: f64,
+    /// Print a progress line every this many wall seconds (0 for none).
+    #[arg(long, default_value_t = 5.0)]
+    pub progress: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ClockArg {
+    Lockstep,
+    Realtime,
+}
+
+/// Runs the command line; returns the process exit code.
+pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
+    match cli.command {
+        Cmd::Run(args) => run_command(args),
+        Cmd::Envs { json } => {
+            print!("{}", envs_listing(json)?);
+            Ok(0)
+        }
+        Cmd::CheckEnv { file } => match Environment::load(&file) {
+            Ok(env) => {
+                println!("{}: ok: {}", file.display(), summary_line(&env));
+                Ok(0)
+            }
+            Err(e) => {
+                eprintln!("{e}");
+                Ok(1)
+            }
+        },
+    }
+}
+
+fn run_command(args: RunArgs) -> anyhow::Result<i32> {
+    if !(args.max_sim_time > 0.0) {
+        bail!("--max-sim-time must be positive, got {}", args.max_sim_time);
+    }
+    if args.clock == ClockArg::Realtime && !(args.rtf > 0.0) {
+        bail!("--rtf must be positive, got {}", args.rtf);
+    }
+    let pipeline_name = std::path::Path::new(&args.pipeline)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| args.pipeline.clone());
+    let env_name = std::path::Path::new(&args.env)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| args.env.clone());
+    let out = args.out.unwrap_or_else(|| PathBuf::from(format!("runs/{env_name}-{pipeline_name}-s{}", args.seed)));
+    let opts = run::RunOptions {
+        env: args.env,
+        pipeline: args.pipeline,
+        max_sim_time_s: args.max_sim_time,
+        seed: args.seed,
+        out,
+        realtime: (args.clock == ClockArg::Realtime).then_some(args.rtf),
+        swaps: args.swaps,
+        ready_timeout_s: args.ready_timeout,
+        progress_every_s: args.progress,
+    };
+    let outcome = run::run(&opts)?;
+    let r = &outcome.report;
+    eprintln!(
+        "[vantage] {}: {} after {:.1} s simulated in {:.1} s wall ({:.1}x), distance {:.1} m, collisions {}; outputs in {}",
+        r.status,
+        r.termination,
+        r.sim_time_s,
+        r.wall_time_s,
+        r.speedup,
+        r.distance_m,
+        r.collisions,
+        outcome.out.display()
+    );
+    if let Some(e) = &r.error {
+        eprintln!("[vantage] error: {e}");
+    }
+    Ok(if outcome.succeeded() { 0 } else { 1 })
+}
+
+fn summary_line(env: &Environment) -> String {
+    let mut classes: Vec<u16> = env.objects.iter().map(|o| o.class_id).collect();
+    classes.sort_unstable();
+    classes.dedup();
+    format!(
+        "{} ({} m x {} m): {} walls, {} furniture, {} objects of {} classes",
+        env.name,
+        env.width_m,
+        env.height_m,
+        env.walls.len(),
+        env.furniture.len(),
+        env.objects.len(),
+        classes.len()
+    )
+}
+
+/// The `envs` listing: a table, or JSON.
+pub fn envs_listing(json: bool) -> anyhow::Result<String> {
+    let envs: Vec<Environment> = Environment::builtin_names().iter().filter_map(|n| Environment::builtin(n)).collect();
+    if json {
+        let list: Vec<serde_json::Value> = envs
+            .iter()
+            .map(|e| {
+                serde_json::json!({
+                    "name": e.name,
+                    "width_m": e.width_m,
+                    "height_m": e.height_m,
+                    "n_objects": e.objects.len(),
+                    "n_furniture": e.furniture.len(),
+                })
+            })
+            .collect();
+        return Ok(serde_json::to_string_pretty(&list)? + "\n");
+    }
+    let mut out = format!(
+        "{:<5} {:>8} {:>9} {:>10} {:>8} {:>8} {:>13}\n",
+        "name", "width_m", "height_m", "furniture", "objects", "classes", "free_area_m2"
+    );
+    for e in &envs {
+        let mut classes: Vec<u16> = e.objects.iter().map(|o| o.class_id).collect();
+        classes.sort_unstable();
+        classes.dedup();
+        let free = GroundTruthGrid::rasterize(e, 0.05, 0.3).free_area_m2();
+        out.push_str(&format!(
+            "{:<5} {:>8.1} {:>9.1} {:>10} {:>8} {:>8} {:>13.1}\n",
+            e.name,
+            e.width_m,
+            e.height_m,
+            e.furniture.len(),
+            e.objects.len(),
+            classes.len(),
+            free
+        ));
+    }
+    Ok(out)
+}

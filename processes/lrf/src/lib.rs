@@ -28,7 +28,9 @@ pub const NO_RETURN: f32 = f32::INFINITY;
 const NOISE_SEED_SALT: u64 = 0x1A5E_2000_0000_0002;
 
 /// The laser's parameters. Defaults are the LRF of DESIGN.md section 6.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Read from the process's TOML configuration: every field is optional, unknown keys are errors.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct LrfConfig {
     pub n_beams: usize,
     /// The angle the beams span. A full circle (2 pi) spaces `n_beams` evenly without repeating
@@ -116,11 +118,7 @@ impl Lrf {
                 (c, s)
             })
             .collect();
-        Lrf {
-            config: *config,
-            beam_dirs,
-            rng: ChaCha8Rng::seed_from_u64(config.seed ^ NOISE_SEED_SALT),
-        }
+        Lrf { config: *config, beam_dirs, rng: ChaCha8Rng::seed_from_u64(config.seed ^ NOISE_SEED_SALT) }
     }
 
     pub fn config(&self) -> &LrfConfig {
@@ -153,9 +151,7 @@ impl Lrf {
             let dir = [cy * cb - sy * sb, sy * cb + cy * sb, 0.0];
             let noise: f64 = StandardNormal.sample(&mut self.rng);
             let range = match world.cast_ray(origin, dir, c.range_max_m) {
-                Some(hit) => {
-                    (hit.distance_m + c.sigma_m * noise).clamp(c.range_min_m, c.range_max_m) as f32
-                }
+                Some(hit) => (hit.distance_m + c.sigma_m * noise).clamp(c.range_min_m, c.range_max_m) as f32,
                 None => NO_RETURN,
             };
             out.ranges_m.push(range);
@@ -188,10 +184,7 @@ mod tests {
     }
 
     fn noiseless() -> LrfConfig {
-        LrfConfig {
-            sigma_m: 0.0,
-            ..LrfConfig::default()
-        }
+        LrfConfig { sigma_m: 0.0, ..LrfConfig::default() }
     }
 
     /// The index of the beam at `angle` (sensor frame) under the default layout.
@@ -204,11 +197,7 @@ mod tests {
     fn default_layout_covers_the_circle_once() {
         let c = LrfConfig::default();
         assert!((c.angle_increment_rad() - TAU / 720.0).abs() < 1e-15);
-        let fan = LrfConfig {
-            n_beams: 181,
-            fov_rad: std::f64::consts::PI,
-            ..c
-        };
+        let fan = LrfConfig { n_beams: 181, fov_rad: std::f64::consts::PI, ..c };
         assert!((fan.angle_increment_rad() - std::f64::consts::PI / 180.0).abs() < 1e-15);
         assert!(c.is_due(0, 20.0) && !c.is_due(1, 20.0) && c.is_due(2, 20.0));
     }
@@ -225,9 +214,7 @@ mod tests {
             let robot = Pose2::new(0.0, 1.0, yaw_deg.to_radians());
             let scan = lrf.scan(&world, &robot);
             assert_eq!(scan.ranges_m.len(), 720);
-            let r = |deg: f64| {
-                f64::from(scan.ranges_m[beam_at(&config, (wall_deg + deg).to_radians())])
-            };
+            let r = |deg: f64| f64::from(scan.ranges_m[beam_at(&config, (wall_deg + deg).to_radians())]);
             assert!((r(0.0) - d).abs() < 1e-4, "{}", r(0.0));
             assert!((r(30.0) - at_30).abs() < 1e-4, "{}", r(30.0));
             assert!((r(-30.0) - at_30).abs() < 1e-4, "{}", r(-30.0));
@@ -241,10 +228,7 @@ mod tests {
 
     #[test]
     fn a_wall_beyond_the_maximum_range_is_no_return() {
-        let config = LrfConfig {
-            range_max_m: 5.0,
-            ..noiseless()
-        };
+        let config = LrfConfig { range_max_m: 5.0, ..noiseless() };
         let mut lrf = Lrf::new(&config);
         let scan = lrf.scan(&wall_world(6.1), &Pose2::IDENTITY);
         assert_eq!(scan.ranges_m[beam_at(&config, 0.0)], NO_RETURN);
@@ -255,16 +239,12 @@ mod tests {
 
     #[test]
     fn range_noise_has_the_configured_spread() {
-        let config = LrfConfig {
-            seed: 5,
-            ..LrfConfig::default()
-        };
+        let config = LrfConfig { seed: 5, ..LrfConfig::default() };
         let world = wall_world(2.1);
         let mut lrf = Lrf::new(&config);
         let forward = beam_at(&config, 0.0);
-        let samples: Vec<f64> = (0..2000)
-            .map(|_| f64::from(lrf.scan(&world, &Pose2::IDENTITY).ranges_m[forward]))
-            .collect();
+        let samples: Vec<f64> =
+            (0..2000).map(|_| f64::from(lrf.scan(&world, &Pose2::IDENTITY).ranges_m[forward])).collect();
         let n = samples.len() as f64;
         let mean = samples.iter().sum::<f64>() / n;
         let std = (samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
@@ -275,10 +255,7 @@ mod tests {
     #[test]
     fn scans_are_reproducible_per_seed() {
         let world = wall_world(2.1);
-        let config = LrfConfig {
-            seed: 9,
-            ..LrfConfig::default()
-        };
+        let config = LrfConfig { seed: 9, ..LrfConfig::default() };
         let a = Lrf::new(&config).scan(&world, &Pose2::IDENTITY);
         let b = Lrf::new(&config).scan(&world, &Pose2::IDENTITY);
         let c = Lrf::new(&LrfConfig { seed: 10, ..config }).scan(&world, &Pose2::IDENTITY);

@@ -48,11 +48,19 @@ pub const NO_DEPTH: f32 = 0.0;
 const NOISE_SEED_SALT: u64 = 0x2B6D_3000_0000_0003;
 
 /// The axial depth noise model `sigma(z) = base_m + quad_per_m * (z - offset_m)^2`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Read from the process's TOML configuration: every field is optional, unknown keys are errors.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DepthNoise {
     pub base_m: f64,
     pub quad_per_m: f64,
     pub offset_m: f64,
+}
+
+impl Default for DepthNoise {
+    fn default() -> Self {
+        DepthNoise::KINECT
+    }
 }
 
 impl DepthNoise {
@@ -72,7 +80,9 @@ impl DepthNoise {
 /// The default tilt of 20 degrees with the 45 degree vertical field of view sees from 2.5 degrees
 /// above the horizon to 42.5 degrees below it: the tops of 0.75 m tables and the objects on them
 /// from about 1 m to beyond 3 m, and the floor from 1.3 m on.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Read from the process's TOML configuration: every field is optional, unknown keys are errors.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RgbdConfig {
     pub width: usize,
     pub height: usize,

@@ -15,6 +15,12 @@
 //! contact: the robot comes within [`SimConfig::contact_distance_m`] of an obstacle's surface
 //! after having been farther than [`SimConfig::contact_release_m`] from every obstacle. A
 //! sustained push or a slide along a wall counts once.
+//!
+//! Blocked motion: the motors keep following the (limited) command while the body is held by an
+//! obstacle; the true twist and the odometry report the forward motion the body really made
+//! (the wheels roll with it), so a robot sliding sideways along a wall sees only the forward part
+//! of its slide. The odometry frame is the map frame at tick 0: odometry starts at the true start
+//! pose and then drifts; the error model is documented on [`Odometry`].
 
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
@@ -31,7 +37,9 @@ use vantage_world::{Environment, Footprint};
 const ODOMETRY_SEED_SALT: u64 = 0x0D0D_0E7E_5EED_0001;
 
 /// The simulator's parameters. Defaults are the robot of DESIGN.md section 6.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Read from the process's TOML configuration: every field is optional, unknown keys are errors.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     pub tick_hz: f64,
     pub robot_radius_m: f64,
@@ -55,7 +63,7 @@ impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
             tick_hz: 20.0,
-            robot_radius_m: 0.25,
+            robot_radius_m: vantage_world::ROBOT_RADIUS_M,
             max_lin_mps: 0.5,
             max_ang_radps: 1.0,
             max_lin_acc_mps2: 1.0,
@@ -163,10 +171,8 @@ impl Sim {
         }
 
         let radius = config.robot_radius_m as f32;
-        let (robot, _) = world.insert(
-            RigidBodyBuilder::kinematic_position_based().pose(start.to_glam()),
-            ColliderBuilder::ball(radius),
-        );
+        let (robot, _) = world
+            .insert(RigidBodyBuilder::kinematic_position_based().pose(start.to_glam()), ColliderBuilder::ball(radius));
         // Builds the broad phase so that the first tick's queries see the obstacles.
         world.step();
 
@@ -182,11 +188,7 @@ impl Sim {
             ..KinematicCharacterController::default()
         };
 
-        let odometry = Odometry::new(
-            start,
-            &config.odometry_noise,
-            config.seed ^ ODOMETRY_SEED_SALT,
-        );
+        let odometry = Odometry::new(start, &config.odometry_noise, config.seed ^ ODOMETRY_SEED_SALT);
         let mut sim = Sim {
             config: *config,
             world,
@@ -239,10 +241,7 @@ impl Sim {
         let dw_max = c.max_ang_acc_radps2 * dt;
         let v = approach(self.wheel_twist.linear_mps, target_v, dv_max);
         let w = approach(self.wheel_twist.angular_radps, target_w, dw_max);
-        self.wheel_twist = Twist {
-            linear_mps: v,
-            angular_radps: w,
-        };
+        self.wheel_twist = Twist { linear_mps: v, angular_radps: w };
 
         // The arc the wheels drive this tick, as a chord in the map frame.
         let rot = w * dt;
@@ -262,15 +261,8 @@ impl Sim {
         let along = moved_x * chord_dir.cos() + moved_y * chord_dir.sin();
         let dist = along / odometry::sinc(0.5 * rot);
 
-        self.pose = Pose2::new(
-            self.pose.x + moved_x,
-            self.pose.y + moved_y,
-            self.pose.yaw + rot,
-        );
-        self.twist = Twist {
-            linear_mps: if blocked { dist / dt } else { v },
-            angular_radps: w,
-        };
+        self.pose = Pose2::new(self.pose.x + moved_x, self.pose.y + moved_y, self.pose.yaw + rot);
+        self.twist = Twist { linear_mps: if blocked { dist / dt } else { v }, angular_radps: w };
         if let Some(body) = self.world.bodies.get_mut(self.robot) {
             body.set_next_kinematic_position(self.pose.to_glam());
         }
@@ -279,11 +271,8 @@ impl Sim {
         self.odom_twist = self.odometry.update(dist, rot, dt);
 
         let was_in_contact = self.in_contact;
-        self.in_contact = if was_in_contact {
-            self.touches(&self.release_shape)
-        } else {
-            self.touches(&self.contact_shape)
-        };
+        self.in_contact =
+            if was_in_contact { self.touches(&self.release_shape) } else { self.touches(&self.contact_shape) };
         self.new_collision = self.in_contact && !was_in_contact;
         if self.new_collision {
             self.collisions_total = self.collisions_total.saturating_add(1);
@@ -294,9 +283,7 @@ impl Sim {
 
     /// The part of the displacement `(dx, dy)` the robot can make without entering an obstacle.
     fn resolve_motion(&self, dx: f64, dy: f64) -> (f64, f64) {
-        let queries = self
-            .world
-            .query_pipeline_with_filter(QueryFilter::default().exclude_rigid_body(self.robot));
+        let queries = self.world.query_pipeline_with_filter(QueryFilter::default().exclude_rigid_body(self.robot));
         let movement = self.controller.move_shape(
             self.config.dt_s() as f32,
             &queries,
@@ -305,19 +292,13 @@ impl Sim {
             Vector::new(dx as f32, dy as f32),
             |_| {},
         );
-        (
-            f64::from(movement.translation.x),
-            f64::from(movement.translation.y),
-        )
+        (f64::from(movement.translation.x), f64::from(movement.translation.y))
     }
 
     /// Whether `shape`, centred on the robot, overlaps any obstacle.
     fn touches(&self, shape: &Ball) -> bool {
         let filter = QueryFilter::default().exclude_rigid_body(self.robot);
-        self.world
-            .intersect_shape(self.pose.to_glam(), shape, filter)
-            .next()
-            .is_some()
+        self.world.intersect_shape(self.pose.to_glam(), shape, filter).next().is_some()
     }
 }
 
@@ -325,11 +306,7 @@ impl Sim {
 fn approach(current: f64, target: f64, max_step: f64) -> f64 {
     let diff = target - current;
     // The tolerance absorbs rounding of repeated steps (0.4 - 8 x 0.05 is not exactly 0).
-    if diff.abs() <= max_step * (1.0 + 1e-9) {
-        target
-    } else {
-        current + max_step.copysign(diff)
-    }
+    if diff.abs() <= max_step * (1.0 + 1e-9) { target } else { current + max_step.copysign(diff) }
 }
 
 fn finite_or_zero(x: f64) -> f64 {

@@ -10,7 +10,9 @@ use crate::Twist;
 
 /// Parameters of the odometry error model (see [`Odometry`]). Zero everywhere gives perfect
 /// odometry.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Read from the process's TOML configuration: every field is optional, unknown keys are errors.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct OdometryNoise {
     /// Random walk of the travelled distance: standard deviation of the distance error after
     /// one metre, in m/√m (the variance grows linearly with the distance).
@@ -99,14 +101,7 @@ impl Odometry {
         let dist_scale_bias = noise.dist_scale_std * normal();
         let rot_scale_bias = noise.rot_scale_std * normal();
         let heading_drift_rad_per_m = noise.heading_drift_std_rad_per_m * normal();
-        Odometry {
-            noise: *noise,
-            rng,
-            dist_scale_bias,
-            rot_scale_bias,
-            heading_drift_rad_per_m,
-            pose: start,
-        }
+        Odometry { noise: *noise, rng, dist_scale_bias, rot_scale_bias, heading_drift_rad_per_m, pose: start }
     }
 
     pub fn pose(&self) -> Pose2 {
@@ -123,8 +118,7 @@ impl Odometry {
         let n4: f64 = StandardNormal.sample(&mut self.rng);
 
         let s_abs = dist_m.abs();
-        let s =
-            dist_m * (1.0 + self.dist_scale_bias) + n1 * n.dist_noise_m_per_sqrt_m * s_abs.sqrt();
+        let s = dist_m * (1.0 + self.dist_scale_bias) + n1 * n.dist_noise_m_per_sqrt_m * s_abs.sqrt();
         let phi = rot_rad * (1.0 + self.rot_scale_bias)
             + self.heading_drift_rad_per_m * dist_m
             + n2 * n.rot_noise_rad_per_sqrt_rad * rot_rad.abs().sqrt()
@@ -133,19 +127,12 @@ impl Odometry {
         // The drift decorrelates over the distance driven (exact OU discretisation).
         if n.heading_drift_correlation_m > 0.0 && s_abs > 0.0 {
             let a = (-s_abs / n.heading_drift_correlation_m).exp();
-            self.heading_drift_rad_per_m = a * self.heading_drift_rad_per_m
-                + (1.0 - a * a).sqrt() * n.heading_drift_std_rad_per_m * n4;
+            self.heading_drift_rad_per_m =
+                a * self.heading_drift_rad_per_m + (1.0 - a * a).sqrt() * n.heading_drift_std_rad_per_m * n4;
         }
 
         self.pose = self.pose.compose(&arc_motion(s, phi));
-        if dt_s > 0.0 {
-            Twist {
-                linear_mps: s / dt_s,
-                angular_radps: phi / dt_s,
-            }
-        } else {
-            Twist::default()
-        }
+        if dt_s > 0.0 { Twist { linear_mps: s / dt_s, angular_radps: phi / dt_s } } else { Twist::default() }
     }
 }
 
@@ -159,11 +146,7 @@ pub(crate) fn arc_motion(dist_m: f64, rot_rad: f64) -> Pose2 {
 
 /// `sin(x) / x`, 1 at 0.
 pub(crate) fn sinc(x: f64) -> f64 {
-    if x.abs() < 1e-6 {
-        1.0 - x * x / 6.0
-    } else {
-        x.sin() / x
-    }
+    if x.abs() < 1e-6 { 1.0 - x * x / 6.0 } else { x.sin() / x }
 }
 
 #[cfg(test)]
@@ -204,37 +187,23 @@ mod tests {
         let noise = OdometryNoise::default();
         let n_runs = 400;
         let errors = |n_ticks: usize, dist: f64| -> Vec<f64> {
-            (0..n_runs)
-                .map(|seed| drive_straight(&noise, seed, n_ticks).x - dist)
-                .collect()
+            (0..n_runs).map(|seed| drive_straight(&noise, seed, n_ticks).x - dist).collect()
         };
         let (mean_5, std_5) = mean_std(&errors(200, 5.0));
         let (mean_20, std_20) = mean_std(&errors(800, 20.0));
         // Along-track std: sqrt(a_s^2 d + (std_bs d)^2), plus the cosine loss of heading error.
         let expected_20 = (0.01f64.powi(2) * 20.0 + (0.005f64 * 20.0).powi(2)).sqrt();
-        assert!(
-            mean_5.abs() < 4.0 * std_5 / (n_runs as f64).sqrt(),
-            "{mean_5} {std_5}"
-        );
-        assert!(
-            mean_20.abs() < 4.0 * std_20 / (n_runs as f64).sqrt() + 0.01,
-            "{mean_20} {std_20}"
-        );
+        assert!(mean_5.abs() < 4.0 * std_5 / (n_runs as f64).sqrt(), "{mean_5} {std_5}");
+        assert!(mean_20.abs() < 4.0 * std_20 / (n_runs as f64).sqrt() + 0.01, "{mean_20} {std_20}");
         assert!(std_20 > 2.0 * std_5, "{std_5} {std_20}");
-        assert!(
-            (std_20 / expected_20 - 1.0).abs() < 0.25,
-            "{std_20} vs {expected_20}"
-        );
+        assert!((std_20 / expected_20 - 1.0).abs() < 0.25, "{std_20} vs {expected_20}");
     }
 
     #[test]
     fn heading_error_is_unbiased_and_grows_with_distance() {
         let noise = OdometryNoise::default();
-        let yaws = |n_ticks: usize| -> Vec<f64> {
-            (0..300)
-                .map(|seed| drive_straight(&noise, seed, n_ticks).yaw)
-                .collect()
-        };
+        let yaws =
+            |n_ticks: usize| -> Vec<f64> { (0..300).map(|seed| drive_straight(&noise, seed, n_ticks).yaw).collect() };
         let (mean_5, std_5) = mean_std(&yaws(200));
         let (mean_20, std_20) = mean_std(&yaws(800));
         assert!(mean_5.abs() < 4.0 * std_5 / 300f64.sqrt());
@@ -245,13 +214,7 @@ mod tests {
     #[test]
     fn same_seed_gives_identical_odometry_and_another_seed_differs() {
         let noise = OdometryNoise::default();
-        assert_eq!(
-            drive_straight(&noise, 7, 100),
-            drive_straight(&noise, 7, 100)
-        );
-        assert_ne!(
-            drive_straight(&noise, 7, 100),
-            drive_straight(&noise, 8, 100)
-        );
+        assert_eq!(drive_straight(&noise, 7, 100), drive_straight(&noise, 7, 100));
+        assert_ne!(drive_straight(&noise, 7, 100), drive_straight(&noise, 8, 100));
     }
 }

@@ -2,26 +2,16 @@ use super::*;
 use std::f64::consts::PI;
 
 fn noiseless() -> SimConfig {
-    SimConfig {
-        odometry_noise: OdometryNoise::NONE,
-        ..SimConfig::default()
-    }
+    SimConfig { odometry_noise: OdometryNoise::NONE, ..SimConfig::default() }
 }
 
 fn cmd(linear_mps: f64, angular_radps: f64) -> VelocityCmd {
-    VelocityCmd {
-        linear_mps,
-        angular_radps,
-    }
+    VelocityCmd { linear_mps, angular_radps }
 }
 
 /// A wall whose near face is the line x = 1.9, from y = -2 to y = 2.
 fn wall_at_x_1_9() -> Vec<Footprint> {
-    vec![Footprint {
-        center: [2.0, 0.0],
-        half_extents: [0.1, 2.0],
-        yaw_rad: 0.0,
-    }]
+    vec![Footprint { center: [2.0, 0.0], half_extents: [0.1, 2.0], yaw_rad: 0.0 }]
 }
 
 fn run(sim: &mut Sim, c: VelocityCmd, n_ticks: usize) -> SimStep {
@@ -66,36 +56,19 @@ fn commands_are_clamped_and_acceleration_limited() {
     let config = noiseless();
     let mut sim = Sim::with_obstacles(&[], Pose2::IDENTITY, &config);
     let mut prev = Twist::default();
-    let commands = [
-        cmd(3.0, 5.0),
-        cmd(-3.0, -5.0),
-        cmd(0.2, 0.0),
-        cmd(f64::NAN, f64::INFINITY),
-    ];
+    let commands = [cmd(3.0, 5.0), cmd(-3.0, -5.0), cmd(0.2, 0.0), cmd(f64::NAN, f64::INFINITY)];
     for c in commands {
         for _ in 0..30 {
             let s = sim.step(c);
             let t = s.true_twist;
-            assert!(
-                (t.linear_mps - prev.linear_mps).abs() <= config.max_lin_acc_mps2 * 0.05 + 1e-12
-            );
-            assert!(
-                (t.angular_radps - prev.angular_radps).abs()
-                    <= config.max_ang_acc_radps2 * 0.05 + 1e-12
-            );
+            assert!((t.linear_mps - prev.linear_mps).abs() <= config.max_lin_acc_mps2 * 0.05 + 1e-12);
+            assert!((t.angular_radps - prev.angular_radps).abs() <= config.max_ang_acc_radps2 * 0.05 + 1e-12);
             assert!(t.linear_mps.abs() <= config.max_lin_mps + 1e-12);
             assert!(t.angular_radps.abs() <= config.max_ang_radps + 1e-12);
             prev = t;
         }
-        let target = if c.linear_mps.is_finite() {
-            c.linear_mps.clamp(-0.5, 0.5)
-        } else {
-            0.0
-        };
-        assert!(
-            (prev.linear_mps - target).abs() < 1e-12,
-            "{c:?} -> {prev:?}"
-        );
+        let target = if c.linear_mps.is_finite() { c.linear_mps.clamp(-0.5, 0.5) } else { 0.0 };
+        assert!((prev.linear_mps - target).abs() < 1e-12, "{c:?} -> {prev:?}");
     }
     // From rest, the first tick reaches exactly one acceleration step.
     let mut fresh = Sim::with_obstacles(&[], Pose2::IDENTITY, &config);
@@ -118,10 +91,7 @@ fn driving_into_a_wall_stops_at_the_wall_and_counts_one_collision() {
     let s = sim.state();
     let gap = 1.9 - s.ground_truth.x;
     assert!(max_x <= 1.9 - config.robot_radius_m + 1e-4, "{max_x}");
-    assert!(
-        gap >= config.robot_radius_m - 1e-4 && gap <= config.robot_radius_m + 0.01,
-        "{gap}"
-    );
+    assert!(gap >= config.robot_radius_m - 1e-4 && gap <= config.robot_radius_m + 0.01, "{gap}");
     assert_eq!((n_new, s.collisions_total), (1, 1));
     assert!(s.in_contact);
     // Pushing against the wall does not move the robot, and the encoders see it standing.
@@ -144,10 +114,7 @@ fn sliding_along_a_wall_counts_one_collision_and_never_enters_it() {
     let mut last = sim.state();
     for _ in 0..200 {
         last = sim.step(cmd(0.5, 0.0));
-        assert!(
-            last.ground_truth.x <= 1.9 - config.robot_radius_m + 1e-4,
-            "{last:?}"
-        );
+        assert!(last.ground_truth.x <= 1.9 - config.robot_radius_m + 1e-4, "{last:?}");
     }
     assert_eq!(last.collisions_total, 1);
     assert!(last.in_contact);
@@ -187,10 +154,7 @@ fn drive_rectangle(config: &SimConfig, n_ticks: usize) -> Vec<SimStep> {
 
 #[test]
 fn same_seed_gives_the_same_run_and_another_seed_other_odometry() {
-    let config = SimConfig {
-        seed: 11,
-        ..SimConfig::default()
-    };
+    let config = SimConfig { seed: 11, ..SimConfig::default() };
     let a = drive_rectangle(&config, 400);
     let b = drive_rectangle(&config, 400);
     assert_eq!(a, b);
@@ -207,21 +171,11 @@ fn odometry_drifts_visibly_over_a_two_minute_route() {
     let mut yaw_errors = Vec::new();
     let mut distance = 0.0;
     for seed in 0..n_runs {
-        let traj = drive_rectangle(
-            &SimConfig {
-                seed,
-                ..SimConfig::default()
-            },
-            2400,
-        );
+        let traj = drive_rectangle(&SimConfig { seed, ..SimConfig::default() }, 2400);
         let end = traj[traj.len() - 1];
-        distance = traj
-            .windows(2)
-            .map(|w| w[0].ground_truth.translation_distance(&w[1].ground_truth))
-            .sum();
+        distance = traj.windows(2).map(|w| w[0].ground_truth.translation_distance(&w[1].ground_truth)).sum();
         pos_errors.push(end.odometry.translation_distance(&end.ground_truth));
-        yaw_errors
-            .push(vantage_geometry::normalize_angle(end.odometry.yaw - end.ground_truth.yaw).abs());
+        yaw_errors.push(vantage_geometry::normalize_angle(end.odometry.yaw - end.ground_truth.yaw).abs());
     }
     pos_errors.sort_by(f64::total_cmp);
     yaw_errors.sort_by(f64::total_cmp);
@@ -236,4 +190,85 @@ fn odometry_drifts_visibly_over_a_two_minute_route() {
     assert!(distance > 40.0, "{distance}");
     assert!((0.3..=1.5).contains(&median_pos), "{median_pos}");
     assert!((0.5..=6.0).contains(&median_yaw_deg), "{median_yaw_deg}");
+}
+
+/// A 6 m x 4 m room with a table (and a cup on it) and a box on the floor.
+fn room() -> Environment {
+    use vantage_world::{Furniture, FurnitureKind, Object, Wall};
+    Environment {
+        name: "room".into(),
+        width_m: 6.0,
+        height_m: 4.0,
+        robot_start: Pose2::new(1.0, 1.0, 0.0),
+        walls: vec![Wall {
+            points: vec![[0.0, 0.0], [6.0, 0.0], [6.0, 4.0], [0.0, 4.0], [0.0, 0.0]],
+            thickness_m: 0.1,
+            height_m: 2.5,
+        }],
+        furniture: vec![Furniture {
+            kind: FurnitureKind::Table,
+            center: [3.0, 3.0],
+            size: [1.2, 0.8],
+            height_m: 0.75,
+            yaw_rad: 0.0,
+        }],
+        objects: vec![
+            Object {
+                class_id: 41,
+                center: [3.0, 3.0],
+                size: [0.1, 0.1, 0.1],
+                yaw_rad: 0.0,
+                on: Some(0),
+                base_z_m: 0.75,
+            },
+            Object { class_id: 56, center: [4.0, 1.0], size: [0.4, 0.4, 0.8], yaw_rad: 0.0, on: None, base_z_m: 0.0 },
+        ],
+        route: vec![],
+    }
+}
+
+#[test]
+fn a_floor_object_of_the_environment_is_an_obstacle() {
+    let env = room();
+    let config = noiseless();
+    let mut sim = Sim::new(&env, &config);
+    assert_eq!(sim.state().ground_truth, env.robot_start);
+    let end = run(&mut sim, cmd(0.5, 0.0), 200);
+    // The box at x = 4 (front face at 3.8) stops the robot well before the far wall.
+    assert!(end.ground_truth.x < 4.0 - 0.2 - 0.25 + 0.01, "{end:?}");
+    assert!(end.ground_truth.x > 3.0, "{end:?}");
+    assert_eq!(end.collisions_total, 1);
+}
+
+#[test]
+fn the_room_walls_keep_the_robot_inside() {
+    let mut sim = Sim::new(&room(), &noiseless());
+    let mut last = sim.state();
+    // Circling with a large radius presses the robot against the walls again and again.
+    for _ in 0..2000 {
+        last = sim.step(cmd(0.5, 0.15));
+        let p = last.ground_truth;
+        assert!(p.x >= 0.05 + 0.25 - 1e-4 && p.x <= 5.95 - 0.25 + 1e-4, "{p:?}");
+        assert!(p.y >= 0.05 + 0.25 - 1e-4 && p.y <= 3.95 - 0.25 + 1e-4, "{p:?}");
+    }
+    assert!(last.collisions_total >= 1);
+}
+
+#[test]
+fn wandering_through_builtin_environments_never_enters_an_obstacle() {
+    for name in Environment::builtin_names() {
+        let env = Environment::builtin(name).expect("built-in environment");
+        let config = SimConfig { seed: 1, ..SimConfig::default() };
+        let mut sim = Sim::new(&env, &config);
+        let mut last = sim.state();
+        // Long arcs that alternate direction sweep the robot into walls and furniture.
+        for k in 0..2400u64 {
+            let turn = if (k / 200) % 2 == 0 { 0.3 } else { -0.45 };
+            last = sim.step(cmd(0.5, turn));
+            let p = last.ground_truth;
+            let clearance = env.clearance([p.x, p.y]);
+            assert!(clearance >= config.robot_radius_m - 1e-3, "{name} tick {k}: {p:?} clearance {clearance}");
+        }
+        assert!(last.collisions_total >= 1, "{name}: {last:?}");
+    }
 }

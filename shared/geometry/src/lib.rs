@@ -15,28 +15,16 @@ pub struct Pose2 {
 }
 
 impl Pose2 {
-    pub const IDENTITY: Pose2 = Pose2 {
-        x: 0.0,
-        y: 0.0,
-        yaw: 0.0,
-    };
+    pub const IDENTITY: Pose2 = Pose2 { x: 0.0, y: 0.0, yaw: 0.0 };
 
     pub fn new(x: f64, y: f64, yaw: f64) -> Self {
-        Pose2 {
-            x,
-            y,
-            yaw: normalize_angle(yaw),
-        }
+        Pose2 { x, y, yaw: normalize_angle(yaw) }
     }
 
     /// `self ∘ other`: `other` expressed in `self`'s frame, mapped to the parent frame.
     pub fn compose(&self, other: &Pose2) -> Pose2 {
         let (s, c) = self.yaw.sin_cos();
-        Pose2::new(
-            self.x + c * other.x - s * other.y,
-            self.y + s * other.x + c * other.y,
-            self.yaw + other.yaw,
-        )
+        Pose2::new(self.x + c * other.x - s * other.y, self.y + s * other.x + c * other.y, self.yaw + other.yaw)
     }
 
     pub fn inverse(&self) -> Pose2 {
@@ -69,18 +57,11 @@ impl Pose2 {
 
     /// The glam pose used by rapier2d (single precision).
     pub fn to_glam(&self) -> glamx::Pose2 {
-        glamx::Pose2::new(
-            glamx::Vec2::new(self.x as f32, self.y as f32),
-            self.yaw as f32,
-        )
+        glamx::Pose2::new(glamx::Vec2::new(self.x as f32, self.y as f32), self.yaw as f32)
     }
 
     pub fn from_glam(pose: &glamx::Pose2) -> Pose2 {
-        Pose2::new(
-            f64::from(pose.translation.x),
-            f64::from(pose.translation.y),
-            f64::from(pose.rotation.angle()),
-        )
+        Pose2::new(f64::from(pose.translation.x), f64::from(pose.translation.y), f64::from(pose.rotation.angle()))
     }
 }
 
@@ -95,29 +76,17 @@ pub struct Pose3 {
 impl Pose3 {
     /// The pose of a sensor mounted at `height_m` above the floor on a robot at `base`, looking
     /// along the robot's heading and pitched down by `tilt_down_rad`.
-    pub fn sensor_on_robot(
-        base: &Pose2,
-        forward_m: f64,
-        height_m: f64,
-        tilt_down_rad: f64,
-    ) -> Pose3 {
+    pub fn sensor_on_robot(base: &Pose2, forward_m: f64, height_m: f64, tilt_down_rad: f64) -> Pose3 {
         let rot = nalgebra::UnitQuaternion::from_euler_angles(0.0, tilt_down_rad, base.yaw);
         let p = base.transform_point([forward_m, 0.0]);
         let q = rot.into_inner();
-        Pose3 {
-            translation: [p[0], p[1], height_m],
-            rotation_wxyz: [q.w, q.i, q.j, q.k],
-        }
+        Pose3 { translation: [p[0], p[1], height_m], rotation_wxyz: [q.w, q.i, q.j, q.k] }
     }
 
     pub fn to_nalgebra(&self) -> nalgebra::Isometry3<f64> {
         let [w, i, j, k] = self.rotation_wxyz;
         let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, i, j, k));
-        let t = nalgebra::Translation3::new(
-            self.translation[0],
-            self.translation[1],
-            self.translation[2],
-        );
+        let t = nalgebra::Translation3::new(self.translation[0], self.translation[1], self.translation[2]);
         nalgebra::Isometry3::from_parts(t, q)
     }
 
@@ -133,30 +102,18 @@ impl Pose3 {
     pub fn rotation_matrix(&self) -> [[f64; 3]; 3] {
         let m = self.to_nalgebra().rotation.to_rotation_matrix();
         let m = m.matrix();
-        [
-            [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-            [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-            [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-        ]
+        [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]]
     }
 
     /// Maps a point given in the sensor frame (x forward, y left, z up) to the map frame.
     pub fn transform_point(&self, p: [f64; 3]) -> [f64; 3] {
         let r = self.rotate_vector(p);
-        [
-            r[0] + self.translation[0],
-            r[1] + self.translation[1],
-            r[2] + self.translation[2],
-        ]
+        [r[0] + self.translation[0], r[1] + self.translation[1], r[2] + self.translation[2]]
     }
 
     pub fn to_glam(&self) -> glamx::Pose3 {
         let [w, i, j, k] = self.rotation_wxyz;
-        let t = glamx::Vec3::new(
-            self.translation[0] as f32,
-            self.translation[1] as f32,
-            self.translation[2] as f32,
-        );
+        let t = glamx::Vec3::new(self.translation[0] as f32, self.translation[1] as f32, self.translation[2] as f32);
         let r = glamx::Quat::from_xyzw(i as f32, j as f32, k as f32, w as f32).normalize();
         glamx::Pose3::from_parts(t, r)
     }
@@ -190,9 +147,7 @@ mod tests {
     use super::*;
 
     fn close(a: &Pose2, b: &Pose2) -> bool {
-        (a.x - b.x).abs() < 1e-9
-            && (a.y - b.y).abs() < 1e-9
-            && normalize_angle(a.yaw - b.yaw).abs() < 1e-9
+        (a.x - b.x).abs() < 1e-9 && (a.y - b.y).abs() < 1e-9 && normalize_angle(a.yaw - b.yaw).abs() < 1e-9
     }
 
     #[test]
@@ -233,10 +188,7 @@ mod tests {
             assert!((p[i] - (r[i] + cam.translation[i])).abs() < 1e-12);
         }
         let origin = cam.transform_point([0.0; 3]);
-        assert!(
-            (origin[2] - 1.2).abs() < 1e-12
-                && (origin[0] - (1.0 + 0.1 * 0.7f64.cos())).abs() < 1e-12
-        );
+        assert!((origin[2] - 1.2).abs() < 1e-12 && (origin[0] - (1.0 + 0.1 * 0.7f64.cos())).abs() < 1e-12);
     }
 
     #[test]

@@ -46,6 +46,11 @@ impl<T: ?Sized> Topic<T> {
         self
     }
 
+    const fn borrowed(mut self, n: usize) -> Self {
+        self.max_borrowed = n;
+        self
+    }
+
     const fn history(mut self, n: usize) -> Self {
         self.history = n;
         self
@@ -55,9 +60,9 @@ impl<T: ?Sized> Topic<T> {
 /// Lockstep and control.
 pub const CLOCK: Topic<ClockTick> = Topic::new("vantage/clock", 16, 32);
 pub const CONTROL: Topic<Control> = Topic::new("vantage/control", 8, 8).history(4);
-pub const ACK: Topic<StageAck> = Topic::new("vantage/ack", 256, 4).publishers(MAX_STAGES as usize);
+pub const ACK: Topic<StageAck> = Topic::new("vantage/ack", 128, 4).publishers(MAX_STAGES as usize).borrowed(8);
 /// Each stage's final report, bincode-encoded [`crate::StageReport`] in a byte slice.
-pub const STATS: Topic<[u8]> = Topic::new("vantage/stats", 64, 4).publishers(MAX_STAGES as usize);
+pub const STATS: Topic<[u8]> = Topic::new("vantage/stats", 64, 4).publishers(MAX_STAGES as usize).borrowed(8);
 
 /// Event service the simulator notifies after each tick.
 pub const CLOCK_EVENT: &str = "vantage/clock/wake";

@@ -49,14 +49,7 @@ fn type_names_are_stable_and_versioned() {
             <ClockTick as ZeroCopySend>::type_name(),
         ]
     };
-    assert_eq!(
-        names,
-        [
-            "vantage::msg::LaserScan/v1",
-            "vantage::msg::OccupancyGrid/v1",
-            "vantage::msg::ClockTick/v1"
-        ]
-    );
+    assert_eq!(names, ["vantage::msg::LaserScan/v1", "vantage::msg::OccupancyGrid/v1", "vantage::msg::ClockTick/v1"]);
 }
 
 #[test]
@@ -78,22 +71,9 @@ fn stage_report_round_trips_through_bincode() {
         stage_id: 2,
         pid: 42,
         ticks: 10,
-        tick_compute: LatencySummary {
-            count: 10,
-            p50_ns: 5,
-            p99_ns: 9,
-            max_ns: 10,
-        },
-        inputs: vec![InputReport {
-            service: "a".into(),
-            received: 3,
-            ..Default::default()
-        }],
-        outputs: vec![OutputReport {
-            service: "b".into(),
-            published: 4,
-            ..Default::default()
-        }],
+        tick_compute: LatencySummary { count: 10, p50_ns: 5, p99_ns: 9, max_ns: 10 },
+        inputs: vec![InputReport { service: "a".into(), received: 3, ..Default::default() }],
+        outputs: vec![OutputReport { service: "b".into(), published: 4, ..Default::default() }],
         extra: vec![("raycast_ns".into(), 1.5)],
     };
     assert_eq!(StageReport::decode(&report.encode()), Ok(report));

@@ -34,9 +34,7 @@ pub struct StageArgs {
 impl StageArgs {
     /// A seed for one random stream of this stage, distinct per stage and per stream.
     pub fn stream_seed(&self, stream: u64) -> u64 {
-        let mut z = self.seed
-            ^ (u64::from(self.stage_id) << 32)
-            ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.seed ^ (u64::from(self.stage_id) << 32) ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
         // SplitMix64 finaliser: nearby inputs give unrelated seeds.
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -54,8 +52,6 @@ impl StageArgs {
 
 /// Reads a TOML configuration file; unknown keys are errors when `T` denies them.
 pub fn load_config<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read config {}", path.display()))?;
-    toml::from_str(&text)
-        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
+    toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))
 }

@@ -9,10 +9,7 @@ use iceoryx2::prelude::*;
 use std::collections::BTreeMap;
 use std::time::Duration;
 use vantage_msg::services::{ACK, CONTROL, STATS};
-use vantage_msg::{
-    Control, Header, LAUNCHER_STAGE_ID, StageAck, StageReport, ack_kind, clock_mode,
-    control_command,
-};
+use vantage_msg::{Control, Header, LAUNCHER_STAGE_ID, StageAck, StageReport, ack_kind, clock_mode, control_command};
 
 /// What the launcher heard from one stage.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -41,47 +38,22 @@ pub struct RunControl {
 impl RunControl {
     pub fn new(run_prefix: &str) -> Result<RunControl, StageError> {
         let config = iox_config(run_prefix).map_err(|e| StageError::Transport(e.to_string()))?;
-        let name: NodeName = "launcher"
-            .try_into()
-            .map_err(|e| StageError::Transport(format!("{e:?}")))?;
+        let name: NodeName = "launcher".try_into().map_err(|e| StageError::Transport(format!("{e:?}")))?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
             .create::<Svc>()
             .map_err(|e| StageError::Transport(format!("cannot create iceoryx2 node: {e:?}")))?;
-        let err = |what: &'static str| {
-            move |e: &dyn std::fmt::Debug| StageError::Transport(format!("{what}: {e:?}"))
-        };
-        let control = open_service(&node, &CONTROL)?
-            .publisher_builder()
-            .create()
-            .map_err(|e| err(CONTROL.name)(&e))?;
-        let acks = open_service(&node, &ACK)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| err(ACK.name)(&e))?;
-        let stats = open_byte_service(&node, &STATS)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| err(STATS.name)(&e))?;
-        Ok(RunControl {
-            node,
-            control,
-            acks,
-            stats,
-            sequence: 0,
-            seen: BTreeMap::new(),
-            bad_reports: Vec::new(),
-        })
+        let err = |what: &'static str| move |e: &dyn std::fmt::Debug| StageError::Transport(format!("{what}: {e:?}"));
+        let control = open_service(&node, &CONTROL)?.publisher_builder().create().map_err(|e| err(CONTROL.name)(&e))?;
+        let acks = open_service(&node, &ACK)?.subscriber_builder().create().map_err(|e| err(ACK.name)(&e))?;
+        let stats = open_byte_service(&node, &STATS)?.subscriber_builder().create().map_err(|e| err(STATS.name)(&e))?;
+        Ok(RunControl { node, control, acks, stats, sequence: 0, seen: BTreeMap::new(), bad_reports: Vec::new() })
     }
 
     /// Reads every pending acknowledgement and report.
     pub fn poll(&mut self) -> Result<(), StageError> {
-        while let Some(sample) = self
-            .acks
-            .receive()
-            .map_err(|e| StageError::Transport(format!("{e:?}")))?
-        {
+        while let Some(sample) = self.acks.receive().map_err(|e| StageError::Transport(format!("{e:?}")))? {
             let ack = *sample.payload();
             let seen = self.seen.entry(ack.header.stage_id).or_default();
             seen.pid = ack.pid;
@@ -92,11 +64,7 @@ impl RunControl {
                 _ => {}
             }
         }
-        while let Some(sample) = self
-            .stats
-            .receive()
-            .map_err(|e| StageError::Transport(format!("{e:?}")))?
-        {
+        while let Some(sample) = self.stats.receive().map_err(|e| StageError::Transport(format!("{e:?}")))? {
             match StageReport::decode(sample.payload()) {
                 Ok(report) => {
                     let id = report.stage_id;
@@ -110,18 +78,10 @@ impl RunControl {
 
     /// True when every stage id in `ids` said it is ready.
     pub fn all_ready(&self, ids: &[u32]) -> bool {
-        ids.iter()
-            .all(|id| self.seen.get(id).is_some_and(|s| s.ready))
+        ids.iter().all(|id| self.seen.get(id).is_some_and(|s| s.ready))
     }
 
-    fn send(
-        &mut self,
-        command: u32,
-        reason: u32,
-        mask: u64,
-        lockstep: bool,
-        rtf: f64,
-    ) -> Result<(), StageError> {
+    fn send(&mut self, command: u32, reason: u32, mask: u64, lockstep: bool, rtf: f64) -> Result<(), StageError> {
         let now = monotonic_ns();
         let c = Control {
             header: Header {
@@ -137,32 +97,18 @@ impl RunControl {
             command,
             reason,
             participants_mask: mask,
-            mode: if lockstep {
-                clock_mode::LOCKSTEP
-            } else {
-                clock_mode::REALTIME
-            },
+            mode: if lockstep { clock_mode::LOCKSTEP } else { clock_mode::REALTIME },
             reserved: [0; 7],
             real_time_factor: rtf,
         };
-        self.control
-            .send_copy(c)
-            .map_err(|e| StageError::Transport(format!("{}: {e:?}", CONTROL.name)))?;
+        self.control.send_copy(c).map_err(|e| StageError::Transport(format!("{}: {e:?}", CONTROL.name)))?;
         self.sequence += 1;
         Ok(())
     }
 
     /// Starts the clock; in lockstep it waits for the stages in `participants` every tick.
-    pub fn start(
-        &mut self,
-        participants: &[u32],
-        lockstep: bool,
-        real_time_factor: f64,
-    ) -> Result<(), StageError> {
-        let mask = participants
-            .iter()
-            .filter(|id| **id < 64)
-            .fold(0u64, |m, id| m | (1u64 << id));
+    pub fn start(&mut self, participants: &[u32], lockstep: bool, real_time_factor: f64) -> Result<(), StageError> {
+        let mask = participants.iter().filter(|id| **id < 64).fold(0u64, |m, id| m | (1u64 << id));
         self.send(control_command::START, 0, mask, lockstep, real_time_factor)
     }
 
@@ -173,8 +119,6 @@ impl RunControl {
 
     /// Sleeps a little, returning early on a termination request.
     pub fn pause(&self, duration: Duration) -> Result<(), StageError> {
-        self.node
-            .wait(duration)
-            .map_err(|_| StageError::Interrupted)
+        self.node.wait(duration).map_err(|_| StageError::Interrupted)
     }
 }

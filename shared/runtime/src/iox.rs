@@ -7,8 +7,8 @@ use std::path::{Path as StdPath, PathBuf};
 /// (and parallel tests) never see each other's services.
 pub fn iox_config(prefix: &str) -> anyhow::Result<Config> {
     let mut config = Config::default();
-    config.global.prefix = FileName::new(prefix.as_bytes())
-        .map_err(|e| anyhow::anyhow!("invalid iceoryx2 prefix {prefix:?}: {e:?}"))?;
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|e| anyhow::anyhow!("invalid iceoryx2 prefix {prefix:?}: {e:?}"))?;
     Ok(config)
 }
 
@@ -42,20 +42,23 @@ fn collect_prefixed(dir: &StdPath, prefix: &str, found: &mut Vec<PathBuf>) {
 pub fn cleanup_run(prefix: &str) -> usize {
     run_files(prefix)
         .into_iter()
-        .filter(|p| {
-            if p.is_dir() {
-                std::fs::remove_dir_all(p).is_ok()
-            } else {
-                std::fs::remove_file(p).is_ok()
-            }
-        })
+        .filter(|p| if p.is_dir() { std::fs::remove_dir_all(p).is_ok() } else { std::fs::remove_file(p).is_ok() })
         .count()
 }
 
 /// The machine's monotonic clock in nanoseconds, comparable between processes.
 pub fn monotonic_ns() -> u64 {
     use iceoryx2_bb_posix::clock::{ClockType, Time};
-    Time::now_with_clock(ClockType::Monotonic)
-        .map(|t| t.as_duration().as_nanos() as u64)
-        .unwrap_or(0)
+    Time::now_with_clock(ClockType::Monotonic).map(|t| t.as_duration().as_nanos() as u64).unwrap_or(0)
+}
+
+/// Creates an iceoryx2 node of the run with this prefix.
+pub fn node(prefix: &str, name: &str) -> anyhow::Result<Node<ipc::Service>> {
+    let config = iox_config(prefix)?;
+    let node_name: NodeName = name.try_into().map_err(|e| anyhow::anyhow!("invalid node name {name:?}: {e:?}"))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&config)
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("cannot create iceoryx2 node: {e:?}"))
 }

@@ -30,5 +30,12 @@ pub use config::{StageArgs, load_config};
 pub use control::{RunControl, StageSeen};
 pub use iox::{cleanup_run, iox_config, monotonic_ns, run_files};
 pub use ports::{Input, Output};
+
+/// Direct access to iceoryx2 services for tools that do not follow the clock (the latency
+/// harness in `perf/`). Stages use [`Stage`] instead.
+pub mod raw {
+    pub use crate::iox::node;
+    pub use crate::ports::{Svc, loan_default, open_service};
+}
 pub use stage::{ClockStart, Stage, StageError, Tick};
 pub use stats::Histogram;

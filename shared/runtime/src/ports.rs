@@ -15,7 +15,7 @@ use std::fmt::Debug;
 use std::rc::Rc;
 use vantage_msg::{Header, InputReport, Message, OutputReport, SIM_STAGE_ID, Topic};
 
-pub(crate) type Svc = ipc::Service;
+pub type Svc = ipc::Service;
 
 /// Statistics of one port, shared with the stage that reports them.
 #[derive(Debug, Default)]
@@ -40,11 +40,7 @@ impl PortStats {
     }
 
     pub fn output_report(&self) -> OutputReport {
-        OutputReport {
-            service: self.service.clone(),
-            published: self.count,
-            compute_time: self.first.summary(),
-        }
+        OutputReport { service: self.service.clone(), published: self.count, compute_time: self.first.summary() }
     }
 }
 
@@ -53,17 +49,11 @@ pub(crate) type SharedStats = Rc<RefCell<PortStats>>;
 type PubSubBuilder<T> = iceoryx2::service::builder::publish_subscribe::Builder<T, (), Svc>;
 
 fn service_name<T: ?Sized>(topic: &Topic<T>) -> Result<ServiceName, StageError> {
-    topic
-        .name
-        .try_into()
-        .map_err(|e| StageError::Transport(format!("invalid service name {}: {e:?}", topic.name)))
+    topic.name.try_into().map_err(|e| StageError::Transport(format!("invalid service name {}: {e:?}", topic.name)))
 }
 
 /// Applies the topic's settings to a service builder.
-fn configure<T: Debug + IceoryxSend + ?Sized>(
-    builder: PubSubBuilder<T>,
-    topic: &Topic<T>,
-) -> PubSubBuilder<T> {
+fn configure<T: Debug + IceoryxSend + ?Sized>(builder: PubSubBuilder<T>, topic: &Topic<T>) -> PubSubBuilder<T> {
     builder
         .subscriber_max_buffer_size(topic.subscriber_buffer)
         .subscriber_max_borrowed_samples(topic.max_borrowed)
@@ -74,35 +64,23 @@ fn configure<T: Debug + IceoryxSend + ?Sized>(
 }
 
 /// Opens (or creates) a publish-subscribe service with the topic's settings.
-pub(crate) fn open_service<T: Debug + ZeroCopySend + 'static>(
+pub fn open_service<T: Debug + ZeroCopySend + 'static>(
     node: &Node<Svc>,
     topic: &Topic<T>,
-) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, StageError>
-{
-    configure(
-        node.service_builder(&service_name(topic)?)
-            .publish_subscribe::<T>(),
-        topic,
-    )
-    .open_or_create()
-    .map_err(|e| StageError::Transport(format!("cannot open service {}: {e:?}", topic.name)))
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, StageError> {
+    configure(node.service_builder(&service_name(topic)?).publish_subscribe::<T>(), topic)
+        .open_or_create()
+        .map_err(|e| StageError::Transport(format!("cannot open service {}: {e:?}", topic.name)))
 }
 
 /// Opens (or creates) a publish-subscribe service of byte slices with the topic's settings.
 pub(crate) fn open_byte_service(
     node: &Node<Svc>,
     topic: &Topic<[u8]>,
-) -> Result<
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, [u8], ()>,
-    StageError,
-> {
-    configure(
-        node.service_builder(&service_name(topic)?)
-            .publish_subscribe::<[u8]>(),
-        topic,
-    )
-    .open_or_create()
-    .map_err(|e| StageError::Transport(format!("cannot open service {}: {e:?}", topic.name)))
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, [u8], ()>, StageError> {
+    configure(node.service_builder(&service_name(topic)?).publish_subscribe::<[u8]>(), topic)
+        .open_or_create()
+        .map_err(|e| StageError::Transport(format!("cannot open service {}: {e:?}", topic.name)))
 }
 
 /// A subscription to one service.
@@ -119,17 +97,8 @@ pub struct Input<T: Debug + ZeroCopySend + 'static> {
 }
 
 impl<T: Debug + ZeroCopySend + Message + 'static> Input<T> {
-    pub(crate) fn new(
-        name: &'static str,
-        subscriber: Subscriber<Svc, T, ()>,
-        stats: SharedStats,
-    ) -> Self {
-        Input {
-            name,
-            subscriber,
-            deferred: VecDeque::new(),
-            stats,
-        }
+    pub(crate) fn new(name: &'static str, subscriber: Subscriber<Svc, T, ()>, stats: SharedStats) -> Self {
+        Input { name, subscriber, deferred: VecDeque::new(), stats }
     }
 
     /// The messages ready at `tick`, oldest first.
@@ -145,9 +114,10 @@ impl<T: Debug + ZeroCopySend + Message + 'static> Input<T> {
         }
         self.deferred = still_deferred;
         loop {
-            let received = self.subscriber.receive().map_err(|e| {
-                StageError::Transport(format!("receive on {} failed: {e:?}", self.name))
-            })?;
+            let received = self
+                .subscriber
+                .receive()
+                .map_err(|e| StageError::Transport(format!("receive on {} failed: {e:?}", self.name)))?;
             let Some(sample) = received else { break };
             let now = monotonic_ns();
             {
@@ -173,9 +143,7 @@ impl<T: Debug + ZeroCopySend + Message + 'static> Input<T> {
 }
 
 fn is_ready(header: &Header, tick: &Tick) -> bool {
-    !tick.lockstep
-        || header.tick < tick.tick
-        || (header.tick == tick.tick && header.stage_id == SIM_STAGE_ID)
+    !tick.lockstep || header.tick < tick.tick || (header.tick == tick.tick && header.stage_id == SIM_STAGE_ID)
 }
 
 /// A publisher on one service, which stamps the header of every message it sends.
@@ -189,27 +157,23 @@ pub struct Output<T: Debug + ZeroCopySend + 'static> {
 }
 
 impl<T: Debug + ZeroCopySend + PlacementDefault + Message + 'static> Output<T> {
-    pub(crate) fn new(
-        name: &'static str,
-        publisher: Publisher<Svc, T, ()>,
-        stage_id: u32,
-        stats: SharedStats,
-    ) -> Self {
-        Output {
-            name,
-            publisher,
-            stage_id,
-            sequence: 0,
-            stats,
-        }
+    pub(crate) fn new(name: &'static str, publisher: Publisher<Svc, T, ()>, stage_id: u32, stats: SharedStats) -> Self {
+        Output { name, publisher, stage_id, sequence: 0, stats }
     }
 
     /// Builds a message in shared memory with `fill` and sends it. `source_ns` is the monotonic
     /// time at which the oldest input of this message was published (use [`Tick::woke_ns`] for
     /// data that originates here).
-    pub fn publish(
+    pub fn publish(&mut self, tick: &Tick, source_ns: u64, fill: impl FnOnce(&mut T)) -> Result<(), StageError> {
+        self.publish_stamped(tick, tick.sim_time_ns, source_ns, fill)
+    }
+
+    /// Like [`Output::publish`], for data whose simulated time `stamp_ns` is not the tick's (a
+    /// pose estimate computed from an earlier scan carries the scan's stamp).
+    pub fn publish_stamped(
         &mut self,
         tick: &Tick,
+        stamp_ns: u64,
         source_ns: u64,
         fill: impl FnOnce(&mut T),
     ) -> Result<(), StageError> {
@@ -221,22 +185,18 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + Message + 'static> Output<T> {
         *sample.payload_mut().header_mut() = Header {
             tick: tick.tick,
             sequence: self.sequence,
-            stamp_ns: tick.sim_time_ns,
+            stamp_ns,
             source_ns,
             compute_start_ns,
             publish_ns,
             stage_id: self.stage_id,
             reserved: 0,
         };
-        sample
-            .send()
-            .map_err(|e| StageError::Transport(format!("send on {} failed: {e:?}", self.name)))?;
+        sample.send().map_err(|e| StageError::Transport(format!("send on {} failed: {e:?}", self.name)))?;
         self.sequence += 1;
         let mut stats = self.stats.borrow_mut();
         stats.count += 1;
-        stats
-            .first
-            .record_ns(publish_ns.saturating_sub(compute_start_ns));
+        stats.first.record_ns(publish_ns.saturating_sub(compute_start_ns));
         Ok(())
     }
 }
@@ -244,7 +204,7 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + Message + 'static> Output<T> {
 /// Loans a sample and initialises its payload in place with `PlacementDefault`, so that large
 /// messages are never built on the stack.
 #[allow(unsafe_code)]
-pub(crate) fn loan_default<T: Debug + ZeroCopySend + PlacementDefault + 'static>(
+pub fn loan_default<T: Debug + ZeroCopySend + PlacementDefault + 'static>(
     publisher: &Publisher<Svc, T, ()>,
 ) -> Result<SampleMut<Svc, T, ()>, String> {
     let mut sample = publisher.loan_uninit().map_err(|e| format!("{e:?}"))?;

@@ -2,9 +2,7 @@
 
 use crate::config::StageArgs;
 use crate::iox::{iox_config, monotonic_ns};
-use crate::ports::{
-    Input, Output, PortStats, SharedStats, Svc, loan_default, open_byte_service, open_service,
-};
+use crate::ports::{Input, Output, PortStats, SharedStats, Svc, loan_default, open_byte_service, open_service};
 use crate::stats::Histogram;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -17,8 +15,7 @@ use std::rc::Rc;
 use std::time::{Duration, Instant};
 use vantage_msg::services::{ACK, ACK_EVENT, CLOCK, CLOCK_EVENT, CONTROL, STATS};
 use vantage_msg::{
-    ClockTick, Control, Header, Message, StageAck, StageReport, Topic, ack_kind, clock_mode,
-    control_command, fixed_str,
+    ClockTick, Control, Header, Message, StageAck, StageReport, Topic, ack_kind, clock_mode, control_command, fixed_str,
 };
 
 /// The largest encoded stage report.
@@ -89,10 +86,7 @@ struct ClockOwner {
 
 #[derive(Debug)]
 enum Role {
-    Follower {
-        clock: Subscriber<Svc, ClockTick, ()>,
-        listener: Listener<Svc>,
-    },
+    Follower { clock: Subscriber<Svc, ClockTick, ()>, listener: Listener<Svc> },
     Owner(Box<ClockOwner>),
 }
 
@@ -136,35 +130,32 @@ fn open_event(
 impl Stage {
     /// Joins the run as a stage that follows the clock.
     pub fn new(args: &StageArgs) -> Result<Stage, StageError> {
-        Self::create(args, false)
+        Self::create(args, false, SignalHandlingMode::HandleTerminationRequests)
     }
 
     /// Joins the run as the clock's owner (the simulator).
     pub fn new_clock_owner(args: &StageArgs) -> Result<Stage, StageError> {
-        Self::create(args, true)
+        Self::create(args, true, SignalHandlingMode::HandleTerminationRequests)
     }
 
-    fn create(args: &StageArgs, owner: bool) -> Result<Stage, StageError> {
-        let config =
-            iox_config(&args.run_prefix).map_err(|e| StageError::Transport(e.to_string()))?;
-        let node_name: NodeName = args
-            .stage_name
-            .as_str()
-            .try_into()
-            .map_err(|e| transport("node name")(&e))?;
+    /// Joins the run as a follower inside a process that handles termination itself (the
+    /// launcher's recorder): a Ctrl-C does not end this stage's loop.
+    pub fn new_embedded(args: &StageArgs) -> Result<Stage, StageError> {
+        Self::create(args, false, SignalHandlingMode::Disabled)
+    }
+
+    fn create(args: &StageArgs, owner: bool, signals: SignalHandlingMode) -> Result<Stage, StageError> {
+        let config = iox_config(&args.run_prefix).map_err(|e| StageError::Transport(e.to_string()))?;
+        let node_name: NodeName = args.stage_name.as_str().try_into().map_err(|e| transport("node name")(&e))?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&config)
+            .signal_handling_mode(signals)
             .create::<Svc>()
             .map_err(|e| transport("cannot create iceoryx2 node")(&e))?;
-        let ack = open_service(&node, &ACK)?
-            .publisher_builder()
-            .create()
-            .map_err(|e| transport(ACK.name)(&e))?;
-        let ack_notifier = open_event(&node, ACK_EVENT)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| transport(ACK_EVENT)(&e))?;
+        let ack = open_service(&node, &ACK)?.publisher_builder().create().map_err(|e| transport(ACK.name)(&e))?;
+        let ack_notifier =
+            open_event(&node, ACK_EVENT)?.notifier_builder().create().map_err(|e| transport(ACK_EVENT)(&e))?;
         let stats = open_byte_service(&node, &STATS)?
             .publisher_builder()
             // A fixed maximum: iceoryx2 0.10's growing slice allocation lost samples here.
@@ -172,22 +163,13 @@ impl Stage {
             .create()
             .map_err(|e| transport(STATS.name)(&e))?;
         let role = if owner {
-            let clock = open_service(&node, &CLOCK)?
-                .publisher_builder()
-                .create()
-                .map_err(|e| transport(CLOCK.name)(&e))?;
-            let notifier = open_event(&node, CLOCK_EVENT)?
-                .notifier_builder()
-                .create()
-                .map_err(|e| transport(CLOCK_EVENT)(&e))?;
-            let acks = open_service(&node, &ACK)?
-                .subscriber_builder()
-                .create()
-                .map_err(|e| transport(ACK.name)(&e))?;
-            let ack_listener = open_event(&node, ACK_EVENT)?
-                .listener_builder()
-                .create()
-                .map_err(|e| transport(ACK_EVENT)(&e))?;
+            let clock =
+                open_service(&node, &CLOCK)?.publisher_builder().create().map_err(|e| transport(CLOCK.name)(&e))?;
+            let notifier =
+                open_event(&node, CLOCK_EVENT)?.notifier_builder().create().map_err(|e| transport(CLOCK_EVENT)(&e))?;
+            let acks = open_service(&node, &ACK)?.subscriber_builder().create().map_err(|e| transport(ACK.name)(&e))?;
+            let ack_listener =
+                open_event(&node, ACK_EVENT)?.listener_builder().create().map_err(|e| transport(ACK_EVENT)(&e))?;
             let control = open_service(&node, &CONTROL)?
                 .subscriber_builder()
                 .create()
@@ -204,14 +186,10 @@ impl Stage {
                 wall_start: None,
             }))
         } else {
-            let clock = open_service(&node, &CLOCK)?
-                .subscriber_builder()
-                .create()
-                .map_err(|e| transport(CLOCK.name)(&e))?;
-            let listener = open_event(&node, CLOCK_EVENT)?
-                .listener_builder()
-                .create()
-                .map_err(|e| transport(CLOCK_EVENT)(&e))?;
+            let clock =
+                open_service(&node, &CLOCK)?.subscriber_builder().create().map_err(|e| transport(CLOCK.name)(&e))?;
+            let listener =
+                open_event(&node, CLOCK_EVENT)?.listener_builder().create().map_err(|e| transport(CLOCK_EVENT)(&e))?;
             Role::Follower { clock, listener }
         };
         Ok(Stage {
@@ -241,11 +219,7 @@ impl Stage {
     }
 
     fn port_stats(&mut self, service: &str, is_input: bool) -> SharedStats {
-        let stats = Rc::new(RefCell::new(PortStats {
-            service: service.to_string(),
-            is_input,
-            ..Default::default()
-        }));
+        let stats = Rc::new(RefCell::new(PortStats { service: service.to_string(), is_input, ..Default::default() }));
         self.ports.push(stats.clone());
         stats
     }
@@ -255,10 +229,8 @@ impl Stage {
         &mut self,
         topic: &Topic<T>,
     ) -> Result<Input<T>, StageError> {
-        let subscriber = open_service(&self.node, topic)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| transport(topic.name)(&e))?;
+        let subscriber =
+            open_service(&self.node, topic)?.subscriber_builder().create().map_err(|e| transport(topic.name)(&e))?;
         let stats = self.port_stats(topic.name, true);
         Ok(Input::new(topic.name, subscriber, stats))
     }
@@ -268,10 +240,8 @@ impl Stage {
         &mut self,
         topic: &Topic<T>,
     ) -> Result<Output<T>, StageError> {
-        let publisher = open_service(&self.node, topic)?
-            .publisher_builder()
-            .create()
-            .map_err(|e| transport(topic.name)(&e))?;
+        let publisher =
+            open_service(&self.node, topic)?.publisher_builder().create().map_err(|e| transport(topic.name)(&e))?;
         let stats = self.port_stats(topic.name, false);
         Ok(Output::new(topic.name, publisher, self.stage_id, stats))
     }
@@ -285,9 +255,7 @@ impl Stage {
     }
 
     fn check_termination(&self) -> Result<(), StageError> {
-        self.node
-            .wait(Duration::ZERO)
-            .map_err(|_| StageError::Interrupted)
+        self.node.wait(Duration::ZERO).map_err(|_| StageError::Interrupted)
     }
 
     fn send_ack(&mut self, kind: u32, tick: u64, compute_ns: u64) -> Result<(), StageError> {
@@ -308,13 +276,9 @@ impl Stage {
             compute_ns,
             stage_name: fixed_str(&self.stage_name),
         };
-        self.ack
-            .send_copy(ack)
-            .map_err(|e| transport(ACK.name)(&e))?;
+        self.ack.send_copy(ack).map_err(|e| transport(ACK.name)(&e))?;
         self.ack_sequence += 1;
-        self.ack_notifier
-            .notify()
-            .map_err(|e| transport(ACK_EVENT)(&e))?;
+        self.ack_notifier.notify().map_err(|e| transport(ACK_EVENT)(&e))?;
         Ok(())
     }
 
@@ -326,19 +290,23 @@ impl Stage {
     /// Waits for the next tick (follower). In real time, ticks that arrived while the stage was
     /// busy are skipped and the newest is returned.
     pub fn next_tick(&mut self) -> Result<Tick, StageError> {
+        self.next_tick_while(&|| true)?.ok_or(StageError::Interrupted)
+    }
+
+    /// Like [`Stage::next_tick`], but gives up with `None` as soon as `keep_waiting` says so
+    /// (checked about every 100 ms).
+    pub fn next_tick_while(&mut self, keep_waiting: &dyn Fn() -> bool) -> Result<Option<Tick>, StageError> {
         let deadline = Instant::now() + self.timeout;
         loop {
             let Role::Follower { clock, listener } = &self.role else {
-                return Err(StageError::Transport(
-                    "next_tick is for stages that follow the clock".into(),
-                ));
+                return Err(StageError::Transport("next_tick is for stages that follow the clock".into()));
             };
             let mut newest: Option<(ClockTick, u64)> = None;
             while let Some(sample) = clock.receive().map_err(|e| transport(CLOCK.name)(&e))? {
                 newest = Some((*sample.payload(), monotonic_ns()));
             }
             if let Some((t, woke_ns)) = newest {
-                return Ok(Tick {
+                return Ok(Some(Tick {
                     tick: t.header.tick,
                     sim_time_ns: t.sim_time_ns,
                     period_ns: t.tick_period_ns,
@@ -346,12 +314,13 @@ impl Stage {
                     lockstep: t.mode == clock_mode::LOCKSTEP,
                     woke_ns,
                     clock_publish_ns: t.header.publish_ns,
-                });
+                }));
             }
-            listener
-                .timed_wait(|_| {}, Duration::from_millis(100))
-                .map_err(|e| transport(CLOCK_EVENT)(&e))?;
+            listener.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| transport(CLOCK_EVENT)(&e))?;
             self.check_termination()?;
+            if !keep_waiting() {
+                return Ok(None);
+            }
             if Instant::now() > deadline {
                 return Err(StageError::Timeout(format!(
                     "no clock tick for {:.0} s: is the simulator running with the same run prefix?",
@@ -391,10 +360,7 @@ impl Stage {
     /// Publishes the final report and says goodbye. Call after the shutdown tick.
     pub fn finish(mut self, last_tick: u64) -> Result<(), StageError> {
         let bytes = self.report().encode();
-        let sample = self
-            .stats
-            .loan_slice_uninit(bytes.len())
-            .map_err(|e| transport(STATS.name)(&e))?;
+        let sample = self.stats.loan_slice_uninit(bytes.len()).map_err(|e| transport(STATS.name)(&e))?;
         let sample = sample.write_from_slice(&bytes);
         sample.send().map_err(|e| transport(STATS.name)(&e))?;
         self.send_ack(ack_kind::EXITING, last_tick, 0)
@@ -405,36 +371,24 @@ impl Stage {
     fn owner(&mut self) -> Result<&mut ClockOwner, StageError> {
         match &mut self.role {
             Role::Owner(owner) => Ok(owner),
-            Role::Follower { .. } => Err(StageError::Transport(
-                "only the clock owner runs the clock".into(),
-            )),
+            Role::Follower { .. } => Err(StageError::Transport("only the clock owner runs the clock".into())),
         }
     }
 
     /// Reads the launcher's commands; remembers the first start and the first stop.
     fn poll_control(&mut self) -> Result<(), StageError> {
         let owner = self.owner()?;
-        while let Some(sample) = owner
-            .control
-            .receive()
-            .map_err(|e| transport(CONTROL.name)(&e))?
-        {
+        while let Some(sample) = owner.control.receive().map_err(|e| transport(CONTROL.name)(&e))? {
             let c = *sample.payload();
             match c.command {
                 control_command::START if owner.start.is_none() => {
                     owner.start = Some(ClockStart {
                         participants_mask: c.participants_mask,
                         lockstep: c.mode == clock_mode::LOCKSTEP,
-                        real_time_factor: if c.real_time_factor > 0.0 {
-                            c.real_time_factor
-                        } else {
-                            1.0
-                        },
+                        real_time_factor: if c.real_time_factor > 0.0 { c.real_time_factor } else { 1.0 },
                     });
                 }
-                control_command::STOP if owner.stop_reason.is_none() => {
-                    owner.stop_reason = Some(c.reason)
-                }
+                control_command::STOP if owner.stop_reason.is_none() => owner.stop_reason = Some(c.reason),
                 _ => {}
             }
         }
@@ -450,13 +404,9 @@ impl Stage {
                 self.owner()?.wall_start = Some(Instant::now());
                 return Ok(start);
             }
-            self.node
-                .wait(Duration::from_millis(2))
-                .map_err(|_| StageError::Interrupted)?;
+            self.node.wait(Duration::from_millis(2)).map_err(|_| StageError::Interrupted)?;
             if Instant::now() > deadline {
-                return Err(StageError::Timeout(
-                    "no start command from the launcher".into(),
-                ));
+                return Err(StageError::Timeout("no start command from the launcher".into()));
             }
         }
     }
@@ -489,8 +439,8 @@ impl Stage {
     pub fn publish_tick(&mut self, tick: &Tick) -> Result<(), StageError> {
         let stage_id = self.stage_id;
         let owner = self.owner()?;
-        let mut sample = loan_default(&owner.clock)
-            .map_err(|e| StageError::Transport(format!("{}: {e}", CLOCK.name)))?;
+        let mut sample =
+            loan_default(&owner.clock).map_err(|e| StageError::Transport(format!("{}: {e}", CLOCK.name)))?;
         let now = monotonic_ns();
         *sample.payload_mut() = ClockTick {
             header: Header {
@@ -505,20 +455,13 @@ impl Stage {
             },
             sim_time_ns: tick.sim_time_ns,
             tick_period_ns: tick.period_ns,
-            mode: if tick.lockstep {
-                clock_mode::LOCKSTEP
-            } else {
-                clock_mode::REALTIME
-            },
+            mode: if tick.lockstep { clock_mode::LOCKSTEP } else { clock_mode::REALTIME },
             shutdown: u8::from(tick.shutdown),
             reserved: [0; 6],
         };
         sample.send().map_err(|e| transport(CLOCK.name)(&e))?;
         owner.sequence += 1;
-        owner
-            .notifier
-            .notify()
-            .map_err(|e| transport(CLOCK_EVENT)(&e))?;
+        owner.notifier.notify().map_err(|e| transport(CLOCK_EVENT)(&e))?;
         Ok(())
     }
 
@@ -526,23 +469,17 @@ impl Stage {
     /// acknowledged `tick`, in real time until its wall-clock deadline. A stop command ends the
     /// wait early only in real time; in lockstep the acknowledgements still complete the tick.
     pub fn wait_for_acks(&mut self, tick: &Tick) -> Result<(), StageError> {
-        let start = self
-            .owner()?
-            .start
-            .ok_or_else(|| StageError::Transport("the clock was not started".into()))?;
+        let start = self.owner()?.start.ok_or_else(|| StageError::Transport("the clock was not started".into()))?;
         if !start.lockstep {
             let wall_start = self.owner()?.wall_start.unwrap_or_else(Instant::now);
-            let due = Duration::from_secs_f64(
-                (tick.sim_time_ns + tick.period_ns) as f64 * 1e-9 / start.real_time_factor,
-            );
+            let due =
+                Duration::from_secs_f64((tick.sim_time_ns + tick.period_ns) as f64 * 1e-9 / start.real_time_factor);
             loop {
                 let elapsed = wall_start.elapsed();
                 if elapsed >= due {
                     return Ok(());
                 }
-                self.node
-                    .wait((due - elapsed).min(Duration::from_millis(5)))
-                    .map_err(|_| StageError::Interrupted)?;
+                self.node.wait((due - elapsed).min(Duration::from_millis(5))).map_err(|_| StageError::Interrupted)?;
             }
         }
         let mut missing = start.participants_mask;
@@ -551,10 +488,7 @@ impl Stage {
             let owner = self.owner()?;
             while let Some(sample) = owner.acks.receive().map_err(|e| transport(ACK.name)(&e))? {
                 let ack = sample.payload();
-                if ack.header.tick == tick.tick
-                    && ack.kind != ack_kind::READY
-                    && ack.header.stage_id < 64
-                {
+                if ack.header.tick == tick.tick && ack.kind != ack_kind::READY && ack.header.stage_id < 64 {
                     missing &= !(1u64 << ack.header.stage_id);
                     last_progress = Instant::now();
                 }
@@ -562,16 +496,10 @@ impl Stage {
             if missing == 0 {
                 return Ok(());
             }
-            owner
-                .ack_listener
-                .timed_wait(|_| {}, Duration::from_millis(100))
-                .map_err(|e| transport(ACK_EVENT)(&e))?;
+            owner.ack_listener.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| transport(ACK_EVENT)(&e))?;
             self.check_termination()?;
             if last_progress.elapsed() > self.timeout {
-                let ids: Vec<String> = (0..64)
-                    .filter(|i| missing & (1u64 << i) != 0)
-                    .map(|i| i.to_string())
-                    .collect();
+                let ids: Vec<String> = (0..64).filter(|i| missing & (1u64 << i) != 0).map(|i| i.to_string()).collect();
                 return Err(StageError::Timeout(format!(
                     "lockstep stalled at tick {}: no acknowledgement from stage ids {}",
                     tick.tick,

@@ -16,10 +16,8 @@ impl Default for Histogram {
 
 impl Histogram {
     pub fn new() -> Self {
-        let inner =
-            hdrhistogram::Histogram::new_with_bounds(1, 100_000_000_000, 3).unwrap_or_else(|_| {
-                hdrhistogram::Histogram::new(3).expect("3 significant digits are valid")
-            });
+        let inner = hdrhistogram::Histogram::new_with_bounds(1, 100_000_000_000, 3)
+            .unwrap_or_else(|_| hdrhistogram::Histogram::new(3).expect("3 significant digits are valid"));
         Histogram { inner }
     }
 

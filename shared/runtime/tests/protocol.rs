@@ -39,8 +39,7 @@ fn lockstep_delivers_other_stages_messages_one_tick_later_and_sim_messages_the_s
         stage.wait_for_start().unwrap();
         for n in 0..=N_TICKS {
             let tick = stage.begin_tick(n, 50_000_000, n == N_TICKS);
-            odom.publish(&tick, tick.woke_ns, |m| m.pose.x_m = n as f64)
-                .unwrap();
+            odom.publish(&tick, tick.woke_ns, |m| m.pose.x_m = n as f64).unwrap();
             stage.publish_tick(&tick).unwrap();
             stage.wait_for_acks(&tick).unwrap();
         }
@@ -56,8 +55,7 @@ fn lockstep_delivers_other_stages_messages_one_tick_later_and_sim_messages_the_s
             let tick = stage.next_tick().unwrap();
             // Take a little time, so that a consumer racing ahead would see nothing yet.
             thread::sleep(Duration::from_micros(200));
-            cmd.publish(&tick, tick.woke_ns, |m| m.linear_mps = tick.tick as f64)
-                .unwrap();
+            cmd.publish(&tick, tick.woke_ns, |m| m.linear_mps = tick.tick as f64).unwrap();
             stage.tick_done(&tick).unwrap();
             if tick.shutdown {
                 stage.finish(tick.tick).unwrap();
@@ -75,18 +73,8 @@ fn lockstep_delivers_other_stages_messages_one_tick_later_and_sim_messages_the_s
         let mut seen = Vec::new();
         loop {
             let tick = stage.next_tick().unwrap();
-            let odoms: Vec<f64> = odom
-                .take(&tick)
-                .unwrap()
-                .iter()
-                .map(|s| s.payload().pose.x_m)
-                .collect();
-            let cmds: Vec<f64> = cmd
-                .take(&tick)
-                .unwrap()
-                .iter()
-                .map(|s| s.payload().linear_mps)
-                .collect();
+            let odoms: Vec<f64> = odom.take(&tick).unwrap().iter().map(|s| s.payload().pose.x_m).collect();
+            let cmds: Vec<f64> = cmd.take(&tick).unwrap().iter().map(|s| s.payload().linear_mps).collect();
             seen.push((tick.tick, odoms, cmds));
             stage.tick_done(&tick).unwrap();
             if tick.shutdown {
@@ -107,36 +95,19 @@ fn lockstep_delivers_other_stages_messages_one_tick_later_and_sim_messages_the_s
 
     assert_eq!(seen.len() as u64, N_TICKS + 1);
     for (n, odoms, cmds) in &seen {
-        assert_eq!(
-            odoms,
-            &vec![*n as f64],
-            "tick {n}: the simulator's message of the same tick"
-        );
-        let expected: Vec<f64> = if *n == 0 {
-            vec![]
-        } else {
-            vec![(*n - 1) as f64]
-        };
-        assert_eq!(
-            cmds, &expected,
-            "tick {n}: the producer's message of the previous tick"
-        );
+        assert_eq!(odoms, &vec![*n as f64], "tick {n}: the simulator's message of the same tick");
+        let expected: Vec<f64> = if *n == 0 { vec![] } else { vec![(*n - 1) as f64] };
+        assert_eq!(cmds, &expected, "tick {n}: the producer's message of the previous tick");
     }
 
     // Every stage's report arrives, with its message counts.
     let deadline = std::time::Instant::now() + Duration::from_secs(5);
-    while control.seen.values().filter(|s| s.report.is_some()).count() < 3
-        && std::time::Instant::now() < deadline
-    {
+    while control.seen.values().filter(|s| s.report.is_some()).count() < 3 && std::time::Instant::now() < deadline {
         control.poll().unwrap();
         thread::sleep(Duration::from_millis(5));
     }
     let consumer_report = control.seen[&2].report.clone().expect("consumer report");
-    let odom_in = consumer_report
-        .inputs
-        .iter()
-        .find(|i| i.service == ODOMETRY.name)
-        .unwrap();
+    let odom_in = consumer_report.inputs.iter().find(|i| i.service == ODOMETRY.name).unwrap();
     assert_eq!(odom_in.received, N_TICKS + 1);
     assert_eq!(consumer_report.ticks, N_TICKS + 1);
     let producer_report = control.seen[&1].report.clone().expect("producer report");
@@ -145,11 +116,7 @@ fn lockstep_delivers_other_stages_messages_one_tick_later_and_sim_messages_the_s
 
     drop(control);
     cleanup_run(&prefix);
-    assert!(
-        run_files(&prefix).is_empty(),
-        "left behind: {:?}",
-        run_files(&prefix)
-    );
+    assert!(run_files(&prefix).is_empty(), "left behind: {:?}", run_files(&prefix));
 }
 
 /// Sends one message of a type with `fill` and checks it arrives equal, header included.
@@ -180,12 +147,7 @@ where
 #[test]
 fn every_message_type_round_trips_through_shared_memory() {
     // Large messages are copied onto the stack for the comparison: give the thread room.
-    thread::Builder::new()
-        .stack_size(64 << 20)
-        .spawn(round_trip_all)
-        .unwrap()
-        .join()
-        .unwrap();
+    thread::Builder::new().stack_size(64 << 20).spawn(round_trip_all).unwrap().join().unwrap();
 }
 
 fn round_trip_all() {
@@ -194,13 +156,7 @@ fn round_trip_all() {
     // The clock owner's stage id is 0, so its own messages are ready in the tick they are sent.
     let mut stage = Stage::new_clock_owner(&args(&prefix, SIM_STAGE_ID, "roundtrip")).unwrap();
     round_trip(&mut stage, &CMD_VEL, |m| m.angular_radps = -0.5);
-    round_trip(&mut stage, &ODOMETRY, |m| {
-        m.pose = Pose2Msg {
-            x_m: 1.0,
-            y_m: 2.0,
-            yaw_rad: 3.0,
-        }
-    });
+    round_trip(&mut stage, &ODOMETRY, |m| m.pose = Pose2Msg { x_m: 1.0, y_m: 2.0, yaw_rad: 3.0 });
     round_trip(&mut stage, &GROUND_TRUTH, |m| m.collisions_total = 4);
     round_trip(&mut stage, &CONTACT, |m| m.collisions_total = 5);
     round_trip(&mut stage, &SCAN, |m| {
@@ -241,9 +197,7 @@ fn round_trip_all() {
         m.n_points = 2;
         m.points[1] = [3.0, 4.0];
     });
-    round_trip(&mut stage, &NAV_STATUS, |m| {
-        m.state = nav_state::UNREACHABLE
-    });
+    round_trip(&mut stage, &NAV_STATUS, |m| m.state = nav_state::UNREACHABLE);
     drop(stage);
     cleanup_run(&prefix);
 }

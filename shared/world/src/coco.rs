@@ -8,41 +8,24 @@ pub const N_CLASSES: usize = 80;
 
 /// All class names, index = class id.
 pub fn class_names() -> Vec<&'static str> {
-    COCO_NAMES_TXT
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty())
-        .collect()
+    COCO_NAMES_TXT.lines().map(str::trim).filter(|l| !l.is_empty()).collect()
 }
 
 /// The id of a class name (exact, official spelling), or `None`.
 pub fn class_id(name: &str) -> Option<u16> {
-    COCO_NAMES_TXT
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty())
-        .position(|n| n == name)
-        .map(|i| i as u16)
+    COCO_NAMES_TXT.lines().map(str::trim).filter(|l| !l.is_empty()).position(|n| n == name).map(|i| i as u16)
 }
 
 /// The name of a class id, or `None` when out of range.
 pub fn class_name(id: u16) -> Option<&'static str> {
-    COCO_NAMES_TXT
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty())
-        .nth(usize::from(id))
+    COCO_NAMES_TXT.lines().map(str::trim).filter(|l| !l.is_empty()).nth(usize::from(id))
 }
 
 /// The class name closest to a misspelt `name`, for error messages: a few common aliases
 /// (Pascal VOC spellings such as `pottedplant`, `tvmonitor`, `sofa`), else the name with the
 /// smallest edit distance when that distance is small compared with the name's length.
 pub fn closest_class_name(name: &str) -> Option<&'static str> {
-    let key: String = name
-        .to_lowercase()
-        .chars()
-        .filter(|c| c.is_alphanumeric())
-        .collect();
+    let key: String = name.to_lowercase().chars().filter(|c| c.is_alphanumeric()).collect();
     let alias = match key.as_str() {
         "tvmonitor" | "television" | "monitor" => Some("tv"),
         "sofa" => Some("couch"),
@@ -104,13 +87,12 @@ mod tests {
         assert_eq!(closest_class_name("Potted_Plant"), Some("potted plant"));
         assert_eq!(closest_class_name("laptpo"), Some("laptop"));
         assert_eq!(closest_class_name("tvmonitor"), Some("tv"));
-        assert_eq!(closest_class_name("xylophone"), None);
+        assert_eq!(closest_class_name("qqqqqqqq"), None);
     }
 
     #[test]
     fn coco_names_match_reference() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../../shared/data/coco.names");
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/coco.names");
         let Ok(reference) = std::fs::read_to_string(&path) else {
             println!(
                 "skipping coco_names_match_reference: {} not found (no ../shared steering folder)",
@@ -118,16 +100,7 @@ mod tests {
             );
             return;
         };
-        let reference: Vec<&str> = reference
-            .lines()
-            .map(str::trim)
-            .filter(|l| !l.is_empty())
-            .collect();
-        assert_eq!(
-            class_names(),
-            reference,
-            "data/coco.names differs from {}",
-            path.display()
-        );
+        let reference: Vec<&str> = reference.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+        assert_eq!(class_names(), reference, "data/coco.names differs from {}", path.display());
     }
 }

@@ -20,10 +20,7 @@ impl Footprint {
     /// A point in the rectangle's frame expressed in the map frame.
     pub fn to_world(&self, p: [f64; 2]) -> [f64; 2] {
         let (ax, ay) = self.axes();
-        [
-            self.center[0] + p[0] * ax[0] + p[1] * ay[0],
-            self.center[1] + p[0] * ax[1] + p[1] * ay[1],
-        ]
+        [self.center[0] + p[0] * ax[0] + p[1] * ay[0], self.center[1] + p[0] * ax[1] + p[1] * ay[1]]
     }
 
     /// The four corners, counter-clockwise.
@@ -38,10 +35,7 @@ impl Footprint {
         let [hx, hy] = self.half_extents;
         let ex = hx * ax[0].abs() + hy * ay[0].abs();
         let ey = hx * ax[1].abs() + hy * ay[1].abs();
-        (
-            [self.center[0] - ex, self.center[1] - ey],
-            [self.center[0] + ex, self.center[1] + ey],
-        )
+        ([self.center[0] - ex, self.center[1] - ey], [self.center[0] + ex, self.center[1] + ey])
     }
 
     /// Whether `p` lies inside or on the boundary.
@@ -65,11 +59,7 @@ impl Footprint {
         if segment_hits_box(la, lb, self.half_extents) {
             return 0.0;
         }
-        let local = Footprint {
-            center: [0.0, 0.0],
-            half_extents: self.half_extents,
-            yaw_rad: 0.0,
-        };
+        let local = Footprint { center: [0.0, 0.0], half_extents: self.half_extents, yaw_rad: 0.0 };
         let mut best = local.distance_to_point(la).min(local.distance_to_point(lb));
         for c in local.corners() {
             best = best.min(point_segment_distance(c, la, lb));
@@ -82,16 +72,11 @@ impl Footprint {
     pub fn penetration(&self, other: &Footprint) -> f64 {
         let (a0, a1) = self.axes();
         let (b0, b1) = other.axes();
-        let d = [
-            other.center[0] - self.center[0],
-            other.center[1] - self.center[1],
-        ];
+        let d = [other.center[0] - self.center[0], other.center[1] - self.center[1]];
         let mut depth = f64::INFINITY;
         for u in [a0, a1, b0, b1] {
-            let ra =
-                self.half_extents[0] * dot(a0, u).abs() + self.half_extents[1] * dot(a1, u).abs();
-            let rb =
-                other.half_extents[0] * dot(b0, u).abs() + other.half_extents[1] * dot(b1, u).abs();
+            let ra = self.half_extents[0] * dot(a0, u).abs() + self.half_extents[1] * dot(a1, u).abs();
+            let rb = other.half_extents[0] * dot(b0, u).abs() + other.half_extents[1] * dot(b1, u).abs();
             depth = depth.min(ra + rb - dot(d, u).abs());
         }
         depth
@@ -101,8 +86,7 @@ impl Footprint {
     pub fn encloses(&self, other: &Footprint, tolerance_m: f64) -> bool {
         other.corners().iter().all(|&c| {
             let l = self.to_local(c);
-            l[0].abs() <= self.half_extents[0] + tolerance_m
-                && l[1].abs() <= self.half_extents[1] + tolerance_m
+            l[0].abs() <= self.half_extents[0] + tolerance_m && l[1].abs() <= self.half_extents[1] + tolerance_m
         })
     }
 }
@@ -116,11 +100,7 @@ pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let ab = [b[0] - a[0], b[1] - a[1]];
     let ap = [p[0] - a[0], p[1] - a[1]];
     let len2 = dot(ab, ab);
-    let t = if len2 > 0.0 {
-        (dot(ap, ab) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = if len2 > 0.0 { (dot(ap, ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
     (ap[0] - t * ab[0]).hypot(ap[1] - t * ab[1])
 }
 
@@ -156,11 +136,7 @@ mod tests {
     use std::f64::consts::FRAC_PI_4;
 
     fn unit_square() -> Footprint {
-        Footprint {
-            center: [0.0, 0.0],
-            half_extents: [1.0, 1.0],
-            yaw_rad: 0.0,
-        }
+        Footprint { center: [0.0, 0.0], half_extents: [1.0, 1.0], yaw_rad: 0.0 }
     }
 
     #[test]
@@ -176,17 +152,10 @@ mod tests {
     #[test]
     fn rotated_squares_overlap_only_when_close() {
         let a = unit_square();
-        let b = Footprint {
-            center: [2.3, 0.0],
-            half_extents: [1.0, 1.0],
-            yaw_rad: FRAC_PI_4,
-        };
+        let b = Footprint { center: [2.3, 0.0], half_extents: [1.0, 1.0], yaw_rad: FRAC_PI_4 };
         // The rotated square reaches to 2.3 - sqrt(2) = 0.886 < 1: they overlap.
         assert!(a.penetration(&b) > 0.1);
-        let c = Footprint {
-            center: [2.5, 0.0],
-            ..b
-        };
+        let c = Footprint { center: [2.5, 0.0], ..b };
         assert!(a.penetration(&c) < 0.0);
     }
 }

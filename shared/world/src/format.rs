@@ -89,8 +89,8 @@ use toml::Spanned;
 use vantage_geometry::{Pose2, normalize_angle};
 
 use crate::{
-    DEFAULT_WALL_HEIGHT_M, EnvError, Environment, Footprint, Furniture, FurnitureKind, Object,
-    ROBOT_RADIUS_M, Wall, coco,
+    DEFAULT_WALL_HEIGHT_M, EnvError, Environment, Footprint, Furniture, FurnitureKind, Object, ROBOT_RADIUS_M, Wall,
+    coco,
 };
 
 /// The default wall thickness.
@@ -169,21 +169,12 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     fn err(&self, span: Range<usize>, message: impl Into<String>) -> EnvError {
         let (line, column) = line_column(self.src, span.start);
-        EnvError {
-            file: self.file.to_string(),
-            line,
-            column,
-            message: message.into(),
-        }
+        EnvError { file: self.file.to_string(), line, column, message: message.into() }
     }
 
     fn finite(&self, v: &S<f64>, what: &str) -> Result<f64, EnvError> {
         let x = *v.get_ref();
-        if x.is_finite() {
-            Ok(x)
-        } else {
-            Err(self.err(v.span(), format!("{what} must be a finite number, got {x}")))
-        }
+        if x.is_finite() { Ok(x) } else { Err(self.err(v.span(), format!("{what} must be a finite number, got {x}"))) }
     }
 
     fn positive(&self, v: &S<f64>, what: &str) -> Result<f64, EnvError> {
@@ -195,22 +186,12 @@ impl Ctx<'_> {
         }
     }
 
-    fn positive_array<const N: usize>(
-        &self,
-        v: &S<Vec<f64>>,
-        what: &str,
-    ) -> Result<[f64; N], EnvError> {
+    fn positive_array<const N: usize>(&self, v: &S<Vec<f64>>, what: &str) -> Result<[f64; N], EnvError> {
         let a: [f64; N] = self.array(v, what)?;
         if a.iter().all(|x| x.is_finite() && *x > 0.0) {
             Ok(a)
         } else {
-            Err(self.err(
-                v.span(),
-                format!(
-                    "{what} must be positive in every dimension, got {}",
-                    fmt_list(&a)
-                ),
-            ))
+            Err(self.err(v.span(), format!("{what} must be positive in every dimension, got {}", fmt_list(&a))))
         }
     }
 
@@ -219,13 +200,7 @@ impl Ctx<'_> {
         let a = v.get_ref();
         <[f64; N]>::try_from(a.as_slice()).map_err(|_| {
             let shape = if N == 2 { "[x, y]" } else { "[sx, sy, sz]" };
-            self.err(
-                v.span(),
-                format!(
-                    "{what} must be {shape}, an array of {N} numbers, got {} numbers",
-                    a.len()
-                ),
-            )
+            self.err(v.span(), format!("{what} must be {shape}, an array of {N} numbers, got {} numbers", a.len()))
         })
     }
 
@@ -273,39 +248,8 @@ struct Placed {
     what: Obstacle,
 }
 
-struct Names<'a> {
-    furniture: &'a [Furniture],
-    furniture_ids: &'a [Option<String>],
-    objects: &'a [Object],
-}
-
-impl Names<'_> {
-    fn describe(&self, o: Obstacle) -> String {
-        match o {
-            Obstacle::Wall(i) => format!("wall {}", i + 1),
-            Obstacle::Furniture(i) => self.furniture_name(i),
-            Obstacle::FloorObject(i) => {
-                let class = self
-                    .objects
-                    .get(i)
-                    .and_then(|o| coco::class_name(o.class_id))
-                    .unwrap_or("?");
-                format!("object {} ({class})", i + 1)
-            }
-        }
-    }
-
-    fn furniture_name(&self, i: usize) -> String {
-        let kind = self.furniture.get(i).map_or("?", |f| f.kind.name());
-        match self.furniture_ids.get(i).and_then(|id| id.as_deref()) {
-            Some(id) => format!("furniture {} (`{id}`, a {kind})", i + 1),
-            None => format!("furniture {} (a {kind})", i + 1),
-        }
-    }
-}
-
 /// Parses and validates an environment file's text.
-pub fn parse(src: &str, file: &str) -> Result<Environment, EnvError> {
+pub(crate) fn parse(src: &str, file: &str) -> Result<Environment, EnvError> {
     let ctx = Ctx { src, file };
     let raw: RawEnv = toml::from_str(src).map_err(|e| {
         let span = e.span().unwrap_or(0..0);
@@ -313,28 +257,69 @@ pub fn parse(src: &str, file: &str) -> Result<Environment, EnvError> {
         // A missing key is reported at the table's header: name the table.
         if message.starts_with("missing key") {
             let (line, _) = line_column(src, span.start);
-            if let Some(header) = src
-                .lines()
-                .nth(line - 1)
-                .map(str::trim)
-                .filter(|l| l.starts_with('['))
-            {
+            if let Some(header) = src.lines().nth(line - 1).map(str::trim).filter(|l| l.starts_with('[')) {
                 message = format!("{message} in {header}");
             }
         }
         ctx.err(span, message)
     })?;
 
-    let name = raw.name.get_ref().clone();
-    let width = ctx.positive(&raw.width_m, "width_m")?;
-    let height = ctx.positive(&raw.height_m, "height_m")?;
-    let bounds = Bounds { width, height };
+    let width_m = ctx.positive(&raw.width_m, "width_m")?;
+    let height_m = ctx.positive(&raw.height_m, "height_m")?;
+    let mut v = Validator {
+        ctx: &ctx,
+        bounds: Bounds { width: width_m, height: height_m },
+        placed: Vec::new(),
+        walls: Vec::with_capacity(raw.walls.len()),
+        furniture: Vec::with_capacity(raw.furniture.len()),
+        furniture_ids: Vec::with_capacity(raw.furniture.len()),
+        objects: Vec::with_capacity(raw.objects.len()),
+        on_top: Vec::new(),
+    };
+    for w in &raw.walls {
+        v.add_wall(w.get_ref())?;
+    }
+    for f in &raw.furniture {
+        v.add_furniture(f.get_ref())?;
+    }
+    for o in &raw.objects {
+        v.add_object(o.get_ref())?;
+    }
+    let robot_start = v.robot_start(raw.robot_start.get_ref())?;
+    let route = match &raw.route {
+        Some(r) => v.route(r.get_ref())?,
+        None => Vec::new(),
+    };
+    Ok(Environment {
+        name: raw.name.into_inner(),
+        width_m,
+        height_m,
+        robot_start,
+        walls: v.walls,
+        furniture: v.furniture,
+        objects: v.objects,
+        route,
+    })
+}
 
-    // Walls.
-    let mut walls = Vec::with_capacity(raw.walls.len());
-    let mut placed: Vec<Placed> = Vec::new();
-    for (wi, w) in raw.walls.iter().enumerate() {
-        let w = w.get_ref();
+/// The environment being assembled, item by item, in file order: each item is checked against
+/// everything before it.
+struct Validator<'a> {
+    ctx: &'a Ctx<'a>,
+    bounds: Bounds,
+    /// The footprints of everything on the floor so far.
+    placed: Vec<Placed>,
+    walls: Vec<Wall>,
+    furniture: Vec<Furniture>,
+    furniture_ids: Vec<Option<String>>,
+    objects: Vec<Object>,
+    /// Objects standing on furniture: (object index, footprint, furniture index).
+    on_top: Vec<(usize, Footprint, usize)>,
+}
+
+impl Validator<'_> {
+    fn add_wall(&mut self, w: &RawWall) -> Result<(), EnvError> {
+        let (ctx, wi) = (self.ctx, self.walls.len());
         let thickness_m = match &w.thickness_m {
             Some(t) => ctx.positive(t, "thickness_m")?,
             None => DEFAULT_WALL_THICKNESS_M,
@@ -343,341 +328,205 @@ pub fn parse(src: &str, file: &str) -> Result<Environment, EnvError> {
             Some(h) => ctx.positive(h, "height_m")?,
             None => DEFAULT_WALL_HEIGHT_M,
         };
-        let pts = w.points.get_ref();
-        if pts.len() < 2 {
-            return Err(ctx.err(
-                w.points.span(),
-                format!("a wall needs at least 2 points, got {}", pts.len()),
-            ));
+        let raw_points = w.points.get_ref();
+        if raw_points.len() < 2 {
+            return Err(ctx.err(w.points.span(), format!("a wall needs at least 2 points, got {}", raw_points.len())));
         }
-        let mut points = Vec::with_capacity(pts.len());
-        for (pi, p) in pts.iter().enumerate() {
-            let q = finite_point(&ctx, p, "a wall point")?;
-            if !bounds.contains(q) {
-                return Err(ctx.err(
-                    p.span(),
-                    format!(
-                        "wall {} point {} {} is {}",
-                        wi + 1,
-                        pi + 1,
-                        fmt_point(q),
-                        bounds.outside()
-                    ),
-                ));
+        let mut points: Vec<[f64; 2]> = Vec::with_capacity(raw_points.len());
+        for (pi, p) in raw_points.iter().enumerate() {
+            let q = finite_point(ctx, p, "a wall point")?;
+            if !self.bounds.contains(q) {
+                let message = format!("wall {} point {} {} is {}", wi + 1, pi + 1, fmt_point(q), self.bounds.outside());
+                return Err(ctx.err(p.span(), message));
             }
-            if let Some(prev) = points.last()
-                && *prev == q
-            {
-                return Err(ctx.err(
-                    p.span(),
-                    format!(
-                        "wall {} segment {} has zero length: point {} repeats",
-                        wi + 1,
-                        pi,
-                        fmt_point(q)
-                    ),
-                ));
+            if points.last() == Some(&q) {
+                let message = format!("wall {} segment {pi} has zero length: point {} repeats", wi + 1, fmt_point(q));
+                return Err(ctx.err(p.span(), message));
             }
             points.push(q);
         }
-        let wall = Wall {
-            points,
-            thickness_m,
-            height_m,
-        };
-        for footprint in wall.segment_footprints() {
-            placed.push(Placed {
-                footprint,
-                what: Obstacle::Wall(wi),
-            });
-        }
-        walls.push(wall);
+        let wall = Wall { points, thickness_m, height_m };
+        self.placed.extend(wall.segment_footprints().map(|footprint| Placed { footprint, what: Obstacle::Wall(wi) }));
+        self.walls.push(wall);
+        Ok(())
     }
 
-    // Furniture.
-    let mut furniture: Vec<Furniture> = Vec::with_capacity(raw.furniture.len());
-    let mut furniture_ids: Vec<Option<String>> = Vec::with_capacity(raw.furniture.len());
-    for (fi, f) in raw.furniture.iter().enumerate() {
-        let f = f.get_ref();
+    fn add_furniture(&mut self, f: &RawFurniture) -> Result<(), EnvError> {
+        let (ctx, fi) = (self.ctx, self.furniture.len());
         let kind = FurnitureKind::from_name(f.kind.get_ref()).ok_or_else(|| {
             let names: Vec<&str> = FurnitureKind::ALL.iter().map(|k| k.name()).collect();
-            ctx.err(
-                f.kind.span(),
-                format!(
-                    "unknown furniture kind `{}`; expected one of {}",
-                    f.kind.get_ref(),
-                    names.join(", ")
-                ),
-            )
+            let message =
+                format!("unknown furniture kind `{}`; expected one of {}", f.kind.get_ref(), names.join(", "));
+            ctx.err(f.kind.span(), message)
         })?;
-        if let Some(id) = &f.id {
-            if let Some(first) = furniture_ids
-                .iter()
-                .position(|x| x.as_deref() == Some(id.get_ref().as_str()))
-            {
-                return Err(ctx.err(
-                    id.span(),
-                    format!(
-                        "duplicate furniture id `{}` (already used by furniture {})",
-                        id.get_ref(),
-                        first + 1
-                    ),
-                ));
-            }
+        if let Some(id) = &f.id
+            && let Some(first) = self.furniture_index(id.get_ref())
+        {
+            let message =
+                format!("duplicate furniture id `{}` (already used by furniture {})", id.get_ref(), first + 1);
+            return Err(ctx.err(id.span(), message));
         }
-        let center = finite_point(&ctx, &f.center, "center")?;
+        let center = finite_point(ctx, &f.center, "center")?;
         let size = ctx.positive_array(&f.size, "size")?;
         let height_m = ctx.positive(&f.height_m, "height_m")?;
         let yaw_rad = ctx.angle(&f.yaw_deg, "yaw_deg")?;
-        let piece = Furniture {
-            kind,
-            center,
-            size,
-            height_m,
-            yaw_rad,
-        };
+        let piece = Furniture { kind, center, size, height_m, yaw_rad };
         let footprint = piece.footprint();
-        let names = Names {
-            furniture: &furniture,
-            furniture_ids: &furniture_ids,
-            objects: &[],
-        };
-        if !bounds.encloses(&footprint) {
-            return Err(ctx.err(
-                f.center.span(),
-                format!(
-                    "{} at {} with size {} x {} is {}",
-                    kind.name(),
-                    fmt_point(center),
-                    size[0],
-                    size[1],
-                    bounds.outside()
-                ),
-            ));
+        let what = format!("{} at {}", kind.name(), fmt_point(center));
+        if !self.bounds.encloses(&footprint) {
+            let message = format!("{what} with size {} x {} is {}", size[0], size[1], self.bounds.outside());
+            return Err(ctx.err(f.center.span(), message));
         }
-        if let Some((o, depth)) = first_overlap(&footprint, &placed) {
-            return Err(ctx.err(
-                f.center.span(),
-                format!(
-                    "{} at {} overlaps {} by {:.3} m",
-                    kind.name(),
-                    fmt_point(center),
-                    names.describe(o),
-                    depth
-                ),
-            ));
+        if let Some((other, depth)) = first_overlap(&footprint, &self.placed) {
+            let message = format!("{what} overlaps {} by {depth:.3} m", self.describe(other));
+            return Err(ctx.err(f.center.span(), message));
         }
-        placed.push(Placed {
-            footprint,
-            what: Obstacle::Furniture(fi),
-        });
-        furniture.push(piece);
-        furniture_ids.push(f.id.as_ref().map(|id| id.get_ref().clone()));
+        self.placed.push(Placed { footprint, what: Obstacle::Furniture(fi) });
+        self.furniture.push(piece);
+        self.furniture_ids.push(f.id.as_ref().map(|id| id.get_ref().clone()));
+        Ok(())
     }
 
-    // Objects.
-    let mut objects: Vec<Object> = Vec::with_capacity(raw.objects.len());
-    let mut on_top: Vec<(usize, Footprint, usize)> = Vec::new();
-    for (oi, o) in raw.objects.iter().enumerate() {
-        let o = o.get_ref();
+    fn add_object(&mut self, o: &RawObject) -> Result<(), EnvError> {
+        let (ctx, oi) = (self.ctx, self.objects.len());
         let class = o.class.get_ref();
         let class_id = coco::class_id(class).ok_or_else(|| {
-            let hint = coco::closest_class_name(class)
-                .map(|n| format!("; did you mean `{n}`?"))
-                .unwrap_or_default();
-            ctx.err(
-                o.class.span(),
-                format!("unknown object class `{class}`: not one of the 80 COCO classes{hint}"),
-            )
+            let hint = coco::closest_class_name(class).map(|n| format!("; did you mean `{n}`?")).unwrap_or_default();
+            ctx.err(o.class.span(), format!("unknown object class `{class}`: not one of the 80 COCO classes{hint}"))
         })?;
-        let center = finite_point(&ctx, &o.center, "center")?;
+        let center = finite_point(ctx, &o.center, "center")?;
         let size = ctx.positive_array(&o.size, "size")?;
         let yaw_rad = ctx.angle(&o.yaw_deg, "yaw_deg")?;
-        let mut object = Object {
-            class_id,
-            center,
-            size,
-            yaw_rad,
-            on: None,
-            base_z_m: 0.0,
-        };
+        let mut object = Object { class_id, center, size, yaw_rad, on: None, base_z_m: 0.0 };
         let footprint = object.footprint();
-        let names = Names {
-            furniture: &furniture,
-            furniture_ids: &furniture_ids,
-            objects: &objects,
-        };
+        let at = fmt_point(center);
         match &o.on {
             Some(on) => {
                 let id = on.get_ref();
-                let Some(fi) = furniture_ids
-                    .iter()
-                    .position(|x| x.as_deref() == Some(id.as_str()))
-                else {
-                    let known: Vec<&str> =
-                        furniture_ids.iter().flatten().map(String::as_str).collect();
+                let Some(fi) = self.furniture_index(id) else {
+                    let known: Vec<&str> = self.furniture_ids.iter().flatten().map(String::as_str).collect();
                     let known = if known.is_empty() {
                         "no furniture has an id".to_string()
                     } else {
                         format!("known ids: {}", known.join(", "))
                     };
-                    return Err(ctx.err(
-                        on.span(),
-                        format!("unknown furniture id `{id}` in `on`; {known}"),
-                    ));
+                    return Err(ctx.err(on.span(), format!("unknown furniture id `{id}` in `on`; {known}")));
                 };
-                let piece = &furniture[fi];
+                let piece = &self.furniture[fi];
                 if !piece.footprint().encloses(&footprint, FIT_TOLERANCE_M) {
-                    return Err(ctx.err(
-                        o.center.span(),
-                        format!(
-                            "{class} at {} with size {} x {} does not fit on top of {} ({} x {} m)",
-                            fmt_point(center),
-                            size[0],
-                            size[1],
-                            names.furniture_name(fi),
-                            piece.size[0],
-                            piece.size[1]
-                        ),
-                    ));
+                    let message = format!(
+                        "{class} at {at} with size {} x {} does not fit on top of {} ({} x {} m)",
+                        size[0],
+                        size[1],
+                        self.describe(Obstacle::Furniture(fi)),
+                        piece.size[0],
+                        piece.size[1]
+                    );
+                    return Err(ctx.err(o.center.span(), message));
                 }
-                for (other, other_fp, other_fi) in &on_top {
-                    if *other_fi == fi && footprint.penetration(other_fp) > OVERLAP_TOLERANCE_M {
-                        return Err(ctx.err(
-                            o.center.span(),
-                            format!(
-                                "{class} at {} overlaps {} on the same piece",
-                                fmt_point(center),
-                                names.describe(Obstacle::FloorObject(*other))
-                            ),
-                        ));
-                    }
+                if let Some((other, _, _)) = self
+                    .on_top
+                    .iter()
+                    .find(|(_, fp, other_fi)| *other_fi == fi && footprint.penetration(fp) > OVERLAP_TOLERANCE_M)
+                {
+                    let message =
+                        format!("{class} at {at} overlaps {} on the same piece", self.describe_object(*other));
+                    return Err(ctx.err(o.center.span(), message));
                 }
                 object.on = Some(fi);
                 object.base_z_m = piece.height_m;
-                on_top.push((oi, footprint, fi));
+                self.on_top.push((oi, footprint, fi));
             }
             None => {
-                if !bounds.encloses(&footprint) {
-                    return Err(ctx.err(
-                        o.center.span(),
-                        format!("{class} at {} is {}", fmt_point(center), bounds.outside()),
-                    ));
+                if !self.bounds.encloses(&footprint) {
+                    return Err(ctx.err(o.center.span(), format!("{class} at {at} is {}", self.bounds.outside())));
                 }
-                if let Some((what, depth)) = first_overlap(&footprint, &placed) {
-                    return Err(ctx.err(
-                        o.center.span(),
-                        format!(
-                            "{class} on the floor at {} overlaps {} by {:.3} m",
-                            fmt_point(center),
-                            names.describe(what),
-                            depth
-                        ),
-                    ));
+                if let Some((other, depth)) = first_overlap(&footprint, &self.placed) {
+                    let message =
+                        format!("{class} on the floor at {at} overlaps {} by {depth:.3} m", self.describe(other));
+                    return Err(ctx.err(o.center.span(), message));
                 }
-                placed.push(Placed {
-                    footprint,
-                    what: Obstacle::FloorObject(oi),
-                });
+                self.placed.push(Placed { footprint, what: Obstacle::FloorObject(oi) });
             }
         }
-        objects.push(object);
-    }
-    let names = Names {
-        furniture: &furniture,
-        furniture_ids: &furniture_ids,
-        objects: &objects,
-    };
-
-    // Robot start.
-    let start = raw.robot_start.get_ref();
-    let sx = ctx.finite(&start.x, "x")?;
-    let sy = ctx.finite(&start.y, "y")?;
-    let yaw = ctx.angle(&start.yaw_deg, "yaw_deg")?;
-    let p = [sx, sy];
-    if !bounds.contains(p) {
-        return Err(ctx.err(
-            start.x.span(),
-            format!("robot start {} is {}", fmt_point(p), bounds.outside()),
-        ));
-    }
-    if let Some((what, d)) = closest_within(p, ROBOT_RADIUS_M, &placed) {
-        return Err(ctx.err(
-            start.x.span(),
-            format!(
-                "robot start {} is inside an obstacle: {} is {:.3} m away, less than the robot radius {} m",
-                fmt_point(p),
-                names.describe(what),
-                d,
-                ROBOT_RADIUS_M
-            ),
-        ));
+        self.objects.push(object);
+        Ok(())
     }
 
-    // Route.
-    let mut route = Vec::new();
-    if let Some(r) = &raw.route {
-        for (i, wp) in r.get_ref().iter().enumerate() {
-            let q = finite_point(&ctx, wp, "route waypoint")?;
-            if !bounds.contains(q) {
-                return Err(ctx.err(
-                    wp.span(),
-                    format!(
-                        "route waypoint {} {} is {}",
-                        i + 1,
-                        fmt_point(q),
-                        bounds.outside()
-                    ),
-                ));
-            }
-            if let Some((what, d)) = closest_within(q, ROBOT_RADIUS_M, &placed) {
-                return Err(ctx.err(
-                    wp.span(),
-                    format!(
-                        "route waypoint {} {} is inside an obstacle: {} is {:.3} m away, less than the robot radius {} m",
-                        i + 1,
-                        fmt_point(q),
-                        names.describe(what),
-                        d,
-                        ROBOT_RADIUS_M
-                    ),
-                ));
-            }
-            if let Some(&prev) = route.last() {
-                if let Some((what, d)) = placed
+    fn robot_start(&self, start: &RawStart) -> Result<Pose2, EnvError> {
+        let ctx = self.ctx;
+        let p = [ctx.finite(&start.x, "x")?, ctx.finite(&start.y, "y")?];
+        let yaw = ctx.angle(&start.yaw_deg, "yaw_deg")?;
+        let what = format!("robot start {}", fmt_point(p));
+        self.check_robot_fits(p, &what, start.x.span())?;
+        Ok(Pose2::new(p[0], p[1], yaw))
+    }
+
+    fn route(&self, raw: &[S<Vec<f64>>]) -> Result<Vec<[f64; 2]>, EnvError> {
+        let ctx = self.ctx;
+        let mut route: Vec<[f64; 2]> = Vec::with_capacity(raw.len());
+        for (i, wp) in raw.iter().enumerate() {
+            let q = finite_point(ctx, wp, "a route waypoint")?;
+            self.check_robot_fits(q, &format!("route waypoint {} {}", i + 1, fmt_point(q)), wp.span())?;
+            if let Some(&prev) = route.last()
+                && let Some((other, d)) = self
+                    .placed
                     .iter()
                     .map(|pl| (pl.what, pl.footprint.distance_to_segment(prev, q)))
                     .find(|(_, d)| *d < ROBOT_RADIUS_M - EPS)
-                {
-                    return Err(ctx.err(
-                        wp.span(),
-                        format!(
-                            "route leg from waypoint {} {} to waypoint {} {} passes {:.3} m from {}, less than the robot radius {} m",
-                            i,
-                            fmt_point(prev),
-                            i + 1,
-                            fmt_point(q),
-                            d,
-                            names.describe(what),
-                            ROBOT_RADIUS_M
-                        ),
-                    ));
-                }
+            {
+                let message = format!(
+                    "route leg from waypoint {i} {} to waypoint {} {} passes {d:.3} m from {}, less than the robot \
+                     radius {ROBOT_RADIUS_M} m",
+                    fmt_point(prev),
+                    i + 1,
+                    fmt_point(q),
+                    self.describe(other),
+                );
+                return Err(ctx.err(wp.span(), message));
             }
             route.push(q);
         }
+        Ok(route)
     }
 
-    Ok(Environment {
-        name,
-        width_m: width,
-        height_m: height,
-        robot_start: Pose2::new(sx, sy, yaw),
-        walls,
-        furniture,
-        objects,
-        route,
-    })
+    /// Checks that the robot's disk at `p` lies in bounds and clear of every footprint.
+    fn check_robot_fits(&self, p: [f64; 2], what: &str, span: Range<usize>) -> Result<(), EnvError> {
+        if !self.bounds.contains(p) {
+            return Err(self.ctx.err(span, format!("{what} is {}", self.bounds.outside())));
+        }
+        if let Some((other, d)) = closest_within(p, ROBOT_RADIUS_M, &self.placed) {
+            let message = format!(
+                "{what} is inside an obstacle: {} is {d:.3} m away, less than the robot radius {ROBOT_RADIUS_M} m",
+                self.describe(other)
+            );
+            return Err(self.ctx.err(span, message));
+        }
+        Ok(())
+    }
+
+    fn furniture_index(&self, id: &str) -> Option<usize> {
+        self.furniture_ids.iter().position(|x| x.as_deref() == Some(id))
+    }
+
+    fn describe(&self, o: Obstacle) -> String {
+        match o {
+            Obstacle::Wall(i) => format!("wall {}", i + 1),
+            Obstacle::Furniture(i) => {
+                let kind = self.furniture.get(i).map_or("?", |f| f.kind.name());
+                match self.furniture_ids.get(i).and_then(|id| id.as_deref()) {
+                    Some(id) => format!("furniture {} (`{id}`, a {kind})", i + 1),
+                    None => format!("furniture {} (a {kind})", i + 1),
+                }
+            }
+            Obstacle::FloorObject(i) => self.describe_object(i),
+        }
+    }
+
+    fn describe_object(&self, i: usize) -> String {
+        let class = self.objects.get(i).and_then(|o| coco::class_name(o.class_id)).unwrap_or("?");
+        format!("object {} ({class})", i + 1)
+    }
 }
 
 fn finite_point(ctx: &Ctx<'_>, p: &S<Vec<f64>>, what: &str) -> Result<[f64; 2], EnvError> {
@@ -685,19 +534,13 @@ fn finite_point(ctx: &Ctx<'_>, p: &S<Vec<f64>>, what: &str) -> Result<[f64; 2], 
     if q.iter().all(|x| x.is_finite()) {
         Ok(q)
     } else {
-        Err(ctx.err(
-            p.span(),
-            format!("{what} must be finite, got {}", fmt_list(&q)),
-        ))
+        Err(ctx.err(p.span(), format!("{what} must be finite, got {}", fmt_list(&q))))
     }
 }
 
 /// The first placed footprint that `f` overlaps by more than the tolerance, with the depth.
 fn first_overlap(f: &Footprint, placed: &[Placed]) -> Option<(Obstacle, f64)> {
-    placed
-        .iter()
-        .map(|p| (p.what, f.penetration(&p.footprint)))
-        .find(|(_, depth)| *depth > OVERLAP_TOLERANCE_M)
+    placed.iter().map(|p| (p.what, f.penetration(&p.footprint))).find(|(_, depth)| *depth > OVERLAP_TOLERANCE_M)
 }
 
 /// The closest placed footprint nearer to `p` than `radius`, with its distance.
@@ -724,10 +567,7 @@ impl Bounds {
     }
 
     fn outside(&self) -> String {
-        format!(
-            "outside the environment [0, {}] x [0, {}]",
-            self.width, self.height
-        )
+        format!("outside the environment [0, {}] x [0, {}]", self.width, self.height)
     }
 }
 
@@ -735,9 +575,8 @@ impl Bounds {
 fn tidy_toml_message(message: &str) -> String {
     let m = message.trim();
     if let Some(rest) = m.strip_prefix("unknown field") {
-        let rest = rest
-            .replacen(", expected one of", "; allowed keys:", 1)
-            .replacen(", expected `", "; allowed key: `", 1);
+        let rest =
+            rest.replacen(", expected one of", "; allowed keys:", 1).replacen(", expected `", "; allowed key: `", 1);
         format!("unknown key{rest}")
     } else if let Some(rest) = m.strip_prefix("missing field") {
         format!("missing key{rest}")

@@ -5,7 +5,7 @@
 //! Architecture invariant: only the simulator, the sensor processes and the evaluator (the
 //! launcher) use this crate's geometry. SLAM, detection and planning never see ground truth.
 //!
-//! The file format is described in the `format` module ([`format`]). [`Environment`] is the
+//! The file format is described in the [`format`](mod@format) module. [`Environment`] is the
 //! validated plain data; [`World`] adds a bounding-volume hierarchy for ray casting (LRF and
 //! RGB-D simulation); [`GroundTruthGrid`] is the floor plan rasterised for evaluation.
 
@@ -15,8 +15,6 @@ pub mod format;
 mod raster;
 mod world;
 
-#[cfg(test)]
-mod scratch;
 #[cfg(test)]
 mod tests;
 
@@ -77,7 +75,7 @@ pub struct Furniture {
 /// An object: a box of a COCO class standing on the floor or on top of a piece of furniture.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Object {
-    /// Index into `coco::COCO_CLASSES`.
+    /// The COCO class id: the index into `coco::class_names()`.
     pub class_id: u16,
     pub center: [f64; 2],
     /// Size along x, y and z.
@@ -152,6 +150,27 @@ impl Environment {
         Environment::from_toml_str(&src, &file)
     }
 
+    /// A built-in environment by name, or else an environment file by path: how every process
+    /// and the launcher read their `--env` argument.
+    pub fn resolve(name_or_path: &str) -> Result<Environment, EnvError> {
+        if let Some(env) = Environment::builtin(name_or_path) {
+            return Ok(env);
+        }
+        let path = std::path::Path::new(name_or_path);
+        if !path.exists() {
+            return Err(EnvError {
+                file: name_or_path.to_string(),
+                line: 1,
+                column: 1,
+                message: format!(
+                    "no environment {name_or_path:?}: not a built-in ({}) and no such file",
+                    Environment::builtin_names().join(", ")
+                ),
+            });
+        }
+        Environment::load(path)
+    }
+
     /// One of the built-in environments `A`, `B`, `C`, `D` (case-insensitive).
     pub fn builtin(name: &str) -> Option<Environment> {
         let (file, src) = Environment::builtin_source(name)?;
@@ -179,11 +198,7 @@ impl Environment {
     pub fn footprints(&self) -> Vec<Footprint> {
         let walls = self.walls.iter().flat_map(Wall::segment_footprints);
         let furniture = self.furniture.iter().map(Furniture::footprint);
-        let floor_objects = self
-            .objects
-            .iter()
-            .filter(|o| o.on.is_none())
-            .map(Object::footprint);
+        let floor_objects = self.objects.iter().filter(|o| o.on.is_none()).map(Object::footprint);
         walls.chain(furniture).chain(floor_objects).collect()
     }
 
@@ -193,27 +208,19 @@ impl Environment {
     }
 
     /// The distance from `p` to the nearest footprint (0 inside one); infinite without any.
+    /// Builds the footprints on every call: for many queries, keep [`Environment::footprints`].
     pub fn clearance(&self, p: [f64; 2]) -> f64 {
-        self.footprints()
-            .iter()
-            .map(|f| f.distance_to_point(p))
-            .fold(f64::INFINITY, f64::min)
+        self.footprints().iter().map(|f| f.distance_to_point(p)).fold(f64::INFINITY, f64::min)
     }
 
     /// The distance from the segment `a`-`b` to the nearest footprint (0 when it crosses one).
     pub fn segment_clearance(&self, a: [f64; 2], b: [f64; 2]) -> f64 {
-        self.footprints()
-            .iter()
-            .map(|f| f.distance_to_segment(a, b))
-            .fold(f64::INFINITY, f64::min)
+        self.footprints().iter().map(|f| f.distance_to_segment(a, b)).fold(f64::INFINITY, f64::min)
     }
 
     /// The length of the default route in metres.
     pub fn route_length_m(&self) -> f64 {
-        self.route
-            .windows(2)
-            .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
-            .sum()
+        self.route.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])).sum()
     }
 }
 
@@ -268,30 +275,18 @@ impl FurnitureKind {
 
 impl Furniture {
     pub fn footprint(&self) -> Footprint {
-        Footprint {
-            center: self.center,
-            half_extents: [0.5 * self.size[0], 0.5 * self.size[1]],
-            yaw_rad: self.yaw_rad,
-        }
+        Footprint { center: self.center, half_extents: [0.5 * self.size[0], 0.5 * self.size[1]], yaw_rad: self.yaw_rad }
     }
 }
 
 impl Object {
     pub fn footprint(&self) -> Footprint {
-        Footprint {
-            center: self.center,
-            half_extents: [0.5 * self.size[0], 0.5 * self.size[1]],
-            yaw_rad: self.yaw_rad,
-        }
+        Footprint { center: self.center, half_extents: [0.5 * self.size[0], 0.5 * self.size[1]], yaw_rad: self.yaw_rad }
     }
 
     /// The centre of the object's box in the map frame: its ground-truth position.
     pub fn center_3d(&self) -> [f64; 3] {
-        [
-            self.center[0],
-            self.center[1],
-            self.base_z_m + 0.5 * self.size[2],
-        ]
+        [self.center[0], self.center[1], self.base_z_m + 0.5 * self.size[2]]
     }
 
     /// The height of the top face above the floor.
@@ -324,6 +319,9 @@ impl World {
     }
 
     /// The first surface hit by the ray from `origin` along the unit vector `dir`, within `max_m`.
+    ///
+    /// Boxes are solid: a ray starting inside one hits it at distance 0 (normal `-dir`). Box hits
+    /// are computed in single precision (about 1e-5 m at 20 m); floor hits in double precision.
     pub fn cast_ray(&self, origin: [f64; 3], dir: [f64; 3], max_m: f64) -> Option<Hit> {
         self.cast_ray_impl(origin, dir, max_m)
     }

@@ -30,10 +30,7 @@ pub fn rasterize(env: &Environment, resolution_m: f64, height_m: f64) -> GroundT
     }
 
     for s in solids(env) {
-        let (z_lo, z_hi) = (
-            s.center[2] - s.half_extents[2],
-            s.center[2] + s.half_extents[2],
-        );
+        let (z_lo, z_hi) = (s.center[2] - s.half_extents[2], s.center[2] + s.half_extents[2]);
         if !(z_lo <= height_m && height_m <= z_hi) {
             continue;
         }
@@ -111,10 +108,7 @@ impl GroundTruthGrid {
 
     /// The map-frame centre of cell `(ix, iy)`.
     pub fn cell_center(&self, ix: usize, iy: usize) -> [f64; 2] {
-        [
-            self.origin[0] + (ix as f64 + 0.5) * self.resolution_m,
-            self.origin[1] + (iy as f64 + 0.5) * self.resolution_m,
-        ]
+        [self.origin[0] + (ix as f64 + 0.5) * self.resolution_m, self.origin[1] + (iy as f64 + 0.5) * self.resolution_m]
     }
 
     /// The cell containing the map-frame point `p`, or `None` outside the grid.
@@ -133,8 +127,6 @@ impl GroundTruthGrid {
 
     /// Whether the cell containing `p` is reachable free space; `false` outside the grid.
     pub fn is_reachable_at(&self, p: [f64; 2]) -> bool {
-        self.cell_of(p)
-            .and_then(|(ix, iy)| self.reachable.get(self.cell_index(ix, iy)).copied())
-            .unwrap_or(false)
+        self.cell_of(p).and_then(|(ix, iy)| self.reachable.get(self.cell_index(ix, iy)).copied()).unwrap_or(false)
     }
 }

@@ -45,8 +45,7 @@ impl FastBox {
     fn aabb(&self) -> Aabb {
         let (c, s) = (self.cos.abs(), self.sin.abs());
         let h = self.half;
-        let e =
-            Vector::new(c * h.x + s * h.y, s * h.x + c * h.y, h.z) + Vector::splat(AABB_SLACK_M);
+        let e = Vector::new(c * h.x + s * h.y, s * h.x + c * h.y, h.z) + Vector::splat(AABB_SLACK_M);
         Aabb::new(self.center - e, self.center + e)
     }
 
@@ -56,16 +55,8 @@ impl FastBox {
         let p = ray.origin - self.center;
         let d = ray.dir;
         Ray::new(
-            Vector::new(
-                self.cos * p.x + self.sin * p.y,
-                -self.sin * p.x + self.cos * p.y,
-                p.z,
-            ),
-            Vector::new(
-                self.cos * d.x + self.sin * d.y,
-                -self.sin * d.x + self.cos * d.y,
-                d.z,
-            ),
+            Vector::new(self.cos * p.x + self.sin * p.y, -self.sin * p.x + self.cos * p.y, p.z),
+            Vector::new(self.cos * d.x + self.sin * d.y, -self.sin * d.x + self.cos * d.y, d.z),
         )
     }
 
@@ -76,17 +67,10 @@ impl FastBox {
 
     /// The map-frame normal of the face the ray enters through.
     fn normal(&self, ray: &Ray, max_toi: f32) -> Option<Vector> {
-        let hit = Aabb::new(-self.half, self.half).cast_local_ray_and_get_normal(
-            &self.local_ray(ray),
-            max_toi,
-            true,
-        )?;
+        let hit =
+            Aabb::new(-self.half, self.half).cast_local_ray_and_get_normal(&self.local_ray(ray), max_toi, true)?;
         let n = hit.normal;
-        Some(Vector::new(
-            self.cos * n.x - self.sin * n.y,
-            self.sin * n.x + self.cos * n.y,
-            n.z,
-        ))
+        Some(Vector::new(self.cos * n.x - self.sin * n.y, self.sin * n.x + self.cos * n.y, n.z))
     }
 }
 
@@ -133,17 +117,12 @@ pub fn build(env: &Environment) -> World {
     let fast: Vec<FastBox> = solids.iter().map(FastBox::new).collect();
     let aabbs: Vec<Aabb> = fast.iter().map(FastBox::aabb).collect();
     let bvh = Bvh::from_leaves(BvhBuildStrategy::default(), &aabbs);
-    World {
-        env: env.clone(),
-        solids,
-        fast,
-        bvh,
-    }
+    World { env: env.clone(), solids, fast, bvh }
 }
 
 impl World {
     pub(crate) fn cast_ray_impl(&self, origin: [f64; 3], dir: [f64; 3], max_m: f64) -> Option<Hit> {
-        if !(max_m > 0.0) || !origin.iter().chain(dir.iter()).all(|x| x.is_finite()) {
+        if max_m.is_nan() || max_m <= 0.0 || !origin.iter().chain(dir.iter()).all(|x| x.is_finite()) {
             return None;
         }
         // The floor plane first: it bounds the search through the boxes.
@@ -157,11 +136,9 @@ impl World {
             }
         }
         let ray = Ray::new(to_vec(origin), to_vec(dir));
-        let best = self.bvh.cast_ray(&ray, limit as f32, |leaf, best| {
-            self.fast
-                .get(leaf as usize)
-                .and_then(|b| b.cast(&ray, best))
-        });
+        let best = self
+            .bvh
+            .cast_ray(&ray, limit as f32, |leaf, best| self.fast.get(leaf as usize).and_then(|b| b.cast(&ray, best)));
         if let Some((leaf, toi)) = best {
             let leaf = leaf as usize;
             if let (Some(b), Some(s)) = (self.fast.get(leaf), self.solids.get(leaf)) {
@@ -177,10 +154,6 @@ impl World {
                 });
             }
         }
-        floor.map(|t| Hit {
-            distance_m: t,
-            part: Part::Wall,
-            normal: [0.0, 0.0, 1.0],
-        })
+        floor.map(|t| Hit { distance_m: t, part: Part::Wall, normal: [0.0, 0.0, 1.0] })
     }
 }

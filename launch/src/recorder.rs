@@ -1,0 +1,151 @@
+//! The launcher's recorder: a lockstep participant that reads ground truth, odometry and pose
+//! estimates for `trajectory.csv` and the report, and ends the run (at a deterministic tick) when
+//! the simulated-time limit is reached or the mission says it is done.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use vantage_msg::services::{CONTACT, GROUND_TRUTH, MISSION, ODOMETRY, POSE_ESTIMATE};
+use vantage_msg::{MissionState, Pose2Msg, StageReport, stop_reason};
+use vantage_runtime::{RunControl, Stage, StageArgs};
+
+/// One row of `trajectory.csv`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrajectoryRow {
+    pub tick: u64,
+    pub stamp_ns: u64,
+    pub time_s: f64,
+    pub ground_truth: Pose2Msg,
+    pub odometry: Option<Pose2Msg>,
+    pub estimate: Option<Pose2Msg>,
+}
+
+/// What the recorder shows on the progress line while the run goes on.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Progress {
+    pub sim_time_s: f64,
+    pub distance_m: f64,
+    pub collisions: u32,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct RecorderConfig {
+    pub max_sim_time_s: f64,
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    pub rows: Vec<TrajectoryRow>,
+    pub distance_m: f64,
+    pub collisions: u32,
+    pub last_tick: u64,
+    pub sim_time_s: f64,
+    /// The stop reason the recorder asked for, if it asked.
+    pub stop_reason: Option<u32>,
+    pub mission: Option<MissionState>,
+    pub report: StageReport,
+}
+
+/// Runs the recorder until the shutdown tick, or until `abort` is set.
+pub fn run(
+    args: &StageArgs,
+    config: RecorderConfig,
+    progress: &Mutex<Progress>,
+    abort: &Arc<AtomicBool>,
+) -> anyhow::Result<Recording> {
+    let mut stage = Stage::new_embedded(args)?;
+    let mut control = RunControl::new(&args.run_prefix)?;
+    let mut ground_truth = stage.input(&GROUND_TRUTH)?;
+    let mut odometry = stage.input(&ODOMETRY)?;
+    let mut estimates = stage.input(&POSE_ESTIMATE)?;
+    let mut mission = stage.input(&MISSION)?;
+    let mut contacts = stage.input(&CONTACT)?;
+    stage.ready()?;
+
+    let mut rec = Recording::default();
+    let mut odom_by_tick: BTreeMap<u64, Pose2Msg> = BTreeMap::new();
+    let mut est_by_stamp: BTreeMap<u64, Pose2Msg> = BTreeMap::new();
+    let mut last_gt: Option<Pose2Msg> = None;
+    let keep_waiting = || !abort.load(Ordering::Relaxed);
+    while let Some(tick) = stage.next_tick_while(&keep_waiting)? {
+        for s in odometry.take(&tick)? {
+            odom_by_tick.insert(s.payload().header.tick, s.payload().pose);
+        }
+        for s in estimates.take(&tick)? {
+            est_by_stamp.insert(s.payload().header.stamp_ns, s.payload().pose);
+        }
+        for s in ground_truth.take(&tick)? {
+            let gt = s.payload();
+            if let Some(prev) = last_gt {
+                rec.distance_m += (gt.pose.x_m - prev.x_m).hypot(gt.pose.y_m - prev.y_m);
+            }
+            last_gt = Some(gt.pose);
+            rec.collisions = gt.collisions_total;
+            rec.rows.push(TrajectoryRow {
+                tick: gt.header.tick,
+                stamp_ns: gt.header.stamp_ns,
+                time_s: gt.header.stamp_ns as f64 * 1e-9,
+                ground_truth: gt.pose,
+                odometry: None,
+                estimate: None,
+            });
+        }
+        for s in contacts.take(&tick)? {
+            rec.collisions = rec.collisions.max(s.payload().collisions_total);
+        }
+        if let Some(m) = mission.latest(&tick)? {
+            rec.mission = Some(*m.payload());
+        }
+        rec.last_tick = tick.tick;
+        rec.sim_time_s = tick.time_s();
+        if let Ok(mut p) = progress.lock() {
+            *p = Progress { sim_time_s: rec.sim_time_s, distance_m: rec.distance_m, collisions: rec.collisions };
+        }
+        if rec.stop_reason.is_none() && !tick.shutdown {
+            let reason = if rec.mission.is_some_and(|m| m.done != 0) {
+                Some(stop_reason::MISSION_DONE)
+            } else if tick.time_s() + 1e-9 >= config.max_sim_time_s {
+                Some(stop_reason::TIME_LIMIT)
+            } else {
+                None
+            };
+            if let Some(reason) = reason {
+                control.stop(reason)?;
+                rec.stop_reason = Some(reason);
+            }
+        }
+        stage.tick_done(&tick)?;
+        if tick.shutdown {
+            break;
+        }
+    }
+    for row in &mut rec.rows {
+        row.odometry = odom_by_tick.get(&row.tick).copied();
+        row.estimate = est_by_stamp.get(&row.stamp_ns).copied();
+    }
+    rec.report = stage.report();
+    stage.finish(rec.last_tick)?;
+    Ok(rec)
+}
+
+/// `trajectory.csv`: one row per tick, fixed decimals so that equal runs give equal bytes.
+pub fn trajectory_csv(rows: &[TrajectoryRow]) -> String {
+    let mut out = String::from(
+        "tick,time_s,gt_x_m,gt_y_m,gt_yaw_rad,odom_x_m,odom_y_m,odom_yaw_rad,est_x_m,est_y_m,est_yaw_rad\n",
+    );
+    let pose = |p: Option<Pose2Msg>| match p {
+        Some(p) => format!("{:.6},{:.6},{:.6}", p.x_m, p.y_m, p.yaw_rad),
+        None => ",,".to_string(),
+    };
+    for r in rows {
+        out.push_str(&format!(
+            "{},{:.3},{},{},{}\n",
+            r.tick,
+            r.time_s,
+            pose(Some(r.ground_truth)),
+            pose(r.odometry),
+            pose(r.estimate)
+        ));
+    }
+    out
+}

@@ -1,0 +1,55 @@
+//! The driver's loop: ground truth in, velocity command and mission state out.
+
+use anyhow::Context;
+use std::path::Path;
+use vantage_driver::{DriverConfig, RouteFollower, parse_route_csv};
+use vantage_geometry::Pose2;
+use vantage_msg::services::{CMD_VEL, GROUND_TRUTH, MISSION};
+use vantage_msg::{mission_phase, termination};
+use vantage_runtime::{Stage, StageArgs};
+use vantage_world::Environment;
+
+pub fn run(args: &StageArgs, route_file: Option<&Path>) -> anyhow::Result<()> {
+    let config: DriverConfig = args.load_config()?;
+    let route = match (route_file, &config.route) {
+        (Some(path), _) => {
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("cannot read route {}", path.display()))?;
+            parse_route_csv(&text, &path.display().to_string())?
+        }
+        (None, Some(route)) => route.clone(),
+        (None, None) => Environment::resolve(&args.env)?.route,
+    };
+    anyhow::ensure!(!route.is_empty(), "the route is empty");
+    let mut follower = RouteFollower::new(&config, route);
+
+    let mut stage = Stage::new(args)?;
+    let mut ground_truth = stage.input(&GROUND_TRUTH)?;
+    let mut cmd_vel = stage.output(&CMD_VEL)?;
+    let mut mission = stage.output(&MISSION)?;
+    stage.ready()?;
+    loop {
+        let tick = stage.next_tick()?;
+        if let Some(gt) = ground_truth.latest(&tick)? {
+            let gt = gt.payload();
+            let pose = Pose2::new(gt.pose.x_m, gt.pose.y_m, gt.pose.yaw_rad);
+            let cmd = follower.step(&pose);
+            cmd_vel.publish(&tick, gt.header.publish_ns, |m| {
+                m.linear_mps = cmd.linear_mps;
+                m.angular_radps = cmd.angular_radps;
+            })?;
+            mission.publish(&tick, gt.header.publish_ns, |m| {
+                m.phase = if cmd.done { mission_phase::DONE } else { mission_phase::ROUTE };
+                m.done = u8::from(cmd.done);
+                m.completed = u8::from(cmd.done);
+                m.termination = if cmd.done { termination::COMPLETED } else { termination::RUNNING };
+                m.n_reached[3] = cmd.n_reached as u32;
+            })?;
+        }
+        stage.tick_done(&tick)?;
+        if tick.shutdown {
+            stage.finish(tick.tick)?;
+            return Ok(());
+        }
+    }
+}

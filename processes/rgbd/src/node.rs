@@ -1,0 +1,66 @@
+//! The camera's loop: on each tick a frame is due, render it from the tick's ground-truth pose.
+//! The message carries the camera's mount, not its pose: consumers use their own estimate.
+
+use std::time::Instant;
+use vantage_geometry::Pose2;
+use vantage_msg::MAX_PIXELS;
+use vantage_msg::services::{DEPTH, GROUND_TRUTH};
+use vantage_rgbd::{Rgbd, RgbdConfig};
+use vantage_runtime::{Histogram, Stage, StageArgs};
+use vantage_world::{Environment, World};
+
+pub fn run(args: &StageArgs) -> anyhow::Result<()> {
+    let mut config: RgbdConfig = args.load_config()?;
+    config.seed = args.stream_seed(3);
+    anyhow::ensure!(
+        config.width * config.height <= MAX_PIXELS,
+        "{}x{} pixels exceed the message's capacity of {MAX_PIXELS}",
+        config.width,
+        config.height
+    );
+    anyhow::ensure!(config.rate_hz > 0.0, "rate_hz must be positive, got {}", config.rate_hz);
+    let world = World::build(&Environment::resolve(&args.env)?);
+    let mut rgbd = Rgbd::new(&config);
+    let mut frame = rgbd.render(&world, &Pose2::default());
+    let mut render_time = Histogram::new();
+
+    let mut stage = Stage::new(args)?;
+    let mut ground_truth = stage.input(&GROUND_TRUTH)?;
+    let mut out = stage.output(&DEPTH)?;
+    stage.ready()?;
+    loop {
+        let tick = stage.next_tick()?;
+        let gt = ground_truth.latest(&tick)?;
+        if let Some(gt) = gt.filter(|_| tick.is_due(config.rate_hz)) {
+            let gt = gt.payload();
+            let started = Instant::now();
+            rgbd.render_into(&world, &Pose2::new(gt.pose.x_m, gt.pose.y_m, gt.pose.yaw_rad), &mut frame);
+            render_time.record_ns(started.elapsed().as_nanos() as u64);
+            let n = frame.depth_m.len();
+            out.publish_stamped(&tick, gt.header.stamp_ns, gt.header.publish_ns, |m| {
+                m.width = frame.width as u32;
+                m.height = frame.height as u32;
+                m.fx = frame.fx as f32;
+                m.fy = frame.fy as f32;
+                m.cx = frame.cx as f32;
+                m.cy = frame.cy as f32;
+                m.range_min_m = frame.range_min_m as f32;
+                m.range_max_m = frame.range_max_m as f32;
+                m.mount_x_m = frame.mount_x_m as f32;
+                m.mount_z_m = frame.mount_z_m as f32;
+                m.tilt_down_rad = frame.tilt_down_rad as f32;
+                m.depth_m[..n].copy_from_slice(&frame.depth_m);
+                m.instance[..n].copy_from_slice(&frame.instance);
+            })?;
+        }
+        stage.tick_done(&tick)?;
+        if tick.shutdown {
+            let s = render_time.summary();
+            stage.report_extra("raycast_per_frame_p50_us", s.p50_ns as f64 * 1e-3);
+            stage.report_extra("raycast_per_frame_p99_us", s.p99_ns as f64 * 1e-3);
+            stage.report_extra("pixels_per_frame", (config.width * config.height) as f64);
+            stage.finish(tick.tick)?;
+            return Ok(());
+        }
+    }
+}

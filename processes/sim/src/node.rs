@@ -1,0 +1,92 @@
+//! The simulator's loop: it owns the clock. Each tick it applies the newest velocity command,
+//! steps the body, publishes odometry, ground truth and collisions, then the tick itself, and
+//! waits for every participant (lockstep) or for the tick's wall-clock deadline (real time).
+
+use vantage_geometry::Pose2;
+use vantage_msg::Pose2Msg;
+use vantage_msg::services::{CMD_VEL, CONTACT, GROUND_TRUTH, ODOMETRY};
+use vantage_runtime::{Stage, StageArgs};
+use vantage_sim::{Sim, SimConfig, VelocityCmd};
+use vantage_world::Environment;
+
+/// A command older than this (simulated time) is not applied: the robot stops, as a real base
+/// does when its controller goes quiet.
+const CMD_TIMEOUT_NS: u64 = 500_000_000;
+
+fn pose_msg(p: &Pose2) -> Pose2Msg {
+    Pose2Msg { x_m: p.x, y_m: p.y, yaw_rad: p.yaw }
+}
+
+pub fn run(args: &StageArgs) -> anyhow::Result<()> {
+    let mut config: SimConfig = args.load_config()?;
+    config.seed = args.stream_seed(1);
+    anyhow::ensure!(
+        config.tick_hz > 0.0 && config.tick_hz <= 1000.0,
+        "tick_hz must be in (0, 1000], got {}",
+        config.tick_hz
+    );
+    let env = Environment::resolve(&args.env)?;
+    let mut sim = Sim::new(&env, &config);
+    let period_ns = (1e9 / config.tick_hz).round() as u64;
+
+    let mut stage = Stage::new_clock_owner(args)?;
+    let mut cmd_vel = stage.input(&CMD_VEL)?;
+    let mut odometry = stage.output(&ODOMETRY)?;
+    let mut ground_truth = stage.output(&GROUND_TRUTH)?;
+    let mut contact = stage.output(&CONTACT)?;
+    stage.ready()?;
+    stage.wait_for_start()?;
+
+    let mut last_cmd: Option<(VelocityCmd, u64)> = None;
+    let mut n = 0u64;
+    let mut stopping = false;
+    loop {
+        let tick = stage.begin_tick(n, period_ns, stopping);
+        for s in cmd_vel.take(&tick)? {
+            let c = s.payload();
+            last_cmd =
+                Some((VelocityCmd { linear_mps: c.linear_mps, angular_radps: c.angular_radps }, c.header.stamp_ns));
+        }
+        let cmd = match last_cmd {
+            Some((cmd, stamp)) if tick.sim_time_ns.saturating_sub(stamp) <= CMD_TIMEOUT_NS => cmd,
+            _ => VelocityCmd::default(),
+        };
+        let state = if n == 0 { sim.state() } else { sim.step(cmd) };
+        let source = tick.woke_ns;
+        odometry.publish(&tick, source, |m| {
+            m.pose = pose_msg(&state.odometry);
+            m.linear_mps = state.odom_twist.linear_mps;
+            m.angular_radps = state.odom_twist.angular_radps;
+        })?;
+        ground_truth.publish(&tick, source, |m| {
+            m.pose = pose_msg(&state.ground_truth);
+            m.linear_mps = state.true_twist.linear_mps;
+            m.angular_radps = state.true_twist.angular_radps;
+            m.collisions_total = state.collisions_total;
+            m.in_contact = u8::from(state.in_contact);
+        })?;
+        if state.new_collision {
+            eprintln!(
+                "sim: collision {} at t = {:.2} s, pose {:?}",
+                state.collisions_total,
+                tick.time_s(),
+                state.ground_truth
+            );
+            contact.publish(&tick, source, |m| {
+                m.pose = pose_msg(&state.ground_truth);
+                m.collisions_total = state.collisions_total;
+            })?;
+        }
+        stage.publish_tick(&tick)?;
+        stage.tick_done(&tick)?;
+        stage.wait_for_acks(&tick)?;
+        if stopping {
+            break;
+        }
+        stopping = stage.stop_requested()?.is_some();
+        n += 1;
+    }
+    stage.report_extra("collisions", f64::from(sim.state().collisions_total));
+    stage.finish(n)?;
+    Ok(())
+}

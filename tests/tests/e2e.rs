@@ -1,0 +1,204 @@
+//! End to end: the real launcher starts the real processes, which talk over shared memory.
+#![allow(clippy::unwrap_used)]
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+/// The folder holding the workspace's binaries: the profile folder above `deps/`.
+fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap().to_path_buf();
+    for name in ["vantage", "sim", "lrf", "rgbd", "driver"] {
+        assert!(
+            dir.join(name).is_file(),
+            "{} is missing: build the binaries first (cargo build --release --workspace --bins)",
+            dir.join(name).display()
+        );
+    }
+    dir
+}
+
+fn out_dir(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("vantage-e2e-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn vantage(args: &[&str]) -> Output {
+    Command::new(bin_dir().join("vantage")).args(args).output().unwrap()
+}
+
+fn run_drive(test: &str, seed: u64, sim_time_s: f64) -> (PathBuf, Value) {
+    let out = out_dir(test);
+    let output = vantage(&[
+        "run",
+        "--env",
+        "A",
+        "--pipeline",
+        "drive",
+        "--max-sim-time",
+        &sim_time_s.to_string(),
+        "--seed",
+        &seed.to_string(),
+        "--progress",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "vantage run failed: {}", String::from_utf8_lossy(&output.stderr));
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    (out, report)
+}
+
+#[test]
+fn drive_pipeline_runs_twenty_simulated_seconds_and_reports() {
+    let (out, r) = run_drive("drive20", 1, 20.0);
+    assert_eq!(r["status"], "ok", "{r:#}");
+    assert_eq!(r["termination"], "time_limit");
+    assert_eq!(r["environment"], "A");
+    assert_eq!(r["clock"], "lockstep");
+    // The recorder asks to stop at tick 400 (20 s at 20 Hz); the simulator adds the shutdown tick.
+    assert_eq!(r["ticks"], 401);
+    assert!((r["sim_time_s"].as_f64().unwrap() - 20.05).abs() < 1e-9, "{}", r["sim_time_s"]);
+    // Counts follow from the rates: 402 ticks (0..=401), scans every 2nd tick, frames every 4th.
+    let m = &r["messages"];
+    assert_eq!(m["vantage/clock"], 402);
+    assert_eq!(m["vantage/sim/ground_truth"], 402);
+    assert_eq!(m["vantage/sim/odometry"], 402);
+    assert_eq!(m["vantage/lrf/scan"], 201);
+    assert_eq!(m["vantage/rgbd/frame"], 101);
+    assert_eq!(m["vantage/cmd_vel"], 402);
+    assert_eq!(r["collisions"], 0);
+    let distance = r["distance_m"].as_f64().unwrap();
+    assert!(distance > 3.0 && distance < 10.5, "the driver moved {distance} m in 20 s");
+    // Every process exited cleanly and reported its latencies.
+    for p in r["processes"].as_array().unwrap() {
+        assert_eq!(p["exit_status"], "exit 0", "{p}");
+        assert!(out.join(p["log"].as_str().unwrap()).is_file());
+    }
+    assert_eq!(r["missing_stage_reports"].as_array().unwrap().len(), 0);
+    let lrf = r["stages"].as_array().unwrap().iter().find(|s| s["name"] == "lrf").unwrap();
+    let hop = &lrf["inputs"][0]["hop_latency"];
+    assert!(hop["count"].as_u64().unwrap() >= 400, "{hop}");
+    assert!(hop["p50_us"].as_f64().unwrap() > 0.0);
+    assert!(lrf["extra"]["raycast_per_scan_p50_us"].as_f64().unwrap() > 0.0);
+    // trajectory.csv: a header and one row per tick.
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 402);
+    assert!(csv.starts_with("tick,time_s,gt_x_m"));
+    // No temporary files are left behind.
+    let leftovers: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let prefix = r["run_prefix"].as_str().unwrap();
+    assert!(vantage_runtime::run_files(prefix).is_empty(), "{:?}", vantage_runtime::run_files(prefix));
+}
+
+#[test]
+fn lockstep_runs_with_one_seed_give_identical_trajectories() {
+    let (a, _) = run_drive("det_a", 7, 8.0);
+    let (b, _) = run_drive("det_b", 7, 8.0);
+    let (c, _) = run_drive("det_c", 8, 8.0);
+    let ta = std::fs::read(a.join("trajectory.csv")).unwrap();
+    let tb = std::fs::read(b.join("trajectory.csv")).unwrap();
+    let tc = std::fs::read(c.join("trajectory.csv")).unwrap();
+    assert!(ta == tb, "same seed, different trajectories");
+    assert!(ta != tc, "different seeds should give different odometry noise");
+}
+
+/// The pids of the processes whose command line mentions `needle`.
+fn pids_with(needle: &str) -> Vec<u32> {
+    let mut pids = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
+        if let Ok(cmdline) = std::fs::read(entry.path().join("cmdline"))
+            && String::from_utf8_lossy(&cmdline).contains(needle)
+        {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+#[test]
+fn killing_a_process_stops_the_run_and_cleans_up() {
+    let out = out_dir("kill");
+    let mut launcher = Command::new(bin_dir().join("vantage"))
+        .args(["run", "--env", "B", "--max-sim-time", "300", "--clock", "realtime", "--rtf", "1", "--progress", "0"])
+        .arg("--out")
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let lrf_config = out.join("config").join("lrf.toml");
+    let needle = lrf_config.to_str().unwrap().to_string();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let lrf_pid = loop {
+        if let Some(pid) = pids_with(&needle).first() {
+            break *pid;
+        }
+        assert!(Instant::now() < deadline, "lrf never started");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    // Let the run get going, then kill the laser.
+    std::thread::sleep(Duration::from_millis(1500));
+    let killed_at = Instant::now();
+    assert!(Command::new("kill").args(["-9", &lrf_pid.to_string()]).status().unwrap().success());
+    let status = launcher.wait().unwrap();
+    let stop_time = killed_at.elapsed();
+    assert!(!status.success(), "the launcher must fail when a process dies");
+    assert!(stop_time < Duration::from_secs(10), "took {stop_time:?} to stop");
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut launcher.stderr.take().unwrap(), &mut stderr).unwrap();
+    assert!(stderr.contains("process lrf") && stderr.contains("signal 9"), "{stderr}");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["status"], "failed");
+    assert!(r["error"].as_str().unwrap().contains("lrf"), "{}", r["error"]);
+    // Every other process of the run is gone and its shared memory removed.
+    assert!(pids_with(out.to_str().unwrap()).is_empty(), "processes of the run are still alive");
+    let prefix = r["run_prefix"].as_str().unwrap();
+    assert!(vantage_runtime::run_files(prefix).is_empty(), "{:?}", vantage_runtime::run_files(prefix));
+}
+
+#[test]
+fn unknown_environment_and_bad_swap_are_clear_errors() {
+    let out = vantage(&["run", "--env", "Z", "--progress", "0", "--out", out_dir("badenv").to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no environment \"Z\""), "{err}");
+    let out = vantage(&["run", "--swap", "slam=foo", "--out", out_dir("badswap").to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no process named \"slam\""));
+}
+
+#[test]
+fn envs_lists_the_four_builtin_environments_as_json() {
+    let out = vantage(&["envs", "--json"]);
+    assert!(out.status.success());
+    let list: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let names: Vec<&str> = list.as_array().unwrap().iter().map(|e| e["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["A", "B", "C", "D"]);
+    for e in list.as_array().unwrap() {
+        assert_eq!(e["width_m"], 20.0);
+        assert_eq!(e["height_m"], 20.0);
+        assert!(e["n_objects"].as_u64().unwrap() >= 10);
+    }
+}
+
+#[test]
+fn check_env_reports_errors_with_file_line_and_column() {
+    let dir = out_dir("checkenv");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("broken.toml");
+    std::fs::write(&file, "name = \"broken\"\nwidth_m = 10.0\nheight_m = \"ten\"\n").unwrap();
+    let out = vantage(&["check-env", file.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(&format!("{}:3:", file.display())), "{err}");
+    let _ = Path::new(&dir);
+}
