@@ -101,10 +101,10 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
 }
 
 fn run_command(args: RunArgs) -> anyhow::Result<i32> {
-    if !(args.max_sim_time > 0.0) {
+    if args.max_sim_time.is_nan() || args.max_sim_time <= 0.0 {
         bail!("--max-sim-time must be positive, got {}", args.max_sim_time);
     }
-    if args.clock == ClockArg::Realtime && !(args.rtf > 0.0) {
+    if args.clock == ClockArg::Realtime && (args.rtf.is_nan() || args.rtf <= 0.0) {
         bail!("--rtf must be positive, got {}", args.rtf);
     }
     let pipeline_name = std::path::Path::new(&args.pipeline)
@@ -164,13 +164,15 @@ fn summary_line(env: &Environment) -> String {
 
 /// The `envs` listing: a table, or JSON.
 pub fn envs_listing(json: bool) -> anyhow::Result<String> {
-    let envs: Vec<Environment> = Environment::builtin_names().iter().filter_map(|n| Environment::builtin(n)).collect();
+    let envs: Vec<(&str, Environment)> =
+        Environment::builtin_names().iter().filter_map(|n| Some((*n, Environment::builtin(n)?))).collect();
     if json {
         let list: Vec<serde_json::Value> = envs
             .iter()
-            .map(|e| {
+            .map(|(name, e)| {
                 serde_json::json!({
-                    "name": e.name,
+                    "name": name,
+                    "title": e.name,
                     "width_m": e.width_m,
                     "height_m": e.height_m,
                     "n_objects": e.objects.len(),
@@ -181,23 +183,24 @@ pub fn envs_listing(json: bool) -> anyhow::Result<String> {
         return Ok(serde_json::to_string_pretty(&list)? + "\n");
     }
     let mut out = format!(
-        "{:<5} {:>8} {:>9} {:>10} {:>8} {:>8} {:>13}\n",
-        "name", "width_m", "height_m", "furniture", "objects", "classes", "free_area_m2"
+        "{:<5} {:>8} {:>9} {:>10} {:>8} {:>8} {:>13}  {}\n",
+        "name", "width_m", "height_m", "furniture", "objects", "classes", "free_area_m2", "title"
     );
-    for e in &envs {
+    for (name, e) in &envs {
         let mut classes: Vec<u16> = e.objects.iter().map(|o| o.class_id).collect();
         classes.sort_unstable();
         classes.dedup();
         let free = GroundTruthGrid::rasterize(e, 0.05, 0.3).free_area_m2();
         out.push_str(&format!(
-            "{:<5} {:>8.1} {:>9.1} {:>10} {:>8} {:>8} {:>13.1}\n",
-            e.name,
+            "{:<5} {:>8.1} {:>9.1} {:>10} {:>8} {:>8} {:>13.1}  {}\n",
+            name,
             e.width_m,
             e.height_m,
             e.furniture.len(),
             e.objects.len(),
             classes.len(),
-            free
+            free,
+            e.name
         ));
     }
     Ok(out)

@@ -2,7 +2,6 @@
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use vantage_geometry::Pose2;
 use vantage_lrf::{Lrf, LrfConfig, Scan};
 use vantage_rgbd::{Rgbd, RgbdConfig};
 use vantage_sim::{Sim, SimConfig, VelocityCmd};
@@ -55,7 +54,6 @@ fn sim_step(c: &mut Criterion) {
     c.bench_function("sim_step", |b| {
         b.iter(|| black_box(sim.step(VelocityCmd { linear_mps: 0.2, angular_radps: 0.3 })))
     });
-    let _ = Pose2::default();
 }
 
 criterion_group!(benches, lrf_scan, rgbd_frame, sim_step);

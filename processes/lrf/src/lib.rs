@@ -78,13 +78,6 @@ impl LrfConfig {
             (n, false) => self.fov_rad / (n - 1) as f64,
         }
     }
-
-    /// Whether a scan is due at `tick` of a clock running at `tick_hz` (every
-    /// `round(tick_hz / rate_hz)` ticks, starting at tick 0).
-    pub fn is_due(&self, tick: u64, tick_hz: f64) -> bool {
-        let period = (tick_hz / self.rate_hz).round().max(1.0) as u64;
-        tick.is_multiple_of(period)
-    }
 }
 
 /// One scan, in the layout of the `LaserScan` message.
@@ -199,7 +192,6 @@ mod tests {
         assert!((c.angle_increment_rad() - TAU / 720.0).abs() < 1e-15);
         let fan = LrfConfig { n_beams: 181, fov_rad: std::f64::consts::PI, ..c };
         assert!((fan.angle_increment_rad() - std::f64::consts::PI / 180.0).abs() < 1e-15);
-        assert!(c.is_due(0, 20.0) && !c.is_due(1, 20.0) && c.is_due(2, 20.0));
     }
 
     #[test]

@@ -134,13 +134,6 @@ impl RgbdConfig {
     pub fn camera_pose(&self, robot: &Pose2) -> Pose3 {
         Pose3::sensor_on_robot(robot, self.mount_x_m, self.height_m, self.tilt_down_rad)
     }
-
-    /// Whether a frame is due at `tick` of a clock running at `tick_hz` (every
-    /// `round(tick_hz / rate_hz)` ticks, starting at tick 0).
-    pub fn is_due(&self, tick: u64, tick_hz: f64) -> bool {
-        let period = (tick_hz / self.rate_hz).round().max(1.0) as u64;
-        tick.is_multiple_of(period)
-    }
 }
 
 /// Maps a direction from the optical frame (x right, y down, z forward) to the mount frame

@@ -41,7 +41,6 @@ fn intrinsics_match_the_fields_of_view() {
     assert!(((80.0 / fx).atan() * 2.0 - c.hfov_rad).abs() < 1e-12);
     assert!(((60.0 / fy).atan() * 2.0 - c.vfov_rad).abs() < 1e-12);
     assert_eq!((cx, cy), (79.5, 59.5));
-    assert!(c.is_due(0, 20.0) && !c.is_due(3, 20.0) && c.is_due(4, 20.0));
 }
 
 #[test]

@@ -59,7 +59,7 @@ impl Tick {
         }
         let tick_hz = 1e9 / self.period_ns as f64;
         let every = (tick_hz / rate_hz).round().max(1.0) as u64;
-        self.tick % every == 0
+        self.tick.is_multiple_of(every)
     }
 }
 
@@ -82,11 +82,19 @@ struct ClockOwner {
     start: Option<ClockStart>,
     stop_reason: Option<u32>,
     wall_start: Option<Instant>,
+    /// The clock's own entry in the stage report.
+    stats: Option<SharedStats>,
+}
+
+#[derive(Debug)]
+struct Follower {
+    clock: Subscriber<Svc, ClockTick, ()>,
+    listener: Listener<Svc>,
 }
 
 #[derive(Debug)]
 enum Role {
-    Follower { clock: Subscriber<Svc, ClockTick, ()>, listener: Listener<Svc> },
+    Follower(Box<Follower>),
     Owner(Box<ClockOwner>),
 }
 
@@ -184,15 +192,16 @@ impl Stage {
                 start: None,
                 stop_reason: None,
                 wall_start: None,
+                stats: None,
             }))
         } else {
             let clock =
                 open_service(&node, &CLOCK)?.subscriber_builder().create().map_err(|e| transport(CLOCK.name)(&e))?;
             let listener =
                 open_event(&node, CLOCK_EVENT)?.listener_builder().create().map_err(|e| transport(CLOCK_EVENT)(&e))?;
-            Role::Follower { clock, listener }
+            Role::Follower(Box::new(Follower { clock, listener }))
         };
-        Ok(Stage {
+        let mut stage = Stage {
             node,
             stage_id: args.stage_id,
             stage_name: args.stage_name.clone(),
@@ -207,7 +216,14 @@ impl Stage {
             ticks: 0,
             tick_compute: Histogram::new(),
             extra: Vec::new(),
-        })
+        };
+        if owner {
+            let stats = stage.port_stats(CLOCK.name, false);
+            if let Role::Owner(o) = &mut stage.role {
+                o.stats = Some(stats);
+            }
+        }
+        Ok(stage)
     }
 
     pub fn stage_id(&self) -> u32 {
@@ -298,11 +314,11 @@ impl Stage {
     pub fn next_tick_while(&mut self, keep_waiting: &dyn Fn() -> bool) -> Result<Option<Tick>, StageError> {
         let deadline = Instant::now() + self.timeout;
         loop {
-            let Role::Follower { clock, listener } = &self.role else {
+            let Role::Follower(follower) = &self.role else {
                 return Err(StageError::Transport("next_tick is for stages that follow the clock".into()));
             };
             let mut newest: Option<(ClockTick, u64)> = None;
-            while let Some(sample) = clock.receive().map_err(|e| transport(CLOCK.name)(&e))? {
+            while let Some(sample) = follower.clock.receive().map_err(|e| transport(CLOCK.name)(&e))? {
                 newest = Some((*sample.payload(), monotonic_ns()));
             }
             if let Some((t, woke_ns)) = newest {
@@ -316,7 +332,7 @@ impl Stage {
                     clock_publish_ns: t.header.publish_ns,
                 }));
             }
-            listener.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| transport(CLOCK_EVENT)(&e))?;
+            follower.listener.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| transport(CLOCK_EVENT)(&e))?;
             self.check_termination()?;
             if !keep_waiting() {
                 return Ok(None);
@@ -335,7 +351,7 @@ impl Stage {
         let compute_ns = monotonic_ns().saturating_sub(tick.woke_ns);
         self.ticks += 1;
         self.tick_compute.record_ns(compute_ns);
-        if tick.lockstep && matches!(self.role, Role::Follower { .. }) {
+        if tick.lockstep && matches!(self.role, Role::Follower(_)) {
             self.send_ack(ack_kind::TICK_DONE, tick.tick, compute_ns)?;
         }
         Ok(())
@@ -371,7 +387,7 @@ impl Stage {
     fn owner(&mut self) -> Result<&mut ClockOwner, StageError> {
         match &mut self.role {
             Role::Owner(owner) => Ok(owner),
-            Role::Follower { .. } => Err(StageError::Transport("only the clock owner runs the clock".into())),
+            Role::Follower(_) => Err(StageError::Transport("only the clock owner runs the clock".into())),
         }
     }
 
@@ -421,7 +437,7 @@ impl Stage {
     pub fn begin_tick(&self, tick: u64, period_ns: u64, shutdown: bool) -> Tick {
         let lockstep = match &self.role {
             Role::Owner(o) => o.start.is_none_or(|s| s.lockstep),
-            Role::Follower { .. } => true,
+            Role::Follower(_) => true,
         };
         Tick {
             tick,
@@ -461,6 +477,11 @@ impl Stage {
         };
         sample.send().map_err(|e| transport(CLOCK.name)(&e))?;
         owner.sequence += 1;
+        if let Some(stats) = &owner.stats {
+            let mut stats = stats.borrow_mut();
+            stats.count += 1;
+            stats.first.record_ns(now.saturating_sub(tick.woke_ns));
+        }
         owner.notifier.notify().map_err(|e| transport(CLOCK_EVENT)(&e))?;
         Ok(())
     }
@@ -507,5 +528,33 @@ impl Stage {
                 )));
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tick(n: u64) -> Tick {
+        Tick {
+            tick: n,
+            sim_time_ns: n * 50_000_000,
+            period_ns: 50_000_000,
+            shutdown: false,
+            lockstep: true,
+            woke_ns: 0,
+            clock_publish_ns: 0,
+        }
+    }
+
+    #[test]
+    fn sensors_are_due_every_tick_hz_over_rate_ticks_from_tick_zero() {
+        // A 20 Hz clock: a 10 Hz laser every 2nd tick, a 5 Hz camera every 4th.
+        let due = |rate: f64| (0..9).filter(|n| tick(*n).is_due(rate)).collect::<Vec<_>>();
+        assert_eq!(due(10.0), [0, 2, 4, 6, 8]);
+        assert_eq!(due(5.0), [0, 4, 8]);
+        assert_eq!(due(20.0), (0..9).collect::<Vec<_>>());
+        assert_eq!(due(100.0), (0..9).collect::<Vec<_>>());
+        assert!(due(0.0).is_empty());
     }
 }
