@@ -143,7 +143,12 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
     if let Some(e) = &r.error {
         eprintln!("[vantage] error: {e}");
     }
-    Ok(if outcome.succeeded() { 0 } else { 1 })
+    // 130 is the shell's code for a run ended by Ctrl-C.
+    Ok(match (outcome.succeeded(), r.termination.as_str()) {
+        (true, "interrupted") => 130,
+        (true, _) => 0,
+        (false, _) => 1,
+    })
 }
 
 fn summary_line(env: &Environment) -> String {

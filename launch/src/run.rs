@@ -13,8 +13,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use vantage_msg::{LAUNCHER_STAGE_ID, stop_reason};
-use vantage_runtime::{RunControl, StageArgs, StageError, cleanup_run};
+use vantage_runtime::{RunControl, StageArgs, cleanup_run};
 use vantage_world::Environment;
+
+/// How long the processes have to stop in order after a Ctrl-C.
+const INTERRUPT_GRACE_S: f64 = 10.0;
 
 /// Everything `vantage run` needs.
 #[derive(Debug, Clone)]
@@ -179,7 +182,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
 
     let mut all_ids: Vec<u32> = ids.clone();
     all_ids.push(LAUNCHER_STAGE_ID);
-    let mut interrupted = false;
+    let mut interrupted_at: Option<Instant> = None;
 
     // Wait until every process (and the recorder) is ready.
     if failure.is_none() {
@@ -219,17 +222,25 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             if procs.iter().all(|p| p.status.is_some()) {
                 break;
             }
-            match control.pause(Duration::from_millis(20)) {
-                Ok(()) => {}
-                Err(StageError::Interrupted) if !interrupted => {
-                    eprintln!("[vantage] interrupted: stopping the run (Ctrl-C again to kill it)");
-                    interrupted = true;
-                    control.stop(stop_reason::INTERRUPTED)?;
-                }
-                Err(_) => {
-                    failure = Some("interrupted twice: processes killed".into());
-                    break;
-                }
+            // After a Ctrl-C the termination flag stays set, so the pause becomes a plain sleep.
+            let paused = if interrupted_at.is_some() {
+                std::thread::sleep(Duration::from_millis(20));
+                Ok(())
+            } else {
+                control.pause(Duration::from_millis(20))
+            };
+            if paused.is_err() {
+                eprintln!(
+                    "[vantage] interrupted: stopping the run (processes still running in {INTERRUPT_GRACE_S} s are killed)"
+                );
+                interrupted_at = Some(Instant::now());
+                control.stop(stop_reason::INTERRUPTED)?;
+            }
+            if interrupted_at.is_some_and(|t| t.elapsed().as_secs_f64() > INTERRUPT_GRACE_S) {
+                failure = Some(format!(
+                    "the run did not stop within {INTERRUPT_GRACE_S} s of the interrupt: processes killed"
+                ));
+                break;
             }
             if opts.progress_every_s > 0.0 && last_progress.elapsed().as_secs_f64() >= opts.progress_every_s {
                 last_progress = Instant::now();
@@ -278,6 +289,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     drop(control);
     cleanup_run(&prefix);
 
+    let interrupted = interrupted_at.is_some();
     let report = build_report(
         opts,
         &env,

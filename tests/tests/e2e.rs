@@ -202,3 +202,18 @@ fn check_env_reports_errors_with_file_line_and_column() {
     assert!(err.contains(&format!("{}:3:", file.display())), "{err}");
     let _ = Path::new(&dir);
 }
+
+#[test]
+fn default_routes_of_all_environments_complete_without_collisions() {
+    for env in ["A", "B", "C", "D"] {
+        let out = out_dir(&format!("route_{env}"));
+        let output =
+            vantage(&["run", "--env", env, "--max-sim-time", "600", "--progress", "0", "--out", out.to_str().unwrap()]);
+        assert!(output.status.success(), "{env}: {}", String::from_utf8_lossy(&output.stderr));
+        let r: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+        assert_eq!(r["termination"], "mission_done", "{env}: the route was not finished in 600 s");
+        assert_eq!(r["completed"], true, "{env}");
+        assert_eq!(r["collisions"], 0, "{env}");
+        assert!(r["distance_m"].as_f64().unwrap() > 50.0, "{env}: {}", r["distance_m"]);
+    }
+}

@@ -24,11 +24,21 @@ fn prefix(test: &str) -> String {
     format!("vtest_{}_{}_", std::process::id(), test)
 }
 
+/// Removes a test's shared-memory files however the test ends.
+struct Cleanup(String);
+
+impl Drop for Cleanup {
+    fn drop(&mut self) {
+        cleanup_run(&self.0);
+    }
+}
+
 const N_TICKS: u64 = 30;
 
 #[test]
 fn lockstep_delivers_other_stages_messages_one_tick_later_and_sim_messages_the_same_tick() {
     let prefix = prefix("lockstep");
+    let _cleanup = Cleanup(prefix.clone());
     let mut control = RunControl::new(&prefix).unwrap();
 
     let p = prefix.clone();
@@ -153,6 +163,7 @@ fn every_message_type_round_trips_through_shared_memory() {
 fn round_trip_all() {
     use vantage_msg::services::*;
     let prefix = prefix("roundtrip");
+    let _cleanup = Cleanup(prefix.clone());
     // The clock owner's stage id is 0, so its own messages are ready in the tick they are sent.
     let mut stage = Stage::new_clock_owner(&args(&prefix, SIM_STAGE_ID, "roundtrip")).unwrap();
     round_trip(&mut stage, &CMD_VEL, |m| m.angular_radps = -0.5);
@@ -199,5 +210,4 @@ fn round_trip_all() {
     });
     round_trip(&mut stage, &NAV_STATUS, |m| m.state = nav_state::UNREACHABLE);
     drop(stage);
-    cleanup_run(&prefix);
 }
