@@ -3,8 +3,8 @@
 
 use std::time::Instant;
 use vantage_geometry::Pose2;
-use vantage_msg::MAX_PIXELS;
 use vantage_msg::services::{DEPTH, GROUND_TRUTH};
+use vantage_msg::{MAX_INSTANCES, MAX_PIXELS, NO_CLASS};
 use vantage_rgbd::{Rgbd, RgbdConfig};
 use vantage_runtime::{Histogram, Stage, StageArgs};
 use vantage_world::{Environment, World};
@@ -19,7 +19,18 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         config.height
     );
     anyhow::ensure!(config.rate_hz > 0.0, "rate_hz must be positive, got {}", config.rate_hz);
-    let world = World::build(&Environment::resolve(&args.env)?);
+    let env = Environment::resolve(&args.env)?;
+    anyhow::ensure!(
+        env.objects.len() < MAX_INSTANCES,
+        "{} objects exceed the frame's {MAX_INSTANCES} instance ids",
+        env.objects.len()
+    );
+    // Instance id i + 1 is object i: its class is what the colour image would show.
+    let mut instance_class = [NO_CLASS; MAX_INSTANCES];
+    for (i, object) in env.objects.iter().enumerate() {
+        instance_class[i + 1] = object.class_id;
+    }
+    let world = World::build(&env);
     let mut rgbd = Rgbd::new(&config);
     let mut frame = rgbd.render(&world, &Pose2::default());
     let mut render_time = Histogram::new();
@@ -51,6 +62,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 m.tilt_down_rad = frame.tilt_down_rad as f32;
                 m.depth_m[..n].copy_from_slice(&frame.depth_m);
                 m.instance[..n].copy_from_slice(&frame.instance);
+                m.instance_class = instance_class;
             })?;
         }
         stage.tick_done(&tick)?;

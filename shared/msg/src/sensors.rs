@@ -55,6 +55,12 @@ impl Default for LaserScan {
 /// The most pixels a depth frame can carry (320 x 240).
 pub const MAX_PIXELS: usize = 320 * 240;
 
+/// The most object instances a frame can name (instance ids `1..MAX_INSTANCES`).
+pub const MAX_INSTANCES: usize = 1024;
+
+/// `DepthFrame::instance_class` of an instance id that names no object.
+pub const NO_CLASS: u16 = u16::MAX;
+
 /// An RGB-D frame reduced to what the pipeline uses: metric depth and, per pixel, the id of the
 /// object instance seen there (the simulator's stand-in for the colour image that a detector
 /// would read).
@@ -84,6 +90,7 @@ pub struct DepthFrame {
     pub reserved: u32,
     pub depth_m: [f32; MAX_PIXELS],
     pub instance: [u16; MAX_PIXELS],
+    pub instance_class: [u16; MAX_INSTANCES],
 }
 
 impl DepthFrame {
@@ -97,6 +104,11 @@ impl DepthFrame {
 
     pub fn instances(&self) -> &[u16] {
         &self.instance[..self.n_pixels()]
+    }
+
+    /// The class of an instance id, if it names an object.
+    pub fn class_of(&self, instance: u16) -> Option<u16> {
+        self.instance_class.get(usize::from(instance)).copied().filter(|c| *c != NO_CLASS && instance != 0)
     }
 }
 

@@ -25,7 +25,7 @@ assert_layout!(
     GroundTruthPose => (104, 8),
     ContactEvent => (88, 8),
     LaserScan => (56 + 32 + 4 * MAX_BEAMS, 8),
-    DepthFrame => (56 + 48 + 6 * MAX_PIXELS, 8),
+    DepthFrame => (56 + 48 + 6 * MAX_PIXELS + 2 * MAX_INSTANCES, 8),
     PoseEstimate => (160, 8),
     OccupancyGrid => (56 + 48 + MAX_GRID_CELLS, 8),
     MapObject => (64, 8),

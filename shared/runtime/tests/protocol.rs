@@ -180,6 +180,7 @@ fn round_trip_all() {
         m.height = 120;
         m.depth_m[160 * 120 - 1] = 4.25;
         m.instance[77] = 9;
+        m.instance_class[9] = 58;
     });
     round_trip(&mut stage, &POSE_ESTIMATE, |m| m.covariance[8] = 0.01);
     round_trip(&mut stage, &GRID, |m| {
