@@ -1,1 +1,253 @@
+//! Grids in the plane: geometry (cell <-> world), occupancy values, line tracing, the Euclidean
+//! distance transform, obstacle inflation and shortest paths (Dijkstra, A*) over 8-connected
+//! cells.
+//!
+//! Architecture invariant: plain data and algorithms, no IPC and no I/O; SLAM, the viewpoint
+//! generator and the navigator share these so that "free", "distance" and "reachable" mean the
+//! same thing everywhere.
 
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
+mod distance;
+mod search;
+
+pub use distance::{distance_transform, inflate};
+pub use search::{astar, dijkstra, path_length_m};
+
+/// Occupancy values of a [`Grid<i8>`], as in ROS and the `OccupancyGrid` message.
+pub mod occupancy {
+    pub const UNKNOWN: i8 = -1;
+    pub const FREE: i8 = 0;
+    pub const OCCUPIED: i8 = 100;
+
+    /// What a cell value means, given the thresholds (occupied at or above `occupied_at`, free
+    /// at or below `free_at`, values in between count as unknown).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum CellState {
+        Unknown,
+        Free,
+        Occupied,
+    }
+
+    pub fn classify(value: i8, free_at: i8, occupied_at: i8) -> CellState {
+        if value < 0 {
+            CellState::Unknown
+        } else if value >= occupied_at {
+            CellState::Occupied
+        } else if value <= free_at {
+            CellState::Free
+        } else {
+            CellState::Unknown
+        }
+    }
+}
+
+/// Where a grid lies: `width x height` square cells of `resolution_m`, cell `(0, 0)` with its
+/// lower-left corner at `origin`, rows from the bottom (y grows with the row).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridGeometry {
+    pub resolution_m: f64,
+    pub origin: [f64; 2],
+    pub width: usize,
+    pub height: usize,
+}
+
+impl GridGeometry {
+    pub fn new(resolution_m: f64, origin: [f64; 2], width: usize, height: usize) -> GridGeometry {
+        GridGeometry { resolution_m, origin, width, height }
+    }
+
+    /// A geometry covering `[min, max]` at `resolution_m`.
+    pub fn covering(min: [f64; 2], max: [f64; 2], resolution_m: f64) -> GridGeometry {
+        let width = ((max[0] - min[0]) / resolution_m).ceil().max(1.0) as usize;
+        let height = ((max[1] - min[1]) / resolution_m).ceil().max(1.0) as usize;
+        GridGeometry { resolution_m, origin: min, width, height }
+    }
+
+    pub fn n_cells(&self) -> usize {
+        self.width * self.height
+    }
+
+    pub fn index(&self, col: usize, row: usize) -> usize {
+        row * self.width + col
+    }
+
+    /// `(col, row)` of an index.
+    pub fn cell(&self, index: usize) -> (usize, usize) {
+        (index % self.width, index / self.width)
+    }
+
+    pub fn contains(&self, col: i64, row: i64) -> bool {
+        col >= 0 && row >= 0 && (col as usize) < self.width && (row as usize) < self.height
+    }
+
+    /// The (possibly outside) cell that contains a world point.
+    pub fn world_to_cell_unchecked(&self, p: [f64; 2]) -> (i64, i64) {
+        (
+            ((p[0] - self.origin[0]) / self.resolution_m).floor() as i64,
+            ((p[1] - self.origin[1]) / self.resolution_m).floor() as i64,
+        )
+    }
+
+    /// The cell that contains a world point, if it is inside the grid.
+    pub fn world_to_cell(&self, p: [f64; 2]) -> Option<(usize, usize)> {
+        let (c, r) = self.world_to_cell_unchecked(p);
+        self.contains(c, r).then_some((c as usize, r as usize))
+    }
+
+    /// The index of the cell that contains a world point, if inside.
+    pub fn world_to_index(&self, p: [f64; 2]) -> Option<usize> {
+        self.world_to_cell(p).map(|(c, r)| self.index(c, r))
+    }
+
+    pub fn cell_center(&self, col: usize, row: usize) -> [f64; 2] {
+        [
+            self.origin[0] + (col as f64 + 0.5) * self.resolution_m,
+            self.origin[1] + (row as f64 + 0.5) * self.resolution_m,
+        ]
+    }
+
+    pub fn index_center(&self, index: usize) -> [f64; 2] {
+        let (c, r) = self.cell(index);
+        self.cell_center(c, r)
+    }
+
+    /// The indices of the up to 8 neighbours of a cell, with their step lengths in cells (1 or
+    /// sqrt 2).
+    pub fn neighbours8(&self, index: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let (c, r) = self.cell(index);
+        const STEPS: [(i64, i64, f64); 8] = [
+            (1, 0, 1.0),
+            (-1, 0, 1.0),
+            (0, 1, 1.0),
+            (0, -1, 1.0),
+            (1, 1, std::f64::consts::SQRT_2),
+            (1, -1, std::f64::consts::SQRT_2),
+            (-1, 1, std::f64::consts::SQRT_2),
+            (-1, -1, std::f64::consts::SQRT_2),
+        ];
+        STEPS.iter().filter_map(move |&(dc, dr, len)| {
+            let (nc, nr) = (c as i64 + dc, r as i64 + dr);
+            self.contains(nc, nr).then(|| (self.index(nc as usize, nr as usize), len))
+        })
+    }
+
+    /// The indices of the up to 4 edge neighbours of a cell.
+    pub fn neighbours4(&self, index: usize) -> impl Iterator<Item = usize> + '_ {
+        self.neighbours8(index).filter(|(_, len)| *len == 1.0).map(|(i, _)| i)
+    }
+}
+
+/// Values on a grid, row-major from the bottom row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid<T> {
+    pub geometry: GridGeometry,
+    pub cells: Vec<T>,
+}
+
+impl<T: Clone> Grid<T> {
+    pub fn new(geometry: GridGeometry, fill: T) -> Grid<T> {
+        Grid { geometry, cells: vec![fill; geometry.n_cells()] }
+    }
+
+    pub fn get(&self, col: usize, row: usize) -> Option<&T> {
+        (col < self.geometry.width && row < self.geometry.height).then(|| &self.cells[self.geometry.index(col, row)])
+    }
+
+    /// The value at a world point, if inside.
+    pub fn at_world(&self, p: [f64; 2]) -> Option<&T> {
+        self.geometry.world_to_index(p).map(|i| &self.cells[i])
+    }
+}
+
+/// Visits the cells of the digital line from `a` to `b` (both included, Bresenham), in order,
+/// until `visit` returns false. Returns true when the whole line was visited.
+pub fn trace_line(a: (i64, i64), b: (i64, i64), mut visit: impl FnMut(i64, i64) -> bool) -> bool {
+    let (mut x, mut y) = a;
+    let dx = (b.0 - a.0).abs();
+    let dy = -(b.1 - a.1).abs();
+    let sx = if a.0 < b.0 { 1 } else { -1 };
+    let sy = if a.1 < b.1 { 1 } else { -1 };
+    let mut err = dx + dy;
+    loop {
+        if !visit(x, y) {
+            return false;
+        }
+        if (x, y) == b {
+            return true;
+        }
+        let e2 = 2 * err;
+        if e2 >= dy {
+            err += dy;
+            x += sx;
+        }
+        if e2 <= dx {
+            err += dx;
+            y += sy;
+        }
+    }
+}
+
+/// True when the straight line between two world points crosses no cell for which `blocked`
+/// is true (cells outside the grid are blocked).
+pub fn line_of_sight(geometry: &GridGeometry, from: [f64; 2], to: [f64; 2], blocked: impl Fn(usize) -> bool) -> bool {
+    let a = geometry.world_to_cell_unchecked(from);
+    let b = geometry.world_to_cell_unchecked(to);
+    trace_line(a, b, |c, r| geometry.contains(c, r) && !blocked(geometry.index(c as usize, r as usize)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn trace_line_visits_both_ends_and_is_connected() {
+        let mut cells = Vec::new();
+        assert!(trace_line((0, 0), (5, 2), |x, y| {
+            cells.push((x, y));
+            true
+        }));
+        assert_eq!(cells.first(), Some(&(0, 0)));
+        assert_eq!(cells.last(), Some(&(5, 2)));
+        assert_eq!(cells.len(), 6);
+        for w in cells.windows(2) {
+            assert!((w[0].0 - w[1].0).abs() <= 1 && (w[0].1 - w[1].1).abs() <= 1);
+        }
+        let mut n = 0;
+        assert!(!trace_line((0, 0), (9, 0), |_, _| {
+            n += 1;
+            n < 3
+        }));
+        assert_eq!(n, 3);
+    }
+
+    #[test]
+    fn line_of_sight_is_blocked_by_a_wall_cell() {
+        let g = GridGeometry::new(0.1, [0.0, 0.0], 20, 20);
+        let wall = g.index(10, 5);
+        assert!(!line_of_sight(&g, [0.05, 0.55], [1.95, 0.55], |i| i == wall));
+        assert!(line_of_sight(&g, [0.05, 1.55], [1.95, 1.55], |i| i == wall));
+        assert!(!line_of_sight(&g, [0.05, 0.55], [2.5, 0.55], |_| false), "leaving the grid blocks");
+    }
+
+    #[test]
+    fn occupancy_values_classify_with_thresholds() {
+        use occupancy::*;
+        assert_eq!(classify(UNKNOWN, 25, 65), CellState::Unknown);
+        assert_eq!(classify(0, 25, 65), CellState::Free);
+        assert_eq!(classify(50, 25, 65), CellState::Unknown);
+        assert_eq!(classify(100, 25, 65), CellState::Occupied);
+    }
+
+    proptest! {
+        #[test]
+        fn cell_index_and_world_round_trip(col in 0usize..300, row in 0usize..200, ox in -50.0f64..50.0, oy in -50.0f64..50.0) {
+            let g = GridGeometry::new(0.05, [ox, oy], 300, 200);
+            let i = g.index(col, row);
+            prop_assert_eq!(g.cell(i), (col, row));
+            prop_assert_eq!(g.world_to_cell(g.cell_center(col, row)), Some((col, row)));
+            prop_assert_eq!(g.world_to_index(g.index_center(i)), Some(i));
+        }
+    }
+}

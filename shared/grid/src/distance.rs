@@ -1,0 +1,133 @@
+//! The exact Euclidean distance transform (Felzenszwalb and Huttenlocher's lower envelope of
+//! parabolas, one pass per axis) and obstacle inflation.
+
+use crate::GridGeometry;
+
+/// The 1D squared-distance transform of `f` (values: 0 at sites, a large number elsewhere).
+fn edt_1d(f: &[f64], out: &mut [f64], v: &mut [usize], z: &mut [f64]) {
+    let n = f.len();
+    if n == 0 {
+        return;
+    }
+    let intersect =
+        |q: usize, p: usize| ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
+    let mut k = 0usize;
+    v[0] = 0;
+    z[0] = f64::NEG_INFINITY;
+    z[1] = f64::INFINITY;
+    for q in 1..n {
+        let mut s = intersect(q, v[k]);
+        // z[0] is minus infinity, so this stops at k = 0 at the latest.
+        while s <= z[k] {
+            k -= 1;
+            s = intersect(q, v[k]);
+        }
+        k += 1;
+        v[k] = q;
+        z[k] = s;
+        z[k + 1] = f64::INFINITY;
+    }
+    k = 0;
+    for (q, o) in out.iter_mut().enumerate() {
+        while z[k + 1] < q as f64 {
+            k += 1;
+        }
+        let p = v[k];
+        let d = q as f64 - p as f64;
+        *o = d * d + f[p];
+    }
+}
+
+/// The distance in metres from each cell centre to the nearest cell where `is_site` is true
+/// (0 on sites; `f32::INFINITY` everywhere when there is no site).
+pub fn distance_transform(geometry: &GridGeometry, is_site: &[bool]) -> Vec<f32> {
+    let (w, h) = (geometry.width, geometry.height);
+    const FAR: f64 = 1e20;
+    let mut cols = vec![0.0f64; w * h];
+    let n = w.max(h);
+    let (mut f, mut out, mut v, mut z) = (vec![0.0; n], vec![0.0; n], vec![0usize; n], vec![0.0; n + 1]);
+    // Along each column.
+    for c in 0..w {
+        for r in 0..h {
+            f[r] = if is_site[r * w + c] { 0.0 } else { FAR };
+        }
+        edt_1d(&f[..h], &mut out[..h], &mut v, &mut z);
+        for r in 0..h {
+            cols[r * w + c] = out[r];
+        }
+    }
+    // Along each row.
+    let mut result = vec![f32::INFINITY; w * h];
+    for r in 0..h {
+        f[..w].copy_from_slice(&cols[r * w..(r + 1) * w]);
+        edt_1d(&f[..w], &mut out[..w], &mut v, &mut z);
+        for c in 0..w {
+            let d2 = out[c];
+            result[r * w + c] =
+                if d2 >= FAR * 0.5 { f32::INFINITY } else { (d2.sqrt() * geometry.resolution_m) as f32 };
+        }
+    }
+    result
+}
+
+/// Cells within `radius_m` (centre to centre) of an obstacle cell.
+pub fn inflate(geometry: &GridGeometry, is_obstacle: &[bool], radius_m: f64) -> Vec<bool> {
+    // The tolerance absorbs the single-precision distances.
+    distance_transform(geometry, is_obstacle).iter().map(|d| f64::from(*d) <= radius_m + 1e-6).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn brute(g: &GridGeometry, sites: &[bool]) -> Vec<f32> {
+        (0..g.n_cells())
+            .map(|i| {
+                let (c, r) = g.cell(i);
+                sites
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, s)| **s)
+                    .map(|(j, _)| {
+                        let (sc, sr) = g.cell(j);
+                        ((c as f64 - sc as f64).hypot(r as f64 - sr as f64) * g.resolution_m) as f32
+                    })
+                    .fold(f32::INFINITY, f32::min)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_single_site_gives_euclidean_distances() {
+        let g = GridGeometry::new(0.05, [0.0, 0.0], 9, 7);
+        let mut sites = vec![false; g.n_cells()];
+        sites[g.index(2, 3)] = true;
+        let d = distance_transform(&g, &sites);
+        assert_eq!(d[g.index(2, 3)], 0.0);
+        assert!((d[g.index(5, 7 - 1)] - (3.0f32.hypot(3.0) * 0.05)).abs() < 1e-6);
+        assert!(distance_transform(&g, &vec![false; g.n_cells()]).iter().all(|v| v.is_infinite()));
+    }
+
+    #[test]
+    fn inflation_marks_cells_within_the_radius() {
+        let g = GridGeometry::new(0.1, [0.0, 0.0], 11, 11);
+        let mut sites = vec![false; g.n_cells()];
+        sites[g.index(5, 5)] = true;
+        let inflated = inflate(&g, &sites, 0.2);
+        assert!(inflated[g.index(7, 5)] && !inflated[g.index(8, 5)] && !inflated[g.index(7, 7)]);
+    }
+
+    proptest! {
+        #[test]
+        fn distance_transform_matches_brute_force(w in 1usize..14, h in 1usize..14, seed in any::<u64>()) {
+            let g = GridGeometry::new(0.05, [0.0, 0.0], w, h);
+            let sites: Vec<bool> = (0..g.n_cells()).map(|i| (seed.wrapping_mul(6364136223846793005).wrapping_add((i as u64).wrapping_mul(1442695040888963407)) >> 59) == 0).collect();
+            let fast = distance_transform(&g, &sites);
+            let slow = brute(&g, &sites);
+            for (a, b) in fast.iter().zip(&slow) {
+                prop_assert!((a.is_infinite() && b.is_infinite()) || (a - b).abs() < 1e-5, "{} vs {}", a, b);
+            }
+        }
+    }
+}
