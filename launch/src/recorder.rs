@@ -5,8 +5,8 @@
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use vantage_msg::services::{CONTACT, GROUND_TRUTH, MISSION, ODOMETRY, POSE_ESTIMATE};
-use vantage_msg::{MissionState, Pose2Msg, StageReport, stop_reason};
+use vantage_msg::services::{CONTACT, DEPTH, GRID, GROUND_TRUTH, MISSION, OBJECTS, ODOMETRY, POSE_ESTIMATE};
+use vantage_msg::{MapObject, MissionState, Pose2Msg, StageReport, stop_reason};
 use vantage_runtime::{RunControl, Stage, StageArgs};
 
 /// One row of `trajectory.csv`.
@@ -31,6 +31,25 @@ pub struct Progress {
 #[derive(Debug, Clone, Copy)]
 pub struct RecorderConfig {
     pub max_sim_time_s: f64,
+    /// How many objects the environment has (instance ids `1..=n_objects`).
+    pub n_objects: usize,
+}
+
+/// A ground-truth object counts as seen by the camera when at least this many of its pixels
+/// were within [`SEEN_RANGE_M`] in one frame.
+pub const SEEN_MIN_PIXELS: usize = 30;
+pub const SEEN_RANGE_M: f32 = 4.0;
+
+/// The last occupancy grid of the run.
+#[derive(Debug, Clone, Default)]
+pub struct GridSnapshot {
+    pub resolution_m: f64,
+    pub origin: [f64; 2],
+    pub width: usize,
+    pub height: usize,
+    pub cells: Vec<i8>,
+    pub free_area_m2: f64,
+    pub version: u64,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -44,6 +63,14 @@ pub struct Recording {
     pub stop_reason: Option<u32>,
     pub mission: Option<MissionState>,
     pub report: StageReport,
+    /// The last grid, if a mapping stage published one.
+    pub grid: Option<GridSnapshot>,
+    /// The last object map, if a detector published one.
+    pub objects: Option<Vec<MapObject>>,
+    /// Per environment object: did the camera see it (see [`SEEN_MIN_PIXELS`])?
+    pub seen_by_camera: Vec<bool>,
+    /// The pose source of the estimates (`vantage_msg::pose_source`), if any arrived.
+    pub pose_source: Option<u8>,
 }
 
 /// Runs the recorder until the shutdown tick, or until `abort` is set.
@@ -54,15 +81,20 @@ pub fn run(
     abort: &Arc<AtomicBool>,
 ) -> anyhow::Result<Recording> {
     let mut stage = Stage::new_embedded(args)?;
+    anyhow::ensure!(config.n_objects < vantage_msg::MAX_INSTANCES, "too many objects for instance ids");
     let mut control = RunControl::new(&args.run_prefix)?;
     let mut ground_truth = stage.input(&GROUND_TRUTH)?;
     let mut odometry = stage.input(&ODOMETRY)?;
     let mut estimates = stage.input(&POSE_ESTIMATE)?;
     let mut mission = stage.input(&MISSION)?;
     let mut contacts = stage.input(&CONTACT)?;
+    let mut depth = stage.input(&DEPTH)?;
+    let mut grids = stage.input(&GRID)?;
+    let mut objects = stage.input(&OBJECTS)?;
     stage.ready()?;
 
-    let mut rec = Recording::default();
+    let mut rec = Recording { seen_by_camera: vec![false; config.n_objects], ..Default::default() };
+    let mut pixel_counts = vec![0usize; config.n_objects + 1];
     let mut odom_by_tick: BTreeMap<u64, Pose2Msg> = BTreeMap::new();
     let mut est_by_stamp: BTreeMap<u64, Pose2Msg> = BTreeMap::new();
     let mut last_gt: Option<Pose2Msg> = None;
@@ -73,6 +105,34 @@ pub fn run(
         }
         for s in estimates.take(&tick)? {
             est_by_stamp.insert(s.payload().header.stamp_ns, s.payload().pose);
+            rec.pose_source = Some(s.payload().source);
+        }
+        for frame in depth.take(&tick)? {
+            pixel_counts.iter_mut().for_each(|c| *c = 0);
+            let f = frame.payload();
+            for (d, id) in f.depths().iter().zip(f.instances()) {
+                if *id != 0 && *d > 0.0 && *d <= SEEN_RANGE_M && usize::from(*id) <= config.n_objects {
+                    pixel_counts[usize::from(*id)] += 1;
+                }
+            }
+            for (i, seen) in rec.seen_by_camera.iter_mut().enumerate() {
+                *seen |= pixel_counts[i + 1] >= SEEN_MIN_PIXELS;
+            }
+        }
+        if let Some(g) = grids.latest(&tick)? {
+            let g = g.payload();
+            rec.grid = Some(GridSnapshot {
+                resolution_m: g.resolution_m,
+                origin: [g.origin_x_m, g.origin_y_m],
+                width: g.width as usize,
+                height: g.height as usize,
+                cells: g.cells().to_vec(),
+                free_area_m2: g.free_area_m2,
+                version: g.version,
+            });
+        }
+        if let Some(o) = objects.latest(&tick)? {
+            rec.objects = Some(o.payload().objects().to_vec());
         }
         for s in ground_truth.take(&tick)? {
             let gt = s.payload();

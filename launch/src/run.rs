@@ -1,6 +1,7 @@
 //! `vantage run`: start a pipeline's processes, wait until all are ready, run the clock,
 //! supervise, tear down, and write the run's outputs.
 
+use crate::eval;
 use crate::launchfile::{LaunchFile, resolve_program};
 use crate::recorder::{self, Progress, RecorderConfig, Recording};
 use crate::report::{ProcessEntry, RunReport, StageEntry, message_counts, write_atomic};
@@ -14,7 +15,12 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use vantage_msg::{LAUNCHER_STAGE_ID, stop_reason};
 use vantage_runtime::{RunControl, StageArgs, cleanup_run};
-use vantage_world::Environment;
+use vantage_world::{Environment, GroundTruthGrid};
+
+/// The ground-truth raster the maps are scored against: the grid's resolution, at the laser's
+/// height.
+const GROUND_TRUTH_RESOLUTION_M: f64 = 0.05;
+const LRF_HEIGHT_M: f64 = 0.3;
 
 /// How long the processes have to stop in order after a Ctrl-C.
 const INTERRUPT_GRACE_S: f64 = 10.0;
@@ -132,13 +138,14 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         seed: opts.seed,
         env: opts.env.clone(),
         config: None,
+        out_dir: Some(opts.out.clone()),
         start_timeout_s: opts.ready_timeout_s.max(60.0),
     };
     let progress = Arc::new(Mutex::new(Progress::default()));
     let abort = Arc::new(AtomicBool::new(false));
     let recorder = {
         let (progress, abort) = (progress.clone(), abort.clone());
-        let config = RecorderConfig { max_sim_time_s: opts.max_sim_time_s };
+        let config = RecorderConfig { max_sim_time_s: opts.max_sim_time_s, n_objects: env.objects.len() };
         std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || recorder::run(&recorder_args, config, &progress, &abort))?
@@ -162,6 +169,8 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             opts.env.clone(),
             "--config".into(),
             config_path.display().to_string(),
+            "--out-dir".into(),
+            opts.out.display().to_string(),
         ];
         let log = opts.out.join("logs").join(format!("{}.log", spec.name));
         match spawn(&spec.name, &spec.command, stage_id, &common, &log) {
@@ -290,7 +299,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     cleanup_run(&prefix);
 
     let interrupted = interrupted_at.is_some();
-    let report = build_report(
+    let mut report = build_report(
         opts,
         &env,
         &launch,
@@ -304,6 +313,10 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     );
     if let Some(rec) = &recording {
         write_atomic(&opts.out.join("trajectory.csv"), recorder::trajectory_csv(&rec.rows).as_bytes())?;
+        let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, LRF_HEIGHT_M);
+        if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, rec.pose_source) {
+            report.sections.insert("slam".into(), serde_json::to_value(slam)?);
+        }
     }
     let json = serde_json::to_string_pretty(&report)? + "\n";
     write_atomic(&opts.out.join("report.json"), json.as_bytes())?;

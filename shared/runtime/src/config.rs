@@ -26,6 +26,10 @@ pub struct StageArgs {
     /// The stage's configuration file (TOML); defaults apply to what it leaves out.
     #[arg(long, env = "VANTAGE_CONFIG")]
     pub config: Option<PathBuf>,
+    /// The run's output folder, where a stage may write its own artefacts (a 3D map, say) at
+    /// the end of the run. Stages never exchange data through it.
+    #[arg(long, env = "VANTAGE_OUT_DIR")]
+    pub out_dir: Option<PathBuf>,
     /// Seconds to wait for the first tick before giving up.
     #[arg(long, default_value_t = 60.0)]
     pub start_timeout_s: f64,

@@ -1,0 +1,142 @@
+//! Scoring a run against ground truth: the evaluator's side of the launcher.
+
+use crate::recorder::{GridSnapshot, TrajectoryRow};
+use serde::Serialize;
+use vantage_grid::occupancy::{CellState, classify};
+use vantage_msg::pose_source;
+use vantage_world::GroundTruthGrid;
+
+/// Cells at or below this value are free, at or above [`OCCUPIED_AT`] occupied (ROS defaults).
+pub const FREE_AT: i8 = 25;
+pub const OCCUPIED_AT: i8 = 65;
+
+/// The `slam` section of `report.json`.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SlamSection {
+    /// "slam", "ground_truth" or "odometry": where the pose estimates came from.
+    pub pose_source: String,
+    pub n_estimates: usize,
+    /// Root mean square of the position error of the estimate against ground truth, over the
+    /// ticks with an estimate. Both live in the map frame, which is the odometry frame at the
+    /// start, so no alignment is applied.
+    pub ate_rmse_m: Option<f64>,
+    /// The same for raw odometry over the same ticks.
+    pub odometry_ate_rmse_m: Option<f64>,
+    pub final_error_m: Option<f64>,
+    pub odometry_final_error_m: Option<f64>,
+    /// Free-space intersection over union against the ground-truth raster, over the cells the
+    /// map knows (free or occupied).
+    pub free_iou: Option<f64>,
+    pub explored_area_m2: Option<f64>,
+}
+
+fn rmse(errors: &[f64]) -> Option<f64> {
+    (!errors.is_empty()).then(|| (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt())
+}
+
+/// Free-space IoU of a map against the ground truth, over the map's known cells.
+pub fn free_iou(grid: &GridSnapshot, truth: &GroundTruthGrid) -> Option<f64> {
+    let (mut inter, mut union) = (0usize, 0usize);
+    for row in 0..grid.height {
+        for col in 0..grid.width {
+            let state = classify(grid.cells[row * grid.width + col], FREE_AT, OCCUPIED_AT);
+            if state == CellState::Unknown {
+                continue;
+            }
+            let p = [
+                grid.origin[0] + (col as f64 + 0.5) * grid.resolution_m,
+                grid.origin[1] + (row as f64 + 0.5) * grid.resolution_m,
+            ];
+            let map_free = state == CellState::Free;
+            let true_free = truth.is_reachable_at(p);
+            inter += usize::from(map_free && true_free);
+            union += usize::from(map_free || true_free);
+        }
+    }
+    (union > 0).then(|| inter as f64 / union as f64)
+}
+
+/// The SLAM section, when the run had pose estimates or a grid.
+pub fn slam_section(
+    rows: &[TrajectoryRow],
+    grid: Option<&GridSnapshot>,
+    truth: &GroundTruthGrid,
+    source: Option<u8>,
+) -> Option<SlamSection> {
+    let with_estimate: Vec<&TrajectoryRow> = rows.iter().filter(|r| r.estimate.is_some()).collect();
+    if with_estimate.is_empty() && grid.is_none() {
+        return None;
+    }
+    let err = |r: &TrajectoryRow, p: Option<vantage_msg::Pose2Msg>| {
+        p.map(|p| (p.x_m - r.ground_truth.x_m).hypot(p.y_m - r.ground_truth.y_m))
+    };
+    let est: Vec<f64> = with_estimate.iter().filter_map(|r| err(r, r.estimate)).collect();
+    let odo: Vec<f64> = with_estimate.iter().filter_map(|r| err(r, r.odometry)).collect();
+    Some(SlamSection {
+        pose_source: match source {
+            Some(pose_source::GROUND_TRUTH) => "ground_truth",
+            Some(pose_source::ODOMETRY) => "odometry",
+            Some(_) => "slam",
+            None => "none",
+        }
+        .to_string(),
+        n_estimates: est.len(),
+        ate_rmse_m: rmse(&est),
+        odometry_ate_rmse_m: rmse(&odo),
+        final_error_m: est.last().copied(),
+        odometry_final_error_m: odo.last().copied(),
+        free_iou: grid.and_then(|g| free_iou(g, truth)),
+        explored_area_m2: grid.map(|g| g.free_area_m2),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vantage_msg::Pose2Msg;
+
+    fn row(tick: u64, gt: [f64; 2], est: Option<[f64; 2]>) -> TrajectoryRow {
+        let p = |xy: [f64; 2]| Pose2Msg { x_m: xy[0], y_m: xy[1], yaw_rad: 0.0 };
+        TrajectoryRow {
+            tick,
+            stamp_ns: tick,
+            time_s: tick as f64,
+            ground_truth: p(gt),
+            odometry: Some(p([gt[0] + 1.0, gt[1]])),
+            estimate: est.map(p),
+        }
+    }
+
+    #[test]
+    fn ate_is_the_rms_position_error_over_ticks_with_estimates() {
+        let rows =
+            [row(0, [0.0, 0.0], Some([0.3, 0.4])), row(1, [1.0, 0.0], None), row(2, [2.0, 0.0], Some([2.0, 0.0]))];
+        let truth = GroundTruthGrid::rasterize(&vantage_world::Environment::builtin("A").expect("A"), 0.05, 0.3);
+        let s = slam_section(&rows, None, &truth, Some(pose_source::SLAM)).expect("section");
+        assert_eq!(s.n_estimates, 2);
+        assert!((s.ate_rmse_m.expect("ate") - (0.25f64 / 2.0).sqrt()).abs() < 1e-12);
+        assert!((s.odometry_ate_rmse_m.expect("odo") - 1.0).abs() < 1e-12);
+        assert_eq!(s.final_error_m, Some(0.0));
+        assert_eq!(s.pose_source, "slam");
+        assert!(slam_section(&rows[1..2], None, &truth, None).is_none());
+    }
+
+    #[test]
+    fn a_perfect_map_has_free_iou_one_and_unknown_cells_do_not_count() {
+        let env = vantage_world::Environment::builtin("A").expect("A");
+        let truth = GroundTruthGrid::rasterize(&env, 0.05, 0.3);
+        let mut cells: Vec<i8> = truth.reachable.iter().map(|r| if *r { 0 } else { 100 }).collect();
+        // Forget a block of the map: the score is over the known part only.
+        cells.iter_mut().take(truth.width * 50).for_each(|c| *c = -1);
+        let grid = GridSnapshot {
+            resolution_m: truth.resolution_m,
+            origin: truth.origin,
+            width: truth.width,
+            height: truth.height,
+            cells,
+            free_area_m2: 0.0,
+            version: 1,
+        };
+        assert!((free_iou(&grid, &truth).expect("iou") - 1.0).abs() < 1e-12);
+    }
+}
