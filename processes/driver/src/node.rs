@@ -28,28 +28,21 @@ pub fn run(args: &StageArgs, route_file: Option<&Path>) -> anyhow::Result<()> {
     let mut cmd_vel = stage.output(&CMD_VEL)?;
     let mut mission = stage.output(&MISSION)?;
     stage.ready()?;
-    loop {
-        let tick = stage.next_tick()?;
-        if let Some(gt) = ground_truth.latest(&tick)? {
-            let gt = gt.payload();
-            let pose = Pose2::new(gt.pose.x_m, gt.pose.y_m, gt.pose.yaw_rad);
-            let cmd = follower.step(&pose);
-            cmd_vel.publish(&tick, gt.header.publish_ns, |m| {
-                m.linear_mps = cmd.linear_mps;
-                m.angular_radps = cmd.angular_radps;
-            })?;
-            mission.publish(&tick, gt.header.publish_ns, |m| {
-                m.phase = if cmd.done { mission_phase::DONE } else { mission_phase::ROUTE };
-                m.done = u8::from(cmd.done);
-                m.completed = u8::from(cmd.done);
-                m.termination = if cmd.done { termination::COMPLETED } else { termination::RUNNING };
-                m.n_reached[3] = cmd.n_reached as u32;
-            })?;
-        }
-        stage.tick_done(&tick)?;
-        if tick.shutdown {
-            stage.finish(tick.tick)?;
-            return Ok(());
-        }
-    }
+    stage.run_loop(|_, tick| {
+        let Some(gt) = ground_truth.latest(tick)? else { return Ok(()) };
+        let gt = gt.payload();
+        let cmd = follower.step(&Pose2::new(gt.pose.x_m, gt.pose.y_m, gt.pose.yaw_rad));
+        cmd_vel.publish(tick, gt.header.publish_ns, |m| {
+            m.linear_mps = cmd.linear_mps;
+            m.angular_radps = cmd.angular_radps;
+        })?;
+        mission.publish(tick, gt.header.publish_ns, |m| {
+            m.phase = if cmd.done { mission_phase::DONE } else { mission_phase::ROUTE };
+            m.done = u8::from(cmd.done);
+            m.completed = u8::from(cmd.done);
+            m.termination = if cmd.done { termination::COMPLETED } else { termination::RUNNING };
+            m.n_reached[3] = cmd.n_reached as u32;
+        })?;
+        Ok(())
+    })
 }

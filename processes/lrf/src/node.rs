@@ -26,15 +26,14 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut ground_truth = stage.input(&GROUND_TRUTH)?;
     let mut out = stage.output(&SCAN)?;
     stage.ready()?;
-    loop {
-        let tick = stage.next_tick()?;
-        let gt = ground_truth.latest(&tick)?;
+    stage.run_loop(|stage, tick| {
+        let gt = ground_truth.latest(tick)?;
         if let Some(gt) = gt.filter(|_| tick.is_due(config.rate_hz)) {
             let gt = gt.payload();
             let started = Instant::now();
             lrf.scan_into(&world, &Pose2::new(gt.pose.x_m, gt.pose.y_m, gt.pose.yaw_rad), &mut scan);
             cast_time.record_ns(started.elapsed().as_nanos() as u64);
-            out.publish_stamped(&tick, gt.header.stamp_ns, gt.header.publish_ns, |m| {
+            out.publish_stamped(tick, gt.header.stamp_ns, gt.header.publish_ns, |m| {
                 m.angle_min_rad = scan.angle_min_rad;
                 m.angle_increment_rad = scan.angle_increment_rad;
                 m.range_min_m = scan.range_min_m;
@@ -45,14 +44,12 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 m.ranges_m[..scan.ranges_m.len()].copy_from_slice(&scan.ranges_m);
             })?;
         }
-        stage.tick_done(&tick)?;
         if tick.shutdown {
             let s = cast_time.summary();
             stage.report_extra("raycast_per_scan_p50_us", s.p50_ns as f64 * 1e-3);
             stage.report_extra("raycast_per_scan_p99_us", s.p99_ns as f64 * 1e-3);
             stage.report_extra("beams_per_scan", config.n_beams as f64);
-            stage.finish(tick.tick)?;
-            return Ok(());
         }
-    }
+        Ok(())
+    })
 }

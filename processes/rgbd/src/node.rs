@@ -39,16 +39,15 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut ground_truth = stage.input(&GROUND_TRUTH)?;
     let mut out = stage.output(&DEPTH)?;
     stage.ready()?;
-    loop {
-        let tick = stage.next_tick()?;
-        let gt = ground_truth.latest(&tick)?;
+    stage.run_loop(|stage, tick| {
+        let gt = ground_truth.latest(tick)?;
         if let Some(gt) = gt.filter(|_| tick.is_due(config.rate_hz)) {
             let gt = gt.payload();
             let started = Instant::now();
             rgbd.render_into(&world, &Pose2::new(gt.pose.x_m, gt.pose.y_m, gt.pose.yaw_rad), &mut frame);
             render_time.record_ns(started.elapsed().as_nanos() as u64);
             let n = frame.depth_m.len();
-            out.publish_stamped(&tick, gt.header.stamp_ns, gt.header.publish_ns, |m| {
+            out.publish_stamped(tick, gt.header.stamp_ns, gt.header.publish_ns, |m| {
                 m.width = frame.width as u32;
                 m.height = frame.height as u32;
                 m.fx = frame.fx as f32;
@@ -65,14 +64,12 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 m.instance_class = instance_class;
             })?;
         }
-        stage.tick_done(&tick)?;
         if tick.shutdown {
             let s = render_time.summary();
             stage.report_extra("raycast_per_frame_p50_us", s.p50_ns as f64 * 1e-3);
             stage.report_extra("raycast_per_frame_p99_us", s.p99_ns as f64 * 1e-3);
             stage.report_extra("pixels_per_frame", (config.width * config.height) as f64);
-            stage.finish(tick.tick)?;
-            return Ok(());
         }
-    }
+        Ok(())
+    })
 }

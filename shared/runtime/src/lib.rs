@@ -39,3 +39,12 @@ pub mod raw {
 }
 pub use stage::{ClockStart, Stage, StageError, Tick};
 pub use stats::Histogram;
+
+/// Ends a stage process's `main`: on error, prints it once, prefixed with the process's name, and
+/// exits with status 1 (the launcher then reports the process and stops the run).
+pub fn exit_on_error(process: &str, result: anyhow::Result<()>) {
+    if let Err(e) = result {
+        eprintln!("{process}: {e:#}");
+        std::process::exit(1);
+    }
+}

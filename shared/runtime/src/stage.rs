@@ -373,6 +373,21 @@ impl Stage {
         }
     }
 
+    /// Runs a follower's loop: waits for each tick, calls `step`, acknowledges the tick, and after
+    /// the shutdown tick (on which `step` can add last figures with [`Stage::report_extra`])
+    /// publishes the stage's report.
+    pub fn run_loop(mut self, mut step: impl FnMut(&mut Stage, &Tick) -> anyhow::Result<()>) -> anyhow::Result<()> {
+        loop {
+            let tick = self.next_tick()?;
+            step(&mut self, &tick)?;
+            self.tick_done(&tick)?;
+            if tick.shutdown {
+                self.finish(tick.tick)?;
+                return Ok(());
+            }
+        }
+    }
+
     /// Publishes the final report and says goodbye. Call after the shutdown tick.
     pub fn finish(mut self, last_tick: u64) -> Result<(), StageError> {
         let bytes = self.report().encode();
