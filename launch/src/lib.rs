@@ -39,6 +39,16 @@ pub enum Cmd {
     },
     /// Check an environment file and summarise it.
     CheckEnv { file: PathBuf },
+    /// Solve a TSPLIB instance (EUC_2D, closed tour) with the planner's solver; print its length.
+    Tsp {
+        file: PathBuf,
+        /// Also compare with an optimal tour file (TSPLIB .opt.tour).
+        #[arg(long)]
+        opt_tour: Option<PathBuf>,
+        /// Nearest-neighbour starts of the heuristic.
+        #[arg(long, default_value_t = 10)]
+        starts: usize,
+    },
 }
 
 #[derive(Debug, clap::Args)]
@@ -88,6 +98,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
             print!("{}", envs_listing(json)?);
             Ok(0)
         }
+        Cmd::Tsp { file, opt_tour, starts } => tsp_command(&file, opt_tour.as_deref(), starts),
         Cmd::CheckEnv { file } => match Environment::load(&file) {
             Ok(env) => {
                 println!("{}: ok: {}", file.display(), summary_line(&env));
@@ -99,6 +110,23 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
             }
         },
     }
+}
+
+fn tsp_command(file: &std::path::Path, opt_tour: Option<&std::path::Path>, starts: usize) -> anyhow::Result<i32> {
+    use vantage_planner::tsplib;
+    let config = vantage_planner::tsp::ClosedConfig { n_starts: starts.max(1), ..Default::default() };
+    let solved = tsplib::solve_file(file, &config)?;
+    println!("{}: {} cities, tour length {}", solved.instance.name, solved.instance.coords.len(), solved.tour.length);
+    if let Some(opt) = opt_tour {
+        let order = tsplib::read_tour(opt, solved.instance.coords.len())?;
+        let optimum = solved.instance.distance_matrix().tour_length(&order, false);
+        println!(
+            "optimal tour {}: length {optimum}, gap {:.2}%",
+            opt.display(),
+            100.0 * (solved.tour.length - optimum) / optimum
+        );
+    }
+    Ok(0)
 }
 
 fn run_command(args: RunArgs) -> anyhow::Result<i32> {

@@ -217,3 +217,20 @@ fn default_routes_of_all_environments_complete_without_collisions() {
         assert!(r["distance_m"].as_f64().unwrap() > 50.0, "{env}: {}", r["distance_m"]);
     }
 }
+
+#[test]
+fn tsp_command_reproduces_the_optimal_tour_length_and_stays_near_it() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/tsplib");
+    if !dir.is_dir() {
+        eprintln!("skipped: {} is absent (the reference data lives beside the repository)", dir.display());
+        return;
+    }
+    let tsp = dir.join("eil51.tsp");
+    let opt = dir.join("eil51.opt.tour");
+    let out = vantage(&["tsp", tsp.to_str().unwrap(), "--opt-tour", opt.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("optimal tour") && text.contains("length 426,"), "{text}");
+    let length: f64 = text.split("tour length ").nth(1).unwrap().split_whitespace().next().unwrap().parse().unwrap();
+    assert!(length <= 426.0 * 1.06, "{length}");
+}
