@@ -1,0 +1,24 @@
+//! The planner: travelling-salesman tours over the viewpoints (paper 4.3, 5.3) and the mission
+//! strategies `int`, `seq`, `int-geo` and `seq-geo`.
+//!
+//! - [`tsp`]: distance matrices, nearest neighbour, 2-opt, Or-opt, Held-Karp.
+//! - [`tsplib`]: TSPLIB instances and tours, to check the solver against known optima.
+//! - [`paths`]: travel costs as path lengths over known free space inflated by the robot radius.
+//! - [`strategy`]: the [`Planner`] state machine: phases, re-solving, targets, termination.
+//!
+//! Architecture invariant: pure logic. No IPC, no clock (time is an input), no randomness; the
+//! same inputs give the same tours.
+
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
+pub mod paths;
+pub mod strategy;
+pub mod tsp;
+pub mod tsplib;
+
+pub use paths::{CostModel, EuclideanCost, GridCost, PathCostConfig, passable_from_occupancy, path_distance_matrix};
+pub use strategy::{
+    Candidate, Counters, Kind, NavOutcome, NavReport, Planner, PlannerConfig, PlannerInput, PlannerOutput, SetStatus,
+    Strategy, Target, Trigger, codes,
+};
+pub use tsp::{DistanceMatrix, Tour, held_karp, nearest_neighbour, or_opt, solve_closed, solve_open, two_opt};

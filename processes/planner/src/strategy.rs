@@ -1,0 +1,656 @@
+//! The planner's state machine: which viewpoints each strategy considers, when the tour is
+//! re-solved, which target the navigator gets, and when the mission ends (paper 4.3, 5.3).
+//!
+//! Every tick the planner process calls [`Planner::update`] with the latest viewpoint sets, the
+//! robot's pose, the navigator's report and a [`CostModel`] over the current map, and publishes
+//! the returned phase, tour and target. Nothing here reads a clock: time is `PlannerInput::time_s`.
+
+use crate::paths::{CostModel, PathCostConfig};
+use crate::tsp::{DistanceMatrix, solve_open};
+use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
+use std::fmt;
+use std::str::FromStr;
+use vantage_geometry::Pose2;
+
+/// The numeric codes of the IPC messages, mirrored here so that the library needs no IPC crate;
+/// a unit test pins them and the planner process converts with them.
+pub mod codes {
+    /// `vantage_msg::planning::mission_phase`.
+    pub mod mission_phase {
+        pub const STARTING: u8 = 0;
+        pub const EXPLORING: u8 = 1;
+        pub const COVERING: u8 = 2;
+        pub const VERIFYING: u8 = 3;
+        pub const INTEGRATED: u8 = 4;
+        pub const DONE: u8 = 6;
+    }
+    /// `vantage_msg::planning::termination`.
+    pub mod termination {
+        pub const RUNNING: u32 = 0;
+        pub const COMPLETED: u32 = 1;
+        pub const TIME_LIMIT: u32 = 2;
+        pub const NO_REACHABLE_GOAL: u32 = 3;
+    }
+    /// `vantage_msg::planning::viewpoint_kind`.
+    pub mod viewpoint_kind {
+        pub const EXPLORATION: u8 = 1;
+        pub const COVERAGE: u8 = 2;
+        pub const VERIFICATION: u8 = 3;
+    }
+    /// `vantage_msg::planning::nav_state`.
+    pub mod nav_state {
+        pub const ARRIVED: u8 = 3;
+        pub const UNREACHABLE: u8 = 4;
+        pub const STUCK: u8 = 5;
+    }
+}
+
+use codes::{mission_phase, termination};
+
+/// The mission strategies of the paper's Table 3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Strategy {
+    /// ST_int: one tour over V_e, V_c and V_v.
+    #[default]
+    Int,
+    /// ST_seq: explore (V_e) until exploration is complete, then cover (V_c), then verify (V_v).
+    Seq,
+    /// ST_int^g: one tour over V_e and V_c; no verification.
+    IntGeo,
+    /// ST_seq^g: explore, then cover; no verification.
+    SeqGeo,
+}
+
+impl Strategy {
+    pub const ALL: [Strategy; 4] = [Strategy::Int, Strategy::Seq, Strategy::IntGeo, Strategy::SeqGeo];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Int => "int",
+            Strategy::Seq => "seq",
+            Strategy::IntGeo => "int-geo",
+            Strategy::SeqGeo => "seq-geo",
+        }
+    }
+
+    /// True when low-confidence objects must be verified before the mission is complete.
+    pub fn verifies(self) -> bool {
+        matches!(self, Strategy::Int | Strategy::Seq)
+    }
+
+    /// True when all kinds share one tour.
+    pub fn is_integrated(self) -> bool {
+        matches!(self, Strategy::Int | Strategy::IntGeo)
+    }
+}
+
+impl fmt::Display for Strategy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An unknown strategy name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown strategy `{0}` (expected int, seq, int-geo or seq-geo)")]
+pub struct UnknownStrategy(pub String);
+
+impl FromStr for Strategy {
+    type Err = UnknownStrategy;
+
+    fn from_str(s: &str) -> Result<Strategy, UnknownStrategy> {
+        Strategy::ALL.into_iter().find(|st| st.name() == s).ok_or_else(|| UnknownStrategy(s.to_string()))
+    }
+}
+
+/// The kind of a viewpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Kind {
+    /// V_e.
+    Exploration,
+    /// V_c.
+    Coverage,
+    /// V_v.
+    Verification,
+}
+
+impl Kind {
+    pub const ALL: [Kind; 3] = [Kind::Exploration, Kind::Coverage, Kind::Verification];
+
+    /// The position in per-kind counters.
+    pub fn index(self) -> usize {
+        match self {
+            Kind::Exploration => 0,
+            Kind::Coverage => 1,
+            Kind::Verification => 2,
+        }
+    }
+
+    /// From a `viewpoint_kind` code.
+    pub fn from_code(code: u8) -> Option<Kind> {
+        match code {
+            codes::viewpoint_kind::EXPLORATION => Some(Kind::Exploration),
+            codes::viewpoint_kind::COVERAGE => Some(Kind::Coverage),
+            codes::viewpoint_kind::VERIFICATION => Some(Kind::Verification),
+            _ => None,
+        }
+    }
+
+    pub fn code(self) -> u8 {
+        match self {
+            Kind::Exploration => codes::viewpoint_kind::EXPLORATION,
+            Kind::Coverage => codes::viewpoint_kind::COVERAGE,
+            Kind::Verification => codes::viewpoint_kind::VERIFICATION,
+        }
+    }
+}
+
+/// A viewpoint offered by the generator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// Stable while the viewpoint exists; new viewpoints get new ids.
+    pub id: u32,
+    pub kind: Kind,
+    /// Map frame, metres.
+    pub position: [f64; 2],
+    /// The headings the robot turns to at the viewpoint: towards the coverage targets, or
+    /// facing the objects to verify. The navigator turns to them before it reports arrival.
+    pub headings_rad: Vec<f32>,
+    /// For a verification viewpoint: the objects it verifies.
+    pub object_ids: Vec<u32>,
+}
+
+/// The generator's completion flags.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SetStatus {
+    /// The generator has published at least once (before that nothing is known).
+    pub generated: bool,
+    pub exploration_complete: bool,
+    pub coverage_complete: bool,
+    pub verification_complete: bool,
+}
+
+impl SetStatus {
+    fn kind_complete(&self, kind: Kind) -> bool {
+        match kind {
+            Kind::Exploration => self.exploration_complete,
+            Kind::Coverage => self.coverage_complete,
+            Kind::Verification => self.verification_complete,
+        }
+    }
+}
+
+/// What the navigator says about a target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NavOutcome {
+    /// At the viewpoint (and turned to its headings).
+    Arrived,
+    /// No path to the viewpoint.
+    Unreachable,
+    /// Could not make progress.
+    Stuck,
+}
+
+impl NavOutcome {
+    /// From a `nav_state` code; states that are not an outcome (idle, driving, turning) are
+    /// `None`.
+    pub fn from_nav_state(state: u8) -> Option<NavOutcome> {
+        match state {
+            codes::nav_state::ARRIVED => Some(NavOutcome::Arrived),
+            codes::nav_state::UNREACHABLE => Some(NavOutcome::Unreachable),
+            codes::nav_state::STUCK => Some(NavOutcome::Stuck),
+            _ => None,
+        }
+    }
+}
+
+/// The navigator's latest report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NavReport {
+    /// The target it is about ([`Target::seq`]).
+    pub target_seq: u64,
+    pub outcome: NavOutcome,
+}
+
+/// Why the tour was re-solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Trigger {
+    /// The navigator arrived at the target.
+    TargetReached,
+    /// A viewpoint set (its version or its completion flags) changed.
+    SetChanged,
+    /// The navigator could not reach the target; it is blacklisted.
+    TargetDropped,
+    /// There was no target (nothing reachable); the planner tried again after
+    /// `retry_interval_s`.
+    Retry,
+}
+
+impl Trigger {
+    pub const ALL: [Trigger; 4] = [Trigger::TargetReached, Trigger::SetChanged, Trigger::TargetDropped, Trigger::Retry];
+
+    pub fn index(self) -> usize {
+        match self {
+            Trigger::TargetReached => 0,
+            Trigger::SetChanged => 1,
+            Trigger::TargetDropped => 2,
+            Trigger::Retry => 3,
+        }
+    }
+}
+
+/// The planner's configuration. Unknown keys are errors; missing keys take these defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerConfig {
+    pub strategy: Strategy,
+    /// The mission ends (not completed, `TIME_LIMIT`) at this simulated time.
+    pub time_limit_s: f64,
+    /// With nothing left to visit while the generator still reports work to do, the mission
+    /// ends (`NO_REACHABLE_GOAL`) after this long.
+    pub no_goal_grace_s: f64,
+    /// Without a target, the planner re-solves at most this often even when nothing changed
+    /// (the robot or the map may have moved).
+    pub retry_interval_s: f64,
+    /// A dropped target blacklists every viewpoint of its kind within this distance.
+    pub blacklist_radius_m: f64,
+    /// After a re-solve, a first viewpoint of the same kind within this distance of the current
+    /// target (or with its id) is the same target: its `seq` is kept.
+    pub same_target_m: f64,
+    /// A spot (kind and position within `blacklist_radius_m`) reached this many times is not
+    /// offered again, so that a viewpoint the generator keeps re-creating cannot hold the robot.
+    pub revisit_limit: u32,
+    /// How travel costs are computed from the map (used by the planner process to build its
+    /// [`crate::GridCost`]).
+    pub paths: PathCostConfig,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            strategy: Strategy::Int,
+            time_limit_s: 3600.0,
+            no_goal_grace_s: 10.0,
+            retry_interval_s: 1.0,
+            blacklist_radius_m: 0.3,
+            same_target_m: 0.3,
+            revisit_limit: 3,
+            paths: PathCostConfig::default(),
+        }
+    }
+}
+
+/// One tick's input.
+pub struct PlannerInput<'a> {
+    /// Simulated time, seconds.
+    pub time_s: f64,
+    pub robot: Pose2,
+    /// The current viewpoints of all kinds.
+    pub candidates: &'a [Candidate],
+    /// Grows whenever any set changes.
+    pub sets_version: u64,
+    pub status: SetStatus,
+    /// The navigator's latest report, if any (reports on other targets are ignored).
+    pub nav: Option<NavReport>,
+    /// Travel costs over the current map.
+    pub cost: &'a dyn CostModel,
+}
+
+impl fmt::Debug for PlannerInput<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("PlannerInput")
+            .field("time_s", &self.time_s)
+            .field("robot", &self.robot)
+            .field("n_candidates", &self.candidates.len())
+            .field("sets_version", &self.sets_version)
+            .field("status", &self.status)
+            .field("nav", &self.nav)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The viewpoint the robot drives to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Target {
+    /// Grows by one whenever the target changes; the navigator reports against it.
+    pub seq: u64,
+    pub candidate: Candidate,
+}
+
+/// Counts for the run's report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Counters {
+    /// Targets reached, by [`Kind::index`].
+    pub n_reached: [u32; 3],
+    /// Targets dropped as unreachable or stuck.
+    pub n_dropped: u32,
+    /// Tour re-solves, in total and by [`Trigger::index`].
+    pub n_replans: u32,
+    pub n_replans_by_trigger: [u32; 4],
+}
+
+/// One tick's output.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerOutput {
+    /// One of [`codes::mission_phase`].
+    pub phase: u8,
+    /// The tour from the robot, in order (the target first).
+    pub tour: Vec<Candidate>,
+    /// The tour's travel cost from the robot, metres.
+    pub tour_length_m: f64,
+    pub target: Option<Target>,
+    /// Set when the tour was re-solved at this tick.
+    pub replanned: Option<Trigger>,
+    pub done: bool,
+    pub completed: bool,
+    /// One of [`codes::termination`].
+    pub termination: u32,
+    pub counters: Counters,
+}
+
+/// A spot: a kind and a position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Spot {
+    kind: Kind,
+    position: [f64; 2],
+    count: u32,
+}
+
+fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// The strategy state machine.
+#[derive(Debug, Clone)]
+pub struct Planner {
+    config: PlannerConfig,
+    target: Option<Target>,
+    tour: Vec<Candidate>,
+    tour_length_m: f64,
+    /// The last `seq` handed out (0: none yet).
+    last_seq: u64,
+    /// The last `seq` whose navigator report was acted upon.
+    handled_seq: u64,
+    /// The set version and flags the current tour was solved for.
+    planned: Option<(u64, SetStatus)>,
+    last_solve_s: f64,
+    /// Ids never offered again: reached or dropped.
+    excluded_ids: HashSet<(Kind, u32)>,
+    /// Dropped spots: never offered again.
+    blacklist: Vec<Spot>,
+    /// Reached spots with their visit counts.
+    visits: Vec<Spot>,
+    idle_since_s: Option<f64>,
+    /// The `termination` code once the mission is over.
+    finished: Option<u32>,
+    counters: Counters,
+}
+
+impl Planner {
+    pub fn new(config: &PlannerConfig) -> Planner {
+        Planner {
+            config: config.clone(),
+            target: None,
+            tour: Vec::new(),
+            tour_length_m: 0.0,
+            last_seq: 0,
+            handled_seq: 0,
+            planned: None,
+            last_solve_s: f64::NEG_INFINITY,
+            excluded_ids: HashSet::new(),
+            blacklist: Vec::new(),
+            visits: Vec::new(),
+            idle_since_s: None,
+            finished: None,
+            counters: Counters::default(),
+        }
+    }
+
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// The mission is complete when exploration, coverage and (for strategies that verify)
+    /// verification are.
+    fn is_complete(&self, status: &SetStatus) -> bool {
+        status.generated
+            && status.exploration_complete
+            && status.coverage_complete
+            && (status.verification_complete || !self.config.strategy.verifies())
+    }
+
+    /// The phase and the kinds the tour may hold.
+    fn phase_and_kinds(&self, status: &SetStatus) -> (u8, Vec<Kind>) {
+        if !status.generated {
+            return (mission_phase::STARTING, Vec::new());
+        }
+        let strategy = self.config.strategy;
+        let wanted: Vec<Kind> = Kind::ALL
+            .into_iter()
+            .filter(|k| *k != Kind::Verification || strategy.verifies())
+            .filter(|k| !status.kind_complete(*k))
+            .collect();
+        if strategy.is_integrated() {
+            return (mission_phase::INTEGRATED, wanted);
+        }
+        match wanted.first() {
+            Some(Kind::Exploration) => (mission_phase::EXPLORING, vec![Kind::Exploration]),
+            Some(Kind::Coverage) => (mission_phase::COVERING, vec![Kind::Coverage]),
+            Some(Kind::Verification) => (mission_phase::VERIFYING, vec![Kind::Verification]),
+            None => (mission_phase::DONE, Vec::new()),
+        }
+    }
+
+    fn blacklisted(&self, c: &Candidate) -> bool {
+        let r = self.config.blacklist_radius_m;
+        self.excluded_ids.contains(&(c.kind, c.id))
+            || self.blacklist.iter().any(|s| s.kind == c.kind && distance(s.position, c.position) <= r)
+            || self.visits.iter().any(|s| {
+                s.kind == c.kind && s.count >= self.config.revisit_limit && distance(s.position, c.position) <= r
+            })
+    }
+
+    fn record_visit(&mut self, c: &Candidate) {
+        let r = self.config.blacklist_radius_m;
+        match self.visits.iter_mut().find(|s| s.kind == c.kind && distance(s.position, c.position) <= r) {
+            Some(s) => s.count += 1,
+            None => self.visits.push(Spot { kind: c.kind, position: c.position, count: 1 }),
+        }
+    }
+
+    /// Acts on the navigator's report on the current target; returns the trigger it causes.
+    fn handle_report(&mut self, nav: Option<NavReport>) -> Option<Trigger> {
+        let report = nav?;
+        let target = self.target.as_ref()?;
+        if report.target_seq != target.seq || report.target_seq <= self.handled_seq {
+            return None;
+        }
+        self.handled_seq = report.target_seq;
+        let reached = target.candidate.clone();
+        self.target = None;
+        self.excluded_ids.insert((reached.kind, reached.id));
+        match report.outcome {
+            NavOutcome::Arrived => {
+                self.counters.n_reached[reached.kind.index()] += 1;
+                self.record_visit(&reached);
+                Some(Trigger::TargetReached)
+            }
+            NavOutcome::Unreachable | NavOutcome::Stuck => {
+                self.counters.n_dropped += 1;
+                self.blacklist.push(Spot { kind: reached.kind, position: reached.position, count: 0 });
+                Some(Trigger::TargetDropped)
+            }
+        }
+    }
+
+    /// Solves the open tour from the robot over the eligible candidates that the cost model can
+    /// reach. Unreachable candidates are left out of this tour (not blacklisted: the map grows).
+    fn solve(&mut self, input: &PlannerInput<'_>, kinds: &[Kind]) {
+        let eligible: Vec<&Candidate> =
+            input.candidates.iter().filter(|c| kinds.contains(&c.kind) && !self.blacklisted(c)).collect();
+        let mut points = Vec::with_capacity(eligible.len() + 1);
+        points.push([input.robot.x, input.robot.y]);
+        points.extend(eligible.iter().map(|c| c.position));
+        let full = input.cost.distance_matrix(&points);
+        let reachable: Vec<usize> = (1..points.len()).filter(|&j| full.get(0, j).is_finite()).collect();
+        let nodes: Vec<usize> = std::iter::once(0).chain(reachable.iter().copied()).collect();
+        let m = DistanceMatrix::from_fn(nodes.len(), |i, j| full.get(nodes[i], nodes[j]));
+        let tour = solve_open(&m);
+        self.tour = tour.order.iter().skip(1).map(|&k| eligible[nodes[k] - 1].clone()).collect();
+        self.tour_length_m = if self.tour.is_empty() { 0.0 } else { tour.length };
+    }
+
+    /// Picks the tour's first viewpoint as the target, keeping the current `seq` when it is the
+    /// same viewpoint and `keep` allows it.
+    fn retarget(&mut self, keep: bool) {
+        let Some(first) = self.tour.first() else {
+            self.target = None;
+            return;
+        };
+        if keep
+            && let Some(current) = self.target.as_mut()
+            && current.candidate.kind == first.kind
+            && (current.candidate.id == first.id
+                || distance(current.candidate.position, first.position) <= self.config.same_target_m)
+        {
+            current.candidate = first.clone();
+            return;
+        }
+        self.last_seq += 1;
+        self.target = Some(Target { seq: self.last_seq, candidate: first.clone() });
+    }
+
+    fn output(&self, phase: u8, replanned: Option<Trigger>) -> PlannerOutput {
+        match self.finished {
+            Some(reason) => PlannerOutput {
+                phase: mission_phase::DONE,
+                tour: Vec::new(),
+                tour_length_m: 0.0,
+                target: None,
+                replanned,
+                done: true,
+                completed: reason == termination::COMPLETED,
+                termination: reason,
+                counters: self.counters,
+            },
+            None => PlannerOutput {
+                phase,
+                tour: self.tour.clone(),
+                tour_length_m: self.tour_length_m,
+                target: self.target.clone(),
+                replanned,
+                done: false,
+                completed: false,
+                termination: termination::RUNNING,
+                counters: self.counters,
+            },
+        }
+    }
+
+    fn finish(&mut self, reason: u32) {
+        self.finished = Some(reason);
+        self.target = None;
+        self.tour.clear();
+        self.tour_length_m = 0.0;
+    }
+
+    /// One tick: act on the navigator's report, check completion and the time limit, re-solve
+    /// the tour when the target was reached or dropped or a set changed, and pick the target.
+    pub fn update(&mut self, input: &PlannerInput<'_>) -> PlannerOutput {
+        if self.finished.is_some() {
+            return self.output(mission_phase::DONE, None);
+        }
+        let report_trigger = self.handle_report(input.nav);
+        if self.is_complete(&input.status) {
+            self.finish(termination::COMPLETED);
+            return self.output(mission_phase::DONE, None);
+        }
+        if input.time_s >= self.config.time_limit_s {
+            self.finish(termination::TIME_LIMIT);
+            return self.output(mission_phase::DONE, None);
+        }
+        let (phase, kinds) = self.phase_and_kinds(&input.status);
+        let set_changed = self.planned != Some((input.sets_version, input.status));
+        let trigger = if let Some(t) = report_trigger {
+            Some(t)
+        } else if set_changed && input.status.generated {
+            Some(Trigger::SetChanged)
+        } else if self.target.is_none()
+            && input.status.generated
+            && input.time_s - self.last_solve_s >= self.config.retry_interval_s
+            && input.candidates.iter().any(|c| kinds.contains(&c.kind) && !self.blacklisted(c))
+        {
+            Some(Trigger::Retry)
+        } else {
+            None
+        };
+        if let Some(t) = trigger {
+            self.solve(input, &kinds);
+            self.retarget(matches!(t, Trigger::SetChanged | Trigger::Retry));
+            self.planned = Some((input.sets_version, input.status));
+            self.last_solve_s = input.time_s;
+            self.counters.n_replans += 1;
+            self.counters.n_replans_by_trigger[t.index()] += 1;
+        }
+        if self.target.is_some() || !input.status.generated {
+            self.idle_since_s = None;
+        } else {
+            let since = *self.idle_since_s.get_or_insert(input.time_s);
+            if input.time_s - since >= self.config.no_goal_grace_s {
+                self.finish(termination::NO_REACHABLE_GOAL);
+                return self.output(mission_phase::DONE, trigger);
+            }
+        }
+        self.output(phase, trigger)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_match_the_message_constants() {
+        use codes::*;
+        assert_eq!(
+            [
+                mission_phase::STARTING,
+                mission_phase::EXPLORING,
+                mission_phase::COVERING,
+                mission_phase::VERIFYING,
+                mission_phase::INTEGRATED,
+                mission_phase::DONE
+            ],
+            [0, 1, 2, 3, 4, 6]
+        );
+        assert_eq!(
+            [termination::RUNNING, termination::COMPLETED, termination::TIME_LIMIT, termination::NO_REACHABLE_GOAL],
+            [0, 1, 2, 3]
+        );
+        assert_eq!([viewpoint_kind::EXPLORATION, viewpoint_kind::COVERAGE, viewpoint_kind::VERIFICATION], [1, 2, 3]);
+        assert_eq!([nav_state::ARRIVED, nav_state::UNREACHABLE, nav_state::STUCK], [3, 4, 5]);
+        for k in Kind::ALL {
+            assert_eq!(Kind::from_code(k.code()), Some(k));
+        }
+        assert_eq!(Kind::from_code(0), None);
+        assert_eq!(NavOutcome::from_nav_state(1), None);
+    }
+
+    #[test]
+    fn strategies_parse_from_their_names() {
+        for s in Strategy::ALL {
+            assert_eq!(s.name().parse::<Strategy>(), Ok(s));
+            assert_eq!(s.to_string(), s.name());
+        }
+        assert_eq!(
+            "integrated".parse::<Strategy>().expect_err("unknown").to_string(),
+            "unknown strategy `integrated` (expected int, seq, int-geo or seq-geo)"
+        );
+    }
+}

@@ -1,0 +1,412 @@
+//! The four strategies on scripted viewpoint streams: a small generator that removes viewpoints
+//! when they are reached and raises the completion flags, and a navigator that arrives one tick
+//! after it is given a target.
+
+use vantage_geometry::Pose2;
+use vantage_grid::{Grid, GridGeometry, occupancy};
+use vantage_planner::codes::{mission_phase, termination};
+use vantage_planner::{
+    Candidate, CostModel, EuclideanCost, GridCost, Kind, NavOutcome, NavReport, PathCostConfig, Planner, PlannerConfig,
+    PlannerInput, PlannerOutput, SetStatus, Strategy, Trigger,
+};
+
+fn vp(id: u32, kind: Kind, x: f64, y: f64) -> Candidate {
+    Candidate { id, kind, position: [x, y], headings_rad: vec![0.5], object_ids: Vec::new() }
+}
+
+/// A scripted viewpoint generator.
+struct Script {
+    /// The exploration viewpoints, offered one at a time (V_e is a single viewpoint).
+    frontiers: Vec<Candidate>,
+    coverage: Vec<Candidate>,
+    verification: Vec<Candidate>,
+    version: u64,
+}
+
+impl Script {
+    fn new(frontiers: Vec<Candidate>, coverage: Vec<Candidate>, verification: Vec<Candidate>) -> Script {
+        Script { frontiers, coverage, verification, version: 1 }
+    }
+
+    fn candidates(&self) -> Vec<Candidate> {
+        self.frontiers.iter().take(1).chain(&self.coverage).chain(&self.verification).cloned().collect()
+    }
+
+    fn status(&self) -> SetStatus {
+        let explored = self.frontiers.is_empty();
+        SetStatus {
+            generated: true,
+            exploration_complete: explored,
+            coverage_complete: explored && self.coverage.is_empty(),
+            verification_complete: explored && self.verification.is_empty(),
+        }
+    }
+
+    /// The robot reached `c`: the generator drops it.
+    fn reached(&mut self, c: &Candidate) {
+        for set in [&mut self.frontiers, &mut self.coverage, &mut self.verification] {
+            if let Some(k) = set.iter().position(|v| v.id == c.id) {
+                set.remove(k);
+                self.version += 1;
+            }
+        }
+    }
+}
+
+/// Which outcome the scripted navigator reports for a target.
+type NavRule = dyn Fn(&Candidate) -> NavOutcome;
+
+struct Run {
+    outputs: Vec<PlannerOutput>,
+    /// The status the planner saw at each tick.
+    statuses: Vec<SetStatus>,
+}
+
+/// Runs a mission for at most `max_ticks` ticks of 1 s.
+fn run(config: &PlannerConfig, script: &mut Script, cost: &dyn CostModel, nav_rule: &NavRule, max_ticks: usize) -> Run {
+    let mut planner = Planner::new(config);
+    let mut robot = Pose2::new(0.0, 0.0, 0.0);
+    let mut nav: Option<NavReport> = None;
+    let mut run = Run { outputs: Vec::new(), statuses: Vec::new() };
+    for tick in 0..max_ticks {
+        let candidates = script.candidates();
+        let status = script.status();
+        let input = PlannerInput {
+            time_s: tick as f64,
+            robot,
+            candidates: &candidates,
+            sets_version: script.version,
+            status,
+            nav,
+            cost,
+        };
+        let out = planner.update(&input);
+        run.statuses.push(status);
+        // The navigator: one tick later it has arrived (or given up).
+        nav = out.target.as_ref().map(|t| {
+            let outcome = nav_rule(&t.candidate);
+            if outcome == NavOutcome::Arrived {
+                robot = Pose2::new(t.candidate.position[0], t.candidate.position[1], 0.0);
+                script.reached(&t.candidate);
+            }
+            NavReport { target_seq: t.seq, outcome }
+        });
+        let done = out.done;
+        run.outputs.push(out);
+        if done {
+            break;
+        }
+    }
+    run
+}
+
+fn always_arrive(_: &Candidate) -> NavOutcome {
+    NavOutcome::Arrived
+}
+
+fn config(strategy: Strategy) -> PlannerConfig {
+    PlannerConfig { strategy, ..PlannerConfig::default() }
+}
+
+/// Three frontiers in a row, coverage viewpoints near the start, verification viewpoints in
+/// between.
+fn scenario() -> Script {
+    Script::new(
+        vec![
+            vp(1, Kind::Exploration, 10.0, 0.0),
+            vp(2, Kind::Exploration, 20.0, 0.0),
+            vp(3, Kind::Exploration, 30.0, 0.0),
+        ],
+        vec![vp(10, Kind::Coverage, 1.0, 1.0), vp(11, Kind::Coverage, 12.0, 1.0), vp(12, Kind::Coverage, 25.0, -1.0)],
+        vec![vp(20, Kind::Verification, 5.0, 0.5), vp(21, Kind::Verification, 22.0, 0.5)],
+    )
+}
+
+fn target_kinds(run: &Run) -> Vec<Kind> {
+    let mut kinds = Vec::new();
+    let mut last_seq = 0;
+    for out in &run.outputs {
+        if let Some(t) = &out.target
+            && t.seq != last_seq
+        {
+            last_seq = t.seq;
+            kinds.push(t.candidate.kind);
+        }
+    }
+    kinds
+}
+
+#[test]
+fn seq_explores_then_covers_then_verifies() {
+    let mut script = scenario();
+    let run = run(&config(Strategy::Seq), &mut script, &EuclideanCost, &always_arrive, 100);
+    for (out, status) in run.outputs.iter().zip(&run.statuses) {
+        if let Some(t) = &out.target {
+            if !status.exploration_complete {
+                assert_eq!(t.candidate.kind, Kind::Exploration, "coverage or verification before exploration");
+                assert_eq!(out.phase, mission_phase::EXPLORING);
+                assert!(out.tour.iter().all(|c| c.kind == Kind::Exploration));
+            } else if !status.coverage_complete {
+                assert_eq!(t.candidate.kind, Kind::Coverage);
+                assert_eq!(out.phase, mission_phase::COVERING);
+            } else {
+                assert_eq!(t.candidate.kind, Kind::Verification);
+                assert_eq!(out.phase, mission_phase::VERIFYING);
+            }
+        }
+    }
+    use Kind::*;
+    assert_eq!(
+        target_kinds(&run),
+        vec![Exploration, Exploration, Exploration, Coverage, Coverage, Coverage, Verification, Verification]
+    );
+    let last = run.outputs.last().expect("ran");
+    assert!(last.done && last.completed);
+    assert_eq!((last.phase, last.termination), (mission_phase::DONE, termination::COMPLETED));
+    assert_eq!(last.counters.n_reached, [3, 3, 2]);
+    assert_eq!(last.counters.n_dropped, 0);
+}
+
+#[test]
+fn int_mixes_kinds_in_one_tour_from_the_robot() {
+    let mut script = scenario();
+    let run = run(&config(Strategy::Int), &mut script, &EuclideanCost, &always_arrive, 100);
+    let first = &run.outputs[0];
+    assert_eq!(first.phase, mission_phase::INTEGRATED);
+    // The first tour holds all three kinds and starts with the viewpoint next to the robot.
+    for kind in Kind::ALL {
+        assert!(first.tour.iter().any(|c| c.kind == kind), "{kind:?} missing from the tour");
+    }
+    assert_eq!(first.target.as_ref().map(|t| t.candidate.id), Some(10));
+    assert_eq!(first.replanned, Some(Trigger::SetChanged));
+    // Coverage and verification happen while exploration is still going on.
+    let mixed = run.outputs.iter().zip(&run.statuses).any(|(out, status)| {
+        !status.exploration_complete && out.target.as_ref().is_some_and(|t| t.candidate.kind != Kind::Exploration)
+    });
+    assert!(mixed);
+    let kinds = target_kinds(&run);
+    assert_eq!(kinds.len(), 8);
+    assert_ne!(kinds[..3], [Kind::Exploration; 3]);
+    let last = run.outputs.last().expect("ran");
+    assert!(last.completed && last.termination == termination::COMPLETED);
+    assert_eq!(last.counters.n_reached, [3, 3, 2]);
+    assert!(last.counters.n_replans_by_trigger[Trigger::TargetReached.index()] >= 7);
+    // Over the same viewpoints the integrated tour travels less than the sequential one.
+    let seq_run = self::run(&config(Strategy::Seq), &mut scenario(), &EuclideanCost, &always_arrive, 100);
+    assert!(travelled(&run) < travelled(&seq_run), "{} vs {}", travelled(&run), travelled(&seq_run));
+}
+
+/// The straight-line distance through the reached targets, from the origin.
+fn travelled(run: &Run) -> f64 {
+    let mut at = [0.0, 0.0];
+    let mut total = 0.0;
+    let mut last_seq = 0;
+    for out in &run.outputs {
+        if let Some(t) = &out.target
+            && t.seq != last_seq
+        {
+            last_seq = t.seq;
+            total += (t.candidate.position[0] - at[0]).hypot(t.candidate.position[1] - at[1]);
+            at = t.candidate.position;
+        }
+    }
+    total
+}
+
+#[test]
+fn geo_strategies_never_target_verification_viewpoints() {
+    for strategy in [Strategy::IntGeo, Strategy::SeqGeo] {
+        let mut script = scenario();
+        let run = run(&config(strategy), &mut script, &EuclideanCost, &always_arrive, 100);
+        for out in &run.outputs {
+            assert!(out.tour.iter().all(|c| c.kind != Kind::Verification), "{strategy}");
+            assert!(out.target.as_ref().is_none_or(|t| t.candidate.kind != Kind::Verification), "{strategy}");
+        }
+        let last = run.outputs.last().expect("ran");
+        // Complete although the verification viewpoints were never visited.
+        assert!(last.completed, "{strategy}");
+        assert!(!script.status().verification_complete);
+        assert_eq!(last.counters.n_reached, [3, 3, 0], "{strategy}");
+        let phases: Vec<u8> = run.outputs.iter().map(|o| o.phase).collect();
+        if strategy == Strategy::SeqGeo {
+            assert!(phases.contains(&mission_phase::EXPLORING) && phases.contains(&mission_phase::COVERING));
+            assert!(!phases.contains(&mission_phase::VERIFYING));
+        } else {
+            assert!(phases[..phases.len() - 1].iter().all(|p| *p == mission_phase::INTEGRATED));
+        }
+    }
+}
+
+#[test]
+fn a_dropped_target_is_never_picked_again() {
+    // Coverage viewpoint 11 cannot be reached; the generator keeps offering it and re-creates it
+    // nearby under a new id.
+    let mut script = scenario();
+    script.coverage.push(vp(13, Kind::Coverage, 12.1, 1.1));
+    let nav_rule = |c: &Candidate| if c.id == 11 || c.id == 13 { NavOutcome::Unreachable } else { NavOutcome::Arrived };
+    let run = run(&config(Strategy::Int), &mut script, &EuclideanCost, &nav_rule, 60);
+    let targeted: Vec<u32> = run.outputs.iter().filter_map(|o| o.target.as_ref().map(|t| t.candidate.id)).collect();
+    let n_11 = run.outputs.iter().filter(|o| o.target.as_ref().is_some_and(|t| t.candidate.id == 11)).count();
+    assert_eq!(n_11, 1, "targeted again after the drop: {targeted:?}");
+    assert!(!targeted.contains(&13), "a viewpoint at the dropped spot was picked: {targeted:?}");
+    assert!(run.outputs.iter().any(|o| o.replanned == Some(Trigger::TargetDropped)));
+    let last = run.outputs.last().expect("ran");
+    assert_eq!(last.counters.n_dropped, 1);
+    // Coverage can never complete: once nothing else is left the mission ends without a goal.
+    assert!(last.done && !last.completed);
+    assert_eq!(last.termination, termination::NO_REACHABLE_GOAL);
+    assert_eq!(last.counters.n_reached, [3, 2, 2]);
+}
+
+#[test]
+fn the_time_limit_ends_the_mission_unfinished() {
+    let mut script = scenario();
+    let config = PlannerConfig { time_limit_s: 4.0, ..config(Strategy::Seq) };
+    let run = run(&config, &mut script, &EuclideanCost, &always_arrive, 100);
+    assert_eq!(run.outputs.len(), 5);
+    let last = run.outputs.last().expect("ran");
+    assert!(last.done && !last.completed);
+    assert_eq!((last.phase, last.termination), (mission_phase::DONE, termination::TIME_LIMIT));
+    assert!(last.target.is_none() && last.tour.is_empty());
+}
+
+#[test]
+fn nothing_happens_before_the_generator_has_published() {
+    let mut planner = Planner::new(&config(Strategy::Int));
+    let input = PlannerInput {
+        time_s: 100.0,
+        robot: Pose2::default(),
+        candidates: &[],
+        sets_version: 0,
+        status: SetStatus::default(),
+        nav: None,
+        cost: &EuclideanCost,
+    };
+    for _ in 0..3 {
+        let out = planner.update(&input);
+        assert_eq!(out.phase, mission_phase::STARTING);
+        assert!(!out.done && out.target.is_none() && out.replanned.is_none());
+    }
+}
+
+#[test]
+fn the_target_seq_changes_only_with_the_target_and_stale_reports_are_ignored() {
+    let mut planner = Planner::new(&config(Strategy::Int));
+    let status = SetStatus { generated: true, ..SetStatus::default() };
+    let robot = Pose2::default();
+    let mut c = vec![vp(1, Kind::Exploration, 5.0, 0.0), vp(2, Kind::Coverage, 9.0, 0.0)];
+    let step = |planner: &mut Planner, c: &[Candidate], version: u64, time_s: f64, nav: Option<NavReport>| {
+        planner.update(&PlannerInput {
+            time_s,
+            robot,
+            candidates: c,
+            sets_version: version,
+            status,
+            nav,
+            cost: &EuclideanCost,
+        })
+    };
+    let out = step(&mut planner, &c, 1, 0.0, None);
+    let seq = out.target.as_ref().map(|t| t.seq).expect("a target");
+    // V_e moves a little under a new id: the same target, the same seq, the new position.
+    c[0] = vp(3, Kind::Exploration, 5.1, 0.1);
+    let out = step(&mut planner, &c, 2, 1.0, None);
+    let t = out.target.expect("a target");
+    assert_eq!((t.seq, t.candidate.id, out.replanned), (seq, 3, Some(Trigger::SetChanged)));
+    // Nothing changed: no re-solve.
+    assert_eq!(step(&mut planner, &c, 2, 2.0, None).replanned, None);
+    // A report on an older target is ignored.
+    let stale = Some(NavReport { target_seq: seq - 1, outcome: NavOutcome::Arrived });
+    let out = step(&mut planner, &c, 2, 3.0, stale);
+    assert_eq!((out.replanned, out.counters.n_reached), (None, [0, 0, 0]));
+    // A new, nearer viewpoint becomes the target under a new seq.
+    c.push(vp(4, Kind::Verification, 1.0, 0.0));
+    let out = step(&mut planner, &c, 3, 4.0, None);
+    let t = out.target.expect("a target");
+    assert_eq!((t.seq, t.candidate.id), (seq + 1, 4));
+    // Arrival: a new target, even though the generator has not removed the reached one yet.
+    let arrived = Some(NavReport { target_seq: seq + 1, outcome: NavOutcome::Arrived });
+    let out = step(&mut planner, &c, 3, 5.0, arrived);
+    let t = out.target.expect("a target");
+    assert_eq!((t.seq, t.candidate.id, out.replanned), (seq + 2, 3, Some(Trigger::TargetReached)));
+    assert_eq!(out.counters.n_reached, [0, 0, 1]);
+    // The same report again changes nothing.
+    let out = step(&mut planner, &c, 3, 6.0, arrived);
+    assert_eq!((out.replanned, out.counters.n_reached), (None, [0, 0, 1]));
+}
+
+#[test]
+fn a_viewpoint_the_generator_keeps_recreating_is_visited_at_most_revisit_limit_times() {
+    let mut planner = Planner::new(&PlannerConfig { revisit_limit: 2, ..config(Strategy::Int) });
+    let status = SetStatus { generated: true, ..SetStatus::default() };
+    let mut reached = 0;
+    let mut nav = None;
+    for tick in 0..20u32 {
+        // The same spot under a new id at every tick.
+        let c = vec![vp(100 + tick, Kind::Exploration, 2.0, 0.0)];
+        let out = planner.update(&PlannerInput {
+            time_s: f64::from(tick),
+            robot: Pose2::new(2.0, 0.0, 0.0),
+            candidates: &c,
+            sets_version: u64::from(tick),
+            status,
+            nav,
+            cost: &EuclideanCost,
+        });
+        reached = out.counters.n_reached[0];
+        nav = out.target.map(|t| NavReport { target_seq: t.seq, outcome: NavOutcome::Arrived });
+        if out.done {
+            assert_eq!(out.termination, termination::NO_REACHABLE_GOAL);
+            break;
+        }
+    }
+    assert_eq!(reached, 2);
+}
+
+/// A 10 m x 6 m room at 0.05 m with a 0.1 m wall at x = 5 m from the floor to y = 5 m, and a
+/// closed 2 m box around (8.5, 1.5), through the occupancy pipeline (inflated by the radius).
+fn walled_room() -> GridCost {
+    let g = GridGeometry::new(0.05, [0.0, 0.0], 200, 120);
+    let mut grid = Grid::new(g, occupancy::FREE);
+    for r in 0..100 {
+        for c in 99..101 {
+            grid.cells[g.index(c, r)] = occupancy::OCCUPIED;
+        }
+    }
+    for r in 10..50 {
+        for c in 150..190 {
+            if !(12..48).contains(&r) || !(152..188).contains(&c) {
+                grid.cells[g.index(c, r)] = occupancy::OCCUPIED;
+            }
+        }
+    }
+    GridCost::from_occupancy(&grid, &PathCostConfig::default())
+}
+
+#[test]
+fn path_costs_pick_the_viewpoint_nearer_by_path_and_skip_unreachable_ones() {
+    let cost = walled_room();
+    let points = [[4.0, 1.0], [6.0, 1.0], [2.0, 1.0], [8.5, 1.5]];
+    let m = cost.distance_matrix(&points);
+    assert!(m.get(0, 1) > 8.0, "around the wall: {}", m.get(0, 1));
+    assert!((m.get(0, 2) - 2.0).abs() < 0.1);
+    assert!(m.get(0, 3).is_infinite());
+    // Through the wall (2 m) is nearer than back (2 m + a little), but the path is 9 m.
+    let c = vec![vp(1, Kind::Coverage, 6.0, 1.0), vp(2, Kind::Coverage, 1.9, 1.0), vp(3, Kind::Coverage, 8.5, 1.5)];
+    let mut planner = Planner::new(&config(Strategy::Int));
+    let status = SetStatus { generated: true, exploration_complete: true, ..SetStatus::default() };
+    let out = planner.update(&PlannerInput {
+        time_s: 0.0,
+        robot: Pose2::new(4.0, 1.0, 0.0),
+        candidates: &c,
+        sets_version: 1,
+        status,
+        nav: None,
+        cost: &cost,
+    });
+    assert_eq!(out.target.map(|t| t.candidate.id), Some(2));
+    // The enclosed viewpoint is left out of the tour, not dropped.
+    assert_eq!(out.tour.iter().map(|c| c.id).collect::<Vec<_>>(), vec![2, 1]);
+    assert_eq!(out.counters.n_dropped, 0);
+    assert!(out.tour_length_m > 2.1 + 8.0);
+}
