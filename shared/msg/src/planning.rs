@@ -141,6 +141,10 @@ pub struct MissionState {
     /// verification, route waypoint.
     pub n_reached: [u32; 4],
     pub n_dropped: u32,
+    /// Tour re-solves by trigger: target reached, a viewpoint set changed, target dropped,
+    /// periodic retry without a target.
+    pub n_replans_by_trigger: [u32; 4],
+    pub reserved2: u32,
 }
 
 /// The most points of a path.

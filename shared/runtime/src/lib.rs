@@ -21,6 +21,7 @@
 
 mod config;
 mod control;
+pub mod convert;
 mod iox;
 pub(crate) mod ports;
 mod stage;

@@ -1,0 +1,49 @@
+//! Conversions between message fields and the libraries' types, so that each process's
+//! `node.rs` stays a thin loop.
+
+use vantage_geometry::Pose2;
+use vantage_grid::{Grid, GridGeometry};
+use vantage_msg::{MAX_GRID_CELLS, OccupancyGrid, Pose2Msg};
+
+pub fn pose_from_msg(p: &Pose2Msg) -> Pose2 {
+    Pose2::new(p.x_m, p.y_m, p.yaw_rad)
+}
+
+pub fn pose_to_msg(p: &Pose2) -> Pose2Msg {
+    Pose2Msg { x_m: p.x, y_m: p.y, yaw_rad: p.yaw }
+}
+
+/// The grid of an `OccupancyGrid` message, copied out of shared memory.
+pub fn grid_from_msg(m: &OccupancyGrid) -> Grid<i8> {
+    let geometry = GridGeometry::new(m.resolution_m, [m.origin_x_m, m.origin_y_m], m.width as usize, m.height as usize);
+    Grid { geometry, cells: m.cells().to_vec() }
+}
+
+/// Writes a grid into a message. Fails when the grid has more cells than the message holds.
+pub fn grid_to_msg(grid: &Grid<i8>, m: &mut OccupancyGrid) -> Result<(), String> {
+    let n = grid.cells.len();
+    if n > MAX_GRID_CELLS || n != grid.geometry.n_cells() {
+        return Err(format!(
+            "a {} x {} grid does not fit the message's {MAX_GRID_CELLS} cells",
+            grid.geometry.width, grid.geometry.height
+        ));
+    }
+    m.resolution_m = grid.geometry.resolution_m;
+    m.origin_x_m = grid.geometry.origin[0];
+    m.origin_y_m = grid.geometry.origin[1];
+    m.width = grid.geometry.width as u32;
+    m.height = grid.geometry.height as u32;
+    m.cells[..n].copy_from_slice(&grid.cells);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn poses_round_trip() {
+        let p = Pose2::new(1.0, -2.0, 0.5);
+        assert_eq!(pose_from_msg(&pose_to_msg(&p)), p);
+    }
+}
