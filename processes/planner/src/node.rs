@@ -1,0 +1,135 @@
+//! The planner's loop: viewpoints, grid, pose and the navigator's reports in; the tour, its
+//! target and the mission state out, every tick.
+
+use vantage_msg::services::{GRID, MISSION, NAV_STATUS, POSE_ESTIMATE, TOUR, VIEWPOINTS};
+use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, ViewpointSets};
+use vantage_planner::paths::{CostModel, EuclideanCost, GridCost};
+use vantage_planner::strategy::{
+    Candidate, Kind, NavOutcome, NavReport, Planner, PlannerConfig, PlannerInput, SetStatus,
+};
+use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
+use vantage_runtime::{Stage, StageArgs};
+
+fn candidates(sets: &ViewpointSets) -> Vec<Candidate> {
+    sets.viewpoints()
+        .iter()
+        .filter_map(|v| {
+            Some(Candidate {
+                id: v.id,
+                kind: Kind::from_code(v.kind)?,
+                position: [v.x_m, v.y_m],
+                headings_rad: v.headings_rad[..usize::from(v.n_headings).min(MAX_VIEWPOINT_HEADINGS)].to_vec(),
+                object_ids: v.object_ids[..usize::from(v.n_objects).min(MAX_VIEWPOINT_HEADINGS)].to_vec(),
+            })
+        })
+        .collect()
+}
+
+fn viewpoint(c: &Candidate) -> Viewpoint {
+    let mut v = Viewpoint {
+        id: c.id,
+        kind: c.kind.code(),
+        x_m: c.position[0],
+        y_m: c.position[1],
+        n_headings: c.headings_rad.len().min(MAX_VIEWPOINT_HEADINGS) as u8,
+        n_objects: c.object_ids.len().min(MAX_VIEWPOINT_HEADINGS) as u8,
+        ..Default::default()
+    };
+    for (dst, src) in v.headings_rad.iter_mut().zip(&c.headings_rad) {
+        *dst = *src;
+    }
+    for (dst, src) in v.object_ids.iter_mut().zip(&c.object_ids) {
+        *dst = *src;
+    }
+    v
+}
+
+pub fn run(args: &StageArgs) -> anyhow::Result<()> {
+    let config: PlannerConfig = args.load_config()?;
+    let mut planner = Planner::new(&config);
+    let mut stage = Stage::new(args)?;
+    let mut viewpoints = stage.input(&VIEWPOINTS)?;
+    let mut grids = stage.input(&GRID)?;
+    let mut poses = stage.input(&POSE_ESTIMATE)?;
+    let mut nav = stage.input(&NAV_STATUS)?;
+    let mut tour_out = stage.output(&TOUR)?;
+    let mut mission_out = stage.output(&MISSION)?;
+    stage.ready()?;
+
+    let mut cands: Vec<Candidate> = Vec::new();
+    let mut status = SetStatus::default();
+    let mut sets_version = 0u64;
+    let mut cost: Option<GridCost> = None;
+    let mut grid_version = u64::MAX;
+    let mut robot = None;
+    let mut nav_report: Option<NavReport> = None;
+    let mut source_ns = 0u64;
+    stage.run_loop(|_, tick| {
+        if let Some(s) = viewpoints.latest(tick)? {
+            let s = s.payload();
+            cands = candidates(s);
+            sets_version = s.version;
+            status = SetStatus {
+                generated: true,
+                exploration_complete: s.exploration_complete != 0,
+                coverage_complete: s.coverage_complete != 0,
+                verification_complete: s.verification_complete != 0,
+            };
+            source_ns = s.header.source_ns;
+        }
+        if let Some(g) = grids.latest(tick)? {
+            let g = g.payload();
+            if g.version != grid_version {
+                grid_version = g.version;
+                cost = Some(GridCost::from_occupancy(&grid_from_msg(g), &config.paths));
+            }
+        }
+        if let Some(p) = poses.latest(tick)? {
+            robot = Some(pose_from_msg(&p.payload().pose));
+        }
+        if let Some(n) = nav.latest(tick)? {
+            let n = n.payload();
+            nav_report = NavOutcome::from_nav_state(n.state).map(|outcome| NavReport { target_seq: n.target_seq, outcome });
+        }
+        let Some(robot) = robot else { return Ok(()) };
+        let euclidean = EuclideanCost;
+        let cost_model: &dyn CostModel = match &cost {
+            Some(c) => c,
+            None => &euclidean,
+        };
+        let out = planner.update(&PlannerInput {
+            time_s: tick.time_s(),
+            robot,
+            candidates: &cands,
+            sets_version,
+            status,
+            nav: nav_report,
+            cost: cost_model,
+        });
+        let source = if source_ns > 0 { source_ns } else { tick.woke_ns };
+        tour_out.publish(tick, source, |m| {
+            let n = out.tour.len().min(MAX_VIEWPOINTS);
+            m.n_stops = n as u32;
+            for (dst, c) in m.stops.iter_mut().zip(&out.tour[..n]) {
+                *dst = viewpoint(c);
+            }
+            m.length_m = out.tour_length_m;
+            if let Some(t) = &out.target {
+                m.has_target = 1;
+                m.target_seq = t.seq;
+                m.target = viewpoint(&t.candidate);
+            }
+        })?;
+        mission_out.publish(tick, source, |m| {
+            m.phase = out.phase;
+            m.done = u8::from(out.done);
+            m.completed = u8::from(out.completed);
+            m.termination = out.termination;
+            m.n_replans = out.counters.n_replans;
+            m.n_reached[..3].copy_from_slice(&out.counters.n_reached);
+            m.n_dropped = out.counters.n_dropped;
+            m.n_replans_by_trigger = out.counters.n_replans_by_trigger;
+        })?;
+        Ok(())
+    })
+}
