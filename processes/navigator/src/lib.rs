@@ -1,0 +1,415 @@
+//! The navigator: takes the current target (a viewpoint: a position and the headings to turn to
+//! there), the occupancy grid and the pose estimate, and produces a path and velocity commands,
+//! and reports arrival, unreachable targets and a robot that makes no progress.
+//!
+//! Architecture invariant: pure logic. No IPC, no wall clock, no randomness; time comes in as an
+//! argument, so a run is a function of the inputs.
+//!
+//! - Map ([`Navigator::set_map`], only when the version changes): cells are classified with the
+//!   occupancy thresholds; the distance transform of the occupied cells gives each cell's
+//!   distance to obstacles. Passable: known free (unknown space is not passable by default) and
+//!   farther than the inflation radius (robot radius + margin) from every occupied cell. The A*
+//!   penalty grows quadratically towards obstacles within `penalty_distance_m`.
+//! - Plan: A* ([`vantage_grid::astar`]) from the robot's cell to the goal's cell; a goal in an
+//!   impassable cell moves to the nearest passable cell within `goal_search_radius_m`, otherwise
+//!   the goal is UNREACHABLE. A robot that drifted into the inflation zone may use the cells
+//!   around it that still keep it off the obstacles, so its plan leads straight out. The cell path
+//!   is string-pulled (line of sight over every cell a shortcut touches, none of them closer to
+//!   obstacles than the A* path came on that stretch) and densified.
+//! - Replan: when a new map blocks the rest of the path (newly occupied, inflated or unknown
+//!   cells), when the robot is farther than `max_path_deviation_m` from it, and once when stuck.
+//!   A failed replan waits up to `blocked_wait_s` for the map to open before UNREACHABLE.
+//! - Follow: pure pursuit to a point `lookahead` ahead on the path (the lookahead grows with the
+//!   speed); above `turn_in_place_deg` of heading error the robot turns in place. The speed is
+//!   limited by the distance to the goal (comfortable deceleration), the turn-rate limit on the
+//!   arc, the heading error and the distance to obstacles.
+//! - Limits and safety: every command is within the velocity limits and one control period's
+//!   acceleration of the previous command. Forward motion is checked on its braking arc (the
+//!   latency, then full deceleration): it must keep `robot_radius + guard_margin` from occupied
+//!   cells or at least not come closer than the robot already is; otherwise the speed is cut
+//!   (as far as the deceleration allows) and the robot turns in place towards its path.
+//! - Arrival: within `goal_tolerance_m` of the path's end the robot stops and turns through the
+//!   requested headings, nearest first, holding each for `heading_hold_s` within
+//!   `heading_tolerance_deg`; then ARRIVED.
+//! - Stuck: the remaining path length did not shrink by `stuck_progress_m` in `stuck_window_s`:
+//!   replan (up to `stuck_replans` times), then STUCK.
+//!
+//! ARRIVED, UNREACHABLE and STUCK hold (with the robot braking to a stop) until a goal with a
+//! new sequence number arrives.
+
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
+mod config;
+mod costmap;
+mod follow;
+mod plan;
+
+pub use config::{ConfigError, NavigatorConfig};
+// The types of the API, so that callers need not depend on the crates that define them.
+pub use vantage_geometry::Pose2;
+pub use vantage_grid::{Grid, GridGeometry};
+
+use costmap::CostMap;
+use follow::{Desired, Track, TurnLatch, dist, pursue, turn_rate};
+use vantage_geometry::normalize_angle;
+
+/// Navigator states, the values of `vantage_msg::planning::nav_state` (mirrored here so that
+/// the library does not depend on the message crate; a test pins them).
+pub mod nav_state {
+    /// No goal.
+    pub const IDLE: u8 = 0;
+    /// Driving to the goal (or waiting for a map to plan on).
+    pub const DRIVING: u8 = 1;
+    /// At the goal, turning through its headings.
+    pub const TURNING: u8 = 2;
+    pub const ARRIVED: u8 = 3;
+    /// No path to the goal (or to a passable cell near it).
+    pub const UNREACHABLE: u8 = 4;
+    /// No progress even after a replan.
+    pub const STUCK: u8 = 5;
+}
+
+/// A target: where to go and the headings (radians, map frame) to turn to there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Goal {
+    /// A new sequence number replaces the current goal; the same one is ignored.
+    pub seq: u64,
+    pub position: [f64; 2],
+    pub headings: Vec<f64>,
+}
+
+/// One tick's output.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NavOutput {
+    /// `(linear_mps, angular_radps)`, within the velocity and acceleration limits.
+    pub cmd: (f64, f64),
+    /// One of [`nav_state`].
+    pub state: u8,
+    /// The new path when the navigator (re)planned this tick; `Some` of an empty path when it
+    /// dropped its path (blocked, unreachable).
+    pub path: Option<Vec<[f64; 2]>>,
+    /// Plans made beyond the first for each goal, over the navigator's life.
+    pub n_replans: u32,
+    /// The current goal's sequence number (0 without a goal).
+    pub goal_seq: u64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Phase {
+    Idle,
+    Driving,
+    Turning(Turning),
+    Arrived,
+    Unreachable,
+    Stuck,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Turning {
+    /// Headings still to visit.
+    todo: Vec<f64>,
+    /// The heading being turned to, since when, and since when it is held within tolerance.
+    current: Option<(f64, f64)>,
+    hold_since: Option<f64>,
+}
+
+/// What the navigator keeps about the current goal while driving.
+#[derive(Debug, Clone, Default)]
+struct Drive {
+    track: Option<Track>,
+    n_plans: u32,
+    /// The path was dropped (blocked) at this time; replans are retried on map changes.
+    blocked_since: Option<f64>,
+    /// The last progress: time and remaining path length then.
+    progress: (f64, f64),
+    n_stuck_replans: u32,
+    latch: TurnLatch,
+}
+
+/// The navigator. See the crate documentation for the method.
+#[derive(Debug, Clone)]
+pub struct Navigator {
+    config: NavigatorConfig,
+    costmap: Option<CostMap>,
+    /// A map arrived that the current path was not checked against.
+    map_dirty: bool,
+    goal: Option<Goal>,
+    phase: Phase,
+    drive: Drive,
+    last_cmd: (f64, f64),
+    n_replans: u32,
+}
+
+impl Navigator {
+    pub fn new(config: &NavigatorConfig) -> Navigator {
+        Navigator {
+            config: config.clone(),
+            costmap: None,
+            map_dirty: false,
+            goal: None,
+            phase: Phase::Idle,
+            drive: Drive::default(),
+            last_cmd: (0.0, 0.0),
+            n_replans: 0,
+        }
+    }
+
+    pub fn config(&self) -> &NavigatorConfig {
+        &self.config
+    }
+
+    /// Takes a new map. The costs are recomputed only when `version` (or the grid's geometry)
+    /// changed.
+    pub fn set_map(&mut self, grid: &Grid<i8>, version: u64) {
+        if let Some(cm) = &self.costmap
+            && cm.version == version
+            && cm.geometry == grid.geometry
+        {
+            return;
+        }
+        self.costmap = Some(CostMap::build(grid, version, &self.config));
+        self.map_dirty = true;
+    }
+
+    /// Sets the target. A goal with the sequence number of the current one is ignored.
+    pub fn set_goal(&mut self, goal: Goal) {
+        if self.goal.as_ref().is_some_and(|g| g.seq == goal.seq) {
+            return;
+        }
+        self.goal = Some(goal);
+        self.phase = Phase::Driving;
+        self.drive = Drive::default();
+    }
+
+    /// Drops the goal: the robot brakes to a stop and the state is IDLE.
+    pub fn clear_goal(&mut self) {
+        self.goal = None;
+        self.phase = Phase::Idle;
+        self.drive = Drive::default();
+    }
+
+    pub fn goal(&self) -> Option<&Goal> {
+        self.goal.as_ref()
+    }
+
+    /// The current path, if any.
+    pub fn path(&self) -> Option<&[[f64; 2]]> {
+        self.drive.track.as_ref().map(|t| t.points.as_slice())
+    }
+
+    /// One of [`nav_state`].
+    pub fn state(&self) -> u8 {
+        match self.phase {
+            Phase::Idle => nav_state::IDLE,
+            Phase::Driving => nav_state::DRIVING,
+            Phase::Turning(_) => nav_state::TURNING,
+            Phase::Arrived => nav_state::ARRIVED,
+            Phase::Unreachable => nav_state::UNREACHABLE,
+            Phase::Stuck => nav_state::STUCK,
+        }
+    }
+
+    /// One control step for the robot at `pose` (the estimate) at simulated time `time_s`.
+    pub fn tick(&mut self, pose: Pose2, time_s: f64) -> NavOutput {
+        let mut path_out = None;
+        let finite = pose.x.is_finite() && pose.y.is_finite() && pose.yaw.is_finite() && time_s.is_finite();
+        let was_driving = self.phase == Phase::Driving;
+        let desired = if !finite {
+            Desired::Stop
+        } else {
+            if was_driving {
+                self.drive_step(&pose, time_s, &mut path_out);
+            }
+            match self.state() {
+                nav_state::DRIVING => self.follow(&pose),
+                nav_state::TURNING => self.turn_step(&pose, time_s),
+                _ => Desired::Stop,
+            }
+        };
+        let (cmd, cut) = follow::command(&self.config, self.costmap.as_ref(), &pose, desired, self.last_cmd);
+        if cut && cmd.0 < 0.02 && self.phase == Phase::Driving {
+            // The safety check holds the robot: face the path before driving on.
+            self.drive.latch = TurnLatch::Until(0.05);
+        }
+        self.last_cmd = cmd;
+        if was_driving {
+            self.map_dirty = false;
+        }
+        NavOutput {
+            cmd,
+            state: self.state(),
+            path: path_out,
+            n_replans: self.n_replans,
+            goal_seq: self.goal.as_ref().map_or(0, |g| g.seq),
+        }
+    }
+
+    /// Plans, replans and checks arrival and progress; may change the phase.
+    fn drive_step(&mut self, pose: &Pose2, time_s: f64, path_out: &mut Option<Vec<[f64; 2]>>) {
+        let Some(goal) = &self.goal else {
+            self.phase = Phase::Idle;
+            return;
+        };
+        let here = [pose.x, pose.y];
+        let cfg = &self.config;
+        if self.drive.track.is_none() && dist(here, goal.position) <= cfg.goal_tolerance_m {
+            self.phase = turning_phase(goal);
+            return;
+        }
+        let Some(cm) = &self.costmap else {
+            return;
+        };
+
+        let mut replan = match &mut self.drive.track {
+            None => {
+                if let Some(since) = self.drive.blocked_since
+                    && time_s - since >= cfg.blocked_wait_s
+                {
+                    self.phase = Phase::Unreachable;
+                    return;
+                }
+                self.drive.n_plans == 0 || self.map_dirty
+            }
+            Some(track) => {
+                let (_, deviation) = track.project(here);
+                deviation > cfg.max_path_deviation_m
+                    || (self.map_dirty && plan::path_blocked(cm, cfg, here, &track.points, track.segment()))
+            }
+        };
+        // Progress since the last checkpoint on the current path.
+        let mut progress_m = 0.0;
+        let mut stuck_replan = false;
+        if let Some(track) = &mut self.drive.track {
+            let (s, _) = track.project(here);
+            let remaining = track.length_m() - s;
+            if !replan && dist(here, track.end()) <= cfg.goal_tolerance_m {
+                self.phase = turning_phase(goal);
+                return;
+            }
+            progress_m = (self.drive.progress.1 - remaining).max(0.0);
+            if progress_m > cfg.stuck_progress_m {
+                self.drive.progress = (time_s, remaining);
+                progress_m = 0.0;
+            } else if time_s - self.drive.progress.0 > cfg.stuck_window_s {
+                if self.drive.n_stuck_replans >= cfg.stuck_replans {
+                    self.drive.track = None;
+                    *path_out = Some(Vec::new());
+                    self.phase = Phase::Stuck;
+                    return;
+                }
+                self.drive.n_stuck_replans += 1;
+                stuck_replan = true;
+                replan = true;
+            }
+        }
+        if !replan {
+            return;
+        }
+
+        match plan::plan_path(cm, cfg, here, goal.position) {
+            Ok(points) => {
+                if self.drive.n_plans > 0 {
+                    self.n_replans = self.n_replans.saturating_add(1);
+                }
+                let track = Track::new(points);
+                // A replan does not restart the stuck clock (a map that keeps changing must not
+                // hide a robot that does not move): the progress made so far carries over. The
+                // first plan and a replan because of no progress start it.
+                self.drive.progress = if self.drive.n_plans == 0 || stuck_replan {
+                    (time_s, track.length_m())
+                } else {
+                    (self.drive.progress.0, track.length_m() + progress_m)
+                };
+                self.drive.n_plans += 1;
+                self.drive.blocked_since = None;
+                self.drive.latch = TurnLatch::Off;
+                *path_out = Some(track.points.clone());
+                self.drive.track = Some(track);
+            }
+            Err(_) if self.drive.n_plans == 0 => {
+                *path_out = Some(Vec::new());
+                self.phase = Phase::Unreachable;
+            }
+            Err(_) => {
+                if self.drive.track.take().is_some() {
+                    *path_out = Some(Vec::new());
+                }
+                let since = *self.drive.blocked_since.get_or_insert(time_s);
+                if time_s - since >= cfg.blocked_wait_s {
+                    self.phase = Phase::Unreachable;
+                }
+            }
+        }
+    }
+
+    /// The control law while driving.
+    fn follow(&mut self, pose: &Pose2) -> Desired {
+        let (Some(cm), Some(track)) = (&self.costmap, &mut self.drive.track) else {
+            return Desired::Stop;
+        };
+        let (s, _) = track.project([pose.x, pose.y]);
+        pursue(&self.config, cm, pose, track, s, self.last_cmd.0, &mut self.drive.latch)
+    }
+
+    /// Turning through the headings at the goal.
+    fn turn_step(&mut self, pose: &Pose2, time_s: f64) -> Desired {
+        let Phase::Turning(turning) = &mut self.phase else {
+            return Desired::Stop;
+        };
+        match turning.step(&self.config, pose, time_s) {
+            Some(desired) => desired,
+            None => {
+                self.phase = Phase::Arrived;
+                Desired::Stop
+            }
+        }
+    }
+}
+
+fn turning_phase(goal: &Goal) -> Phase {
+    let todo = goal.headings.iter().copied().filter(|h| h.is_finite()).collect();
+    Phase::Turning(Turning { todo, current: None, hold_since: None })
+}
+
+impl Turning {
+    /// The turn towards the current heading, or `None` when every heading is done.
+    fn step(&mut self, cfg: &NavigatorConfig, pose: &Pose2, time_s: f64) -> Option<Desired> {
+        let tol = cfg.heading_tolerance_deg.to_radians();
+        loop {
+            let (heading, since) = match self.current {
+                Some(c) => c,
+                None => {
+                    // The nearest heading still to visit.
+                    let (i, _) = self.todo.iter().enumerate().min_by(|a, b| {
+                        let da = normalize_angle(a.1 - pose.yaw).abs();
+                        let db = normalize_angle(b.1 - pose.yaw).abs();
+                        da.total_cmp(&db).then(a.0.cmp(&b.0))
+                    })?;
+                    let h = self.todo.remove(i);
+                    self.current = Some((h, time_s));
+                    self.hold_since = None;
+                    (h, time_s)
+                }
+            };
+            let error = normalize_angle(heading - pose.yaw);
+            if error.abs() <= tol {
+                let held = *self.hold_since.get_or_insert(time_s);
+                if time_s - held < cfg.heading_hold_s {
+                    return Some(Desired::Turn(turn_rate(cfg, error)));
+                }
+            } else {
+                if error.abs() > 2.0 * tol {
+                    self.hold_since = None;
+                }
+                if time_s - since < cfg.heading_timeout_s {
+                    return Some(Desired::Turn(turn_rate(cfg, error)));
+                }
+            }
+            // Held long enough, or timed out: the next heading.
+            self.current = None;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

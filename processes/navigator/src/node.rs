@@ -1,0 +1,96 @@
+//! The navigator's loop. The pose estimate arrives a tick or two after the scan it was computed
+//! from; the navigator moves it forward by the odometry since that scan (the usual map-odom
+//! correction), so that it steers from where the robot is now.
+
+use std::collections::VecDeque;
+use vantage_geometry::Pose2;
+use vantage_msg::services::{CMD_VEL, GRID, NAV_STATUS, ODOMETRY, PATH, POSE_ESTIMATE, TOUR};
+use vantage_msg::{MAX_PATH_POINTS, MAX_VIEWPOINT_HEADINGS};
+use vantage_navigator::{Goal, Navigator, NavigatorConfig};
+use vantage_runtime::convert::{grid_from_msg, pose_from_msg, pose_to_msg};
+use vantage_runtime::{Stage, StageArgs};
+
+/// How many odometry poses to keep for moving an estimate forward (10 s at 20 Hz).
+const ODOM_HISTORY: usize = 200;
+
+pub fn run(args: &StageArgs) -> anyhow::Result<()> {
+    let config: NavigatorConfig = args.load_config()?;
+    config.validate()?;
+    let mut navigator = Navigator::new(&config);
+    let mut stage = Stage::new(args)?;
+    let mut tours = stage.input(&TOUR)?;
+    let mut grids = stage.input(&GRID)?;
+    let mut poses = stage.input(&POSE_ESTIMATE)?;
+    let mut odometry = stage.input(&ODOMETRY)?;
+    let mut cmd_out = stage.output(&CMD_VEL)?;
+    let mut path_out = stage.output(&PATH)?;
+    let mut status_out = stage.output(&NAV_STATUS)?;
+    stage.ready()?;
+
+    let mut odom_history: VecDeque<(u64, Pose2)> = VecDeque::new();
+    let mut estimate: Option<(u64, Pose2)> = None;
+    let mut source_ns = 0;
+    stage.run_loop(|_, tick| {
+        for o in odometry.take(tick)? {
+            let o = o.payload();
+            odom_history.push_back((o.header.stamp_ns, pose_from_msg(&o.pose)));
+            if odom_history.len() > ODOM_HISTORY {
+                odom_history.pop_front();
+            }
+        }
+        if let Some(g) = grids.latest(tick)? {
+            let g = g.payload();
+            navigator.set_map(&grid_from_msg(g), g.version);
+        }
+        if let Some(p) = poses.latest(tick)? {
+            let p = p.payload();
+            estimate = Some((p.header.stamp_ns, pose_from_msg(&p.pose)));
+            source_ns = p.header.source_ns;
+        }
+        if let Some(t) = tours.latest(tick)? {
+            let t = t.payload();
+            if t.has_target != 0 {
+                let n = usize::from(t.target.n_headings).min(MAX_VIEWPOINT_HEADINGS);
+                navigator.set_goal(Goal {
+                    seq: t.target_seq,
+                    position: [t.target.x_m, t.target.y_m],
+                    headings: t.target.headings_rad[..n].iter().map(|h| f64::from(*h)).collect(),
+                });
+            } else {
+                navigator.clear_goal();
+            }
+        }
+        let Some((stamp, est)) = estimate else { return Ok(()) };
+        // The odometry at the estimate's stamp and now: est ∘ (odom_then⁻¹ ∘ odom_now).
+        let then = odom_history.iter().find(|(s, _)| *s == stamp).map(|(_, p)| *p);
+        let now = odom_history.back().map(|(_, p)| *p);
+        let pose = match (then, now) {
+            (Some(then), Some(now)) => est.compose(&then.between(&now)),
+            _ => est,
+        };
+        let out = navigator.tick(pose, tick.time_s());
+        let source = if source_ns > 0 { source_ns } else { tick.woke_ns };
+        cmd_out.publish(tick, source, |m| {
+            m.linear_mps = out.cmd.0;
+            m.angular_radps = out.cmd.1;
+        })?;
+        if let Some(path) = &out.path {
+            path_out.publish(tick, source, |m| {
+                let n = path.len().min(MAX_PATH_POINTS);
+                m.target_seq = out.goal_seq;
+                m.n_points = n as u32;
+                for (dst, p) in m.points.iter_mut().zip(&path[..n]) {
+                    *dst = [p[0] as f32, p[1] as f32];
+                }
+                m.length_m = path.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])).sum();
+            })?;
+        }
+        status_out.publish(tick, source, |m| {
+            m.target_seq = out.goal_seq;
+            m.state = out.state;
+            m.pose = pose_to_msg(&pose);
+            m.n_replans = out.n_replans;
+        })?;
+        Ok(())
+    })
+}
