@@ -20,7 +20,8 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// The built-in pipelines, by name.
-const BUILTIN: &[(&str, &str)] = &[("drive", include_str!("../drive.toml"))];
+const BUILTIN: &[(&str, &str)] =
+    &[("drive", include_str!("../drive.toml")), ("mission", include_str!("../mission.toml"))];
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -114,6 +115,16 @@ impl LaunchFile {
             bail!("--swap {spec:?}: no process named {name:?} in {} (it has: {})", self.origin, names.join(", "));
         };
         process.command = words;
+        Ok(())
+    }
+
+    /// Sets one key of one process's configuration (`--strategy` sets the planner's).
+    pub fn set_config(&mut self, process: &str, key: &str, value: toml::Value) -> anyhow::Result<()> {
+        let origin = self.origin.clone();
+        let Some(p) = self.processes.iter_mut().find(|p| p.name == process) else {
+            bail!("{origin} has no process named {process:?} to set {key} on");
+        };
+        p.config.insert(key.to_string(), value);
         Ok(())
     }
 

@@ -56,9 +56,13 @@ pub struct RunArgs {
     /// A built-in environment (A, B, C, D) or an environment file.
     #[arg(long, default_value = "A")]
     pub env: String,
-    /// A built-in pipeline (drive) or a launch file.
-    #[arg(long, default_value = "drive")]
-    pub pipeline: String,
+    /// A built-in pipeline (drive, mission) or a launch file [default: mission with --strategy,
+    /// else drive].
+    #[arg(long)]
+    pub pipeline: Option<String>,
+    /// The planner's strategy: int, seq, int-geo or seq-geo (implies the mission pipeline).
+    #[arg(long, value_parser = ["int", "seq", "int-geo", "seq-geo"])]
+    pub strategy: Option<String>,
     /// End the run at this simulated time, seconds.
     #[arg(long, default_value_t = 600.0)]
     pub max_sim_time: f64,
@@ -136,10 +140,15 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
     if args.clock == ClockArg::Realtime && (args.rtf.is_nan() || args.rtf <= 0.0) {
         bail!("--rtf must be positive, got {}", args.rtf);
     }
-    let pipeline_name = std::path::Path::new(&args.pipeline)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| args.pipeline.clone());
+    let pipeline =
+        args.pipeline.clone().unwrap_or_else(|| if args.strategy.is_some() { "mission" } else { "drive" }.into());
+    let pipeline_name = match &args.strategy {
+        Some(strategy) => strategy.clone(),
+        None => std::path::Path::new(&pipeline)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| pipeline.clone()),
+    };
     let env_name = std::path::Path::new(&args.env)
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -147,7 +156,8 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
     let out = args.out.unwrap_or_else(|| PathBuf::from(format!("runs/{env_name}-{pipeline_name}-s{}", args.seed)));
     let opts = run::RunOptions {
         env: args.env,
-        pipeline: args.pipeline,
+        pipeline,
+        strategy: args.strategy,
         max_sim_time_s: args.max_sim_time,
         seed: args.seed,
         out,

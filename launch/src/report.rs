@@ -110,6 +110,8 @@ pub struct RunReport {
     /// The environment's own name.
     pub environment_name: String,
     pub pipeline: String,
+    /// The planner's strategy, when the pipeline has a planner.
+    pub strategy: Option<String>,
     pub seed: u64,
     pub clock: String,
     /// The iceoryx2 prefix of the run's services and shared-memory files.

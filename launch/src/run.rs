@@ -32,6 +32,8 @@ pub struct RunOptions {
     pub env: String,
     /// A built-in pipeline name or a launch file.
     pub pipeline: String,
+    /// The planner's strategy, set into the planner's configuration.
+    pub strategy: Option<String>,
     pub max_sim_time_s: f64,
     pub seed: u64,
     pub out: PathBuf,
@@ -122,6 +124,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     let mut launch = LaunchFile::load(&opts.pipeline)?;
     for swap in &opts.swaps {
         launch.swap(swap)?;
+    }
+    if let Some(strategy) = &opts.strategy {
+        launch.set_config("planner", "strategy", toml::Value::String(strategy.clone()))?;
     }
     std::fs::create_dir_all(opts.out.join("logs"))
         .with_context(|| format!("cannot create output folder {}", opts.out.display()))?;
@@ -395,6 +400,13 @@ fn build_report(
         environment: opts.env.clone(),
         environment_name: env.name.clone(),
         pipeline: launch.origin.clone(),
+        strategy: launch
+            .processes
+            .iter()
+            .find(|p| p.name == "planner")
+            .and_then(|p| p.config.get("strategy"))
+            .and_then(|v| v.as_str())
+            .map(str::to_string),
         seed: opts.seed,
         clock: if opts.realtime.is_some() { "realtime".into() } else { "lockstep".into() },
         run_prefix: prefix.to_string(),
