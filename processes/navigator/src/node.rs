@@ -2,13 +2,11 @@
 //! from; the navigator moves it forward by the odometry since that scan (the usual map-odom
 //! correction), so that it steers from where the robot is now.
 
-use std::collections::VecDeque;
-use vantage_geometry::Pose2;
 use vantage_msg::services::{CMD_VEL, GRID, NAV_STATUS, ODOMETRY, PATH, POSE_ESTIMATE, TOUR};
 use vantage_msg::{MAX_PATH_POINTS, MAX_VIEWPOINT_HEADINGS};
 use vantage_navigator::{Goal, Navigator, NavigatorConfig};
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg, pose_to_msg};
-use vantage_runtime::{Stage, StageArgs};
+use vantage_runtime::{PoseTracker, Stage, StageArgs};
 
 /// How many odometry poses to keep for moving an estimate forward (10 s at 20 Hz).
 const ODOM_HISTORY: usize = 200;
@@ -27,16 +25,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut status_out = stage.output(&NAV_STATUS)?;
     stage.ready()?;
 
-    let mut odom_history: VecDeque<(u64, Pose2)> = VecDeque::new();
-    let mut estimate: Option<(u64, Pose2)> = None;
+    let mut tracker = PoseTracker::new(ODOM_HISTORY);
     let mut source_ns = 0;
     stage.run_loop(|_, tick| {
         for o in odometry.take(tick)? {
-            let o = o.payload();
-            odom_history.push_back((o.header.stamp_ns, pose_from_msg(&o.pose)));
-            if odom_history.len() > ODOM_HISTORY {
-                odom_history.pop_front();
-            }
+            tracker.add_odometry(o.payload().header.stamp_ns, pose_from_msg(&o.payload().pose));
         }
         if let Some(g) = grids.latest(tick)? {
             let g = g.payload();
@@ -44,7 +37,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         if let Some(p) = poses.latest(tick)? {
             let p = p.payload();
-            estimate = Some((p.header.stamp_ns, pose_from_msg(&p.pose)));
+            tracker.set_estimate(p.header.stamp_ns, pose_from_msg(&p.pose));
             source_ns = p.header.source_ns;
         }
         if let Some(t) = tours.latest(tick)? {
@@ -60,14 +53,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 navigator.clear_goal();
             }
         }
-        let Some((stamp, est)) = estimate else { return Ok(()) };
-        // The odometry at the estimate's stamp and now: est ∘ (odom_then⁻¹ ∘ odom_now).
-        let then = odom_history.iter().find(|(s, _)| *s == stamp).map(|(_, p)| *p);
-        let now = odom_history.back().map(|(_, p)| *p);
-        let pose = match (then, now) {
-            (Some(then), Some(now)) => est.compose(&then.between(&now)),
-            _ => est,
-        };
+        let Some(pose) = tracker.pose_now() else { return Ok(()) };
         let out = navigator.tick(pose, tick.time_s());
         let source = if source_ns > 0 { source_ns } else { tick.woke_ns };
         cmd_out.publish(tick, source, |m| {

@@ -22,6 +22,7 @@
 mod config;
 mod control;
 pub mod convert;
+mod pose_tracker;
 mod iox;
 pub(crate) mod ports;
 mod stage;
@@ -31,6 +32,7 @@ pub use config::{StageArgs, load_config};
 pub use control::{RunControl, StageSeen};
 pub use iox::{cleanup_run, iox_config, monotonic_ns, run_files};
 pub use ports::{Input, Output};
+pub use pose_tracker::PoseTracker;
 
 /// Direct access to iceoryx2 services for tools that do not follow the clock (the latency
 /// harness in `perf/`). Stages use [`Stage`] instead.
