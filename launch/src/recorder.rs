@@ -35,9 +35,10 @@ pub struct RecorderConfig {
     pub n_objects: usize,
 }
 
-/// A ground-truth object counts as seen by the camera when at least this many of its pixels
+/// A ground-truth object counts as seen by the camera when at least this many of its pixels (the
+/// detector's default minimum)
 /// were within [`SEEN_RANGE_M`] in one frame.
-pub const SEEN_MIN_PIXELS: usize = 30;
+pub const SEEN_MIN_PIXELS: usize = 12;
 pub const SEEN_RANGE_M: f32 = 4.0;
 
 /// The last occupancy grid of the run.

@@ -322,6 +322,13 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, rec.pose_source) {
             report.sections.insert("slam".into(), serde_json::to_value(slam)?);
         }
+        if let Some(objects) = &rec.objects {
+            let objects = eval::semantic_objects(objects);
+            let json = serde_json::to_string_pretty(&vantage_detector::semantic_map_json(&objects))? + "\n";
+            write_atomic(&opts.out.join("semantic_map.json"), json.as_bytes())?;
+            let section = eval::objects_section(&objects, &env, &rec.seen_by_camera);
+            report.sections.insert("objects".into(), serde_json::to_value(section)?);
+        }
     }
     let json = serde_json::to_string_pretty(&report)? + "\n";
     write_atomic(&opts.out.join("report.json"), json.as_bytes())?;
