@@ -10,6 +10,7 @@ pub mod launchfile;
 pub mod recorder;
 pub mod report;
 pub mod run;
+pub mod surfaces;
 
 use anyhow::bail;
 use clap::{Parser, Subcommand};

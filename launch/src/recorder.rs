@@ -2,11 +2,13 @@
 //! estimates for `trajectory.csv` and the report, and ends the run (at a deterministic tick) when
 //! the simulated-time limit is reached or the mission says it is done.
 
+use crate::surfaces::{FrameGeometry, SurfaceCoverage, camera_pose};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use vantage_msg::services::{CONTACT, DEPTH, GRID, GROUND_TRUTH, MISSION, OBJECTS, ODOMETRY, POSE_ESTIMATE};
 use vantage_msg::{MapObject, MissionState, Pose2Msg, StageReport, stop_reason};
+use vantage_runtime::convert::pose_from_msg;
 use vantage_runtime::{RunControl, Stage, StageArgs};
 
 /// One row of `trajectory.csv`.
@@ -28,11 +30,13 @@ pub struct Progress {
     pub collisions: u32,
 }
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct RecorderConfig {
     pub max_sim_time_s: f64,
     /// How many objects the environment has (instance ids `1..=n_objects`).
     pub n_objects: usize,
+    /// The ground-truth surface samples the camera's frames are scored on.
+    pub surfaces: SurfaceCoverage,
 }
 
 /// A ground-truth object counts as seen by the camera when at least this many of its pixels (the
@@ -72,6 +76,8 @@ pub struct Recording {
     pub seen_by_camera: Vec<bool>,
     /// The pose source of the estimates (`vantage_msg::pose_source`), if any arrived.
     pub pose_source: Option<u8>,
+    /// The ground-truth surfaces and which the camera saw.
+    pub surfaces: Option<SurfaceCoverage>,
 }
 
 /// Runs the recorder until the shutdown tick, or until `abort` is set.
@@ -95,6 +101,8 @@ pub fn run(
     stage.ready()?;
 
     let mut rec = Recording { seen_by_camera: vec![false; config.n_objects], ..Default::default() };
+    let mut surfaces = config.surfaces.clone();
+    let mut gt_by_stamp: BTreeMap<u64, Pose2Msg> = BTreeMap::new();
     let mut pixel_counts = vec![0usize; config.n_objects + 1];
     let mut odom_by_tick: BTreeMap<u64, Pose2Msg> = BTreeMap::new();
     let mut est_by_stamp: BTreeMap<u64, Pose2Msg> = BTreeMap::new();
@@ -119,6 +127,24 @@ pub fn run(
             for (i, seen) in rec.seen_by_camera.iter_mut().enumerate() {
                 *seen |= pixel_counts[i + 1] >= SEEN_MIN_PIXELS;
             }
+            if let Some(gt) = gt_by_stamp.get(&f.header.stamp_ns) {
+                let camera = camera_pose(
+                    &pose_from_msg(gt),
+                    f64::from(f.mount_x_m),
+                    f64::from(f.mount_z_m),
+                    f64::from(f.tilt_down_rad),
+                );
+                surfaces.observe(&FrameGeometry {
+                    width: f.width as usize,
+                    height: f.height as usize,
+                    fx: f64::from(f.fx),
+                    fy: f64::from(f.fy),
+                    cx: f64::from(f.cx),
+                    cy: f64::from(f.cy),
+                    depth_m: f.depths(),
+                    camera,
+                });
+            }
         }
         if let Some(g) = grids.latest(&tick)? {
             let g = g.payload();
@@ -141,6 +167,7 @@ pub fn run(
                 rec.distance_m += (gt.pose.x_m - prev.x_m).hypot(gt.pose.y_m - prev.y_m);
             }
             last_gt = Some(gt.pose);
+            gt_by_stamp.insert(gt.header.stamp_ns, gt.pose);
             rec.collisions = gt.collisions_total;
             rec.rows.push(TrajectoryRow {
                 tick: gt.header.tick,
@@ -184,6 +211,7 @@ pub fn run(
         row.odometry = odom_by_tick.get(&row.tick).copied();
         row.estimate = est_by_stamp.get(&row.stamp_ns).copied();
     }
+    rec.surfaces = Some(surfaces);
     rec.report = stage.report();
     stage.finish(rec.last_tick)?;
     Ok(rec)

@@ -5,6 +5,7 @@ use crate::eval;
 use crate::launchfile::{LaunchFile, resolve_program};
 use crate::recorder::{self, Progress, RecorderConfig, Recording};
 use crate::report::{ProcessEntry, RunReport, StageEntry, message_counts, write_atomic};
+use crate::surfaces::{SurfaceCoverage, ViewLimits};
 use anyhow::Context;
 use std::fs::File;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
@@ -150,7 +151,12 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     let abort = Arc::new(AtomicBool::new(false));
     let recorder = {
         let (progress, abort) = (progress.clone(), abort.clone());
-        let config = RecorderConfig { max_sim_time_s: opts.max_sim_time_s, n_objects: env.objects.len() };
+        let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, LRF_HEIGHT_M);
+        let config = RecorderConfig {
+            max_sim_time_s: opts.max_sim_time_s,
+            n_objects: env.objects.len(),
+            surfaces: SurfaceCoverage::sample(&env, &truth, ViewLimits::default()),
+        };
         std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || recorder::run(&recorder_args, config, &progress, &abort))?
@@ -321,6 +327,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, LRF_HEIGHT_M);
         if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, rec.pose_source) {
             report.sections.insert("slam".into(), serde_json::to_value(slam)?);
+        }
+        if let Some(surfaces) = &rec.surfaces {
+            report.sections.insert("coverage_3d".into(), serde_json::to_value(surfaces.summary())?);
         }
         if let Some(objects) = &rec.objects {
             let objects = eval::semantic_objects(objects);
