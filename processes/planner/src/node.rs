@@ -89,7 +89,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         if let Some(n) = nav.latest(tick)? {
             let n = n.payload();
-            nav_report = NavOutcome::from_nav_state(n.state).map(|outcome| NavReport { target_seq: n.target_seq, outcome });
+            nav_report =
+                NavOutcome::from_nav_state(n.state).map(|outcome| NavReport { target_seq: n.target_seq, outcome });
         }
         let Some(robot) = robot else { return Ok(()) };
         let euclidean = EuclideanCost;

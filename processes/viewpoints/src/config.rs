@@ -1,0 +1,192 @@
+//! The generator's configuration: paper values as defaults, every one configurable from TOML.
+
+use crate::ViewpointError;
+use serde::Deserialize;
+
+/// Everything the viewpoint generators read. Unknown keys are errors; missing keys take the
+/// defaults below (the paper's values where the paper gives one).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ViewpointConfig {
+    /// Occupancy values at or below this are free (ROS default 25 of 100).
+    pub free_at: i8,
+    /// Occupancy values at or above this are occupied (ROS default 65); values in between and
+    /// negative values are unknown.
+    pub occupied_at: i8,
+
+    /// th_d: frontier cells whose centres are at most this far apart belong to one cluster.
+    pub cluster_distance_m: f64,
+    /// th_n: a frontier cluster is kept when it has more than this many cells.
+    pub min_cluster_cells: usize,
+
+    /// Informative regions: known free space within this distance of the free-space boundary.
+    pub informative_band_m: f64,
+    /// The camera's measurable range (planar distance to a target).
+    pub camera_range_min_m: f64,
+    pub camera_range_max_m: f64,
+    /// The camera's horizontal field of view: a coverage viewpoint's headings are sectors of at
+    /// most this width.
+    pub camera_hfov_deg: f64,
+    /// A target is seen only when the angle between the line of sight and its normal is at
+    /// most this.
+    pub max_incidence_deg: f64,
+    /// Headings are chosen so that every target lies at least this far inside the field of view.
+    pub heading_margin_deg: f64,
+
+    /// The robot's radius: free space is eroded by it for paths and the skeleton.
+    pub robot_radius_m: f64,
+    /// Extra clearance (beyond the radius) a coverage or verification viewpoint keeps from
+    /// obstacles.
+    pub viewpoint_margin_m: f64,
+
+    /// Auxiliary coverage candidates sampled at random (seeded): half in the informative band,
+    /// half on the skeleton.
+    pub n_auxiliary: usize,
+    /// Sampled candidates keep at least this distance from every other candidate.
+    pub candidate_spacing_m: f64,
+    /// The most targeted candidates added for targets no other candidate sees (placed along
+    /// the target's normal); 0 disables them.
+    pub n_repair_max: usize,
+
+    /// th_f: V_c is regenerated when the free area grew by more than this since the last
+    /// generation.
+    pub free_area_growth_m2: f64,
+
+    /// Run the exact set-cover solver after the greedy one and use its cover when it finishes.
+    pub exact_solver: bool,
+    /// The exact solver gives up (and the greedy cover is used) on reduced instances with more
+    /// rows (distinct target visibility patterns) or more candidates than this...
+    pub exact_max_rows: usize,
+    pub exact_max_sets: usize,
+    /// ...or after this many branch-and-bound nodes in total.
+    pub exact_node_budget: u64,
+
+    /// Seed of the auxiliary sampling.
+    pub seed: u64,
+
+    /// A verification viewpoint is at least this far from the object (the camera is tilted
+    /// down and cannot see low objects closer; never below the camera's minimum range).
+    pub verify_min_distance_m: f64,
+    /// The line of sight to an object may cross occupied cells over at most this length at its
+    /// end: the object stands on a table or shelf whose edge the 1.2 m high camera looks over.
+    pub object_los_slack_m: f64,
+}
+
+impl Default for ViewpointConfig {
+    fn default() -> Self {
+        ViewpointConfig {
+            free_at: 25,
+            occupied_at: 65,
+            cluster_distance_m: 0.25,
+            min_cluster_cells: 13,
+            informative_band_m: 1.0,
+            camera_range_min_m: 0.5,
+            camera_range_max_m: 4.5,
+            camera_hfov_deg: 58.0,
+            max_incidence_deg: 80.0,
+            heading_margin_deg: 2.0,
+            robot_radius_m: 0.25,
+            viewpoint_margin_m: 0.1,
+            n_auxiliary: 200,
+            candidate_spacing_m: 0.5,
+            n_repair_max: 120,
+            free_area_growth_m2: 100.0,
+            exact_solver: true,
+            exact_max_rows: 20_000,
+            exact_max_sets: 4_000,
+            exact_node_budget: 50_000,
+            seed: 0,
+            verify_min_distance_m: 0.8,
+            object_los_slack_m: 0.6,
+        }
+    }
+}
+
+impl ViewpointConfig {
+    /// Checks that the values make sense together.
+    pub fn validate(&self) -> Result<(), ViewpointError> {
+        let bad = |what: &str| Err(ViewpointError::Config(what.to_string()));
+        if !(0 <= self.free_at && self.free_at < self.occupied_at && self.occupied_at <= 100) {
+            return bad("thresholds must satisfy 0 <= free_at < occupied_at <= 100");
+        }
+        let positive = [
+            ("cluster_distance_m", self.cluster_distance_m),
+            ("informative_band_m", self.informative_band_m),
+            ("camera_range_max_m", self.camera_range_max_m),
+            ("camera_hfov_deg", self.camera_hfov_deg),
+            ("robot_radius_m", self.robot_radius_m),
+            ("free_area_growth_m2", self.free_area_growth_m2),
+        ];
+        for (name, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(&format!("{name} must be positive and finite, got {v}"));
+            }
+        }
+        let non_negative = [
+            ("camera_range_min_m", self.camera_range_min_m),
+            ("heading_margin_deg", self.heading_margin_deg),
+            ("viewpoint_margin_m", self.viewpoint_margin_m),
+            ("candidate_spacing_m", self.candidate_spacing_m),
+            ("verify_min_distance_m", self.verify_min_distance_m),
+            ("object_los_slack_m", self.object_los_slack_m),
+        ];
+        for (name, v) in non_negative {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(&format!("{name} must be non-negative and finite, got {v}"));
+            }
+        }
+        if self.camera_range_min_m >= self.camera_range_max_m {
+            return bad("camera_range_min_m must be below camera_range_max_m");
+        }
+        if !(self.max_incidence_deg > 0.0 && self.max_incidence_deg <= 90.0) {
+            return bad("max_incidence_deg must be in (0, 90]");
+        }
+        if self.camera_hfov_deg > 360.0 || 2.0 * self.heading_margin_deg >= self.camera_hfov_deg {
+            return bad("camera_hfov_deg must be at most 360 and wider than twice heading_margin_deg");
+        }
+        Ok(())
+    }
+
+    /// The clearance a viewpoint keeps from obstacles: the radius plus the margin.
+    pub fn viewpoint_clearance_m(&self) -> f64 {
+        self.robot_radius_m + self.viewpoint_margin_m
+    }
+
+    /// The width of one heading sector: the field of view less the margin on both sides.
+    pub fn sector_width_rad(&self) -> f64 {
+        (self.camera_hfov_deg - 2.0 * self.heading_margin_deg).to_radians()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_papers_values_and_valid() {
+        let c = ViewpointConfig::default();
+        assert_eq!((c.cluster_distance_m, c.min_cluster_cells), (0.25, 13));
+        assert_eq!((c.informative_band_m, c.max_incidence_deg, c.free_area_growth_m2), (1.0, 80.0, 100.0));
+        assert_eq!((c.camera_range_min_m, c.camera_range_max_m, c.camera_hfov_deg), (0.5, 4.5, 58.0));
+        c.validate().expect("defaults are valid");
+    }
+
+    #[test]
+    fn toml_overrides_defaults_and_unknown_keys_are_errors() {
+        let c: ViewpointConfig = toml::from_str("min_cluster_cells = 20\nseed = 7").expect("valid");
+        assert_eq!((c.min_cluster_cells, c.seed, c.cluster_distance_m), (20, 7, 0.25));
+        let e = toml::from_str::<ViewpointConfig>("th_n = 20").expect_err("unknown key");
+        assert!(e.to_string().contains("th_n"), "{e}");
+    }
+
+    #[test]
+    fn bad_values_are_reported_by_name() {
+        let c = ViewpointConfig { robot_radius_m: -1.0, ..ViewpointConfig::default() };
+        let e = c.validate().expect_err("negative radius");
+        assert!(e.to_string().contains("robot_radius_m"), "{e}");
+        let c = ViewpointConfig { free_at: 70, ..ViewpointConfig::default() };
+        assert!(c.validate().is_err());
+        let c = ViewpointConfig { camera_range_min_m: 5.0, ..ViewpointConfig::default() };
+        assert!(c.validate().is_err());
+    }
+}

@@ -1,0 +1,339 @@
+//! What every generator reads from one occupancy grid: cell states, clearance, where the robot
+//! fits, and path distances from the robot.
+
+use crate::{ViewpointConfig, ViewpointError};
+use vantage_grid::occupancy::{self, CellState};
+use vantage_grid::{Grid, GridGeometry, dijkstra, distance_transform};
+
+/// One occupancy grid classified once for all generators.
+#[derive(Debug, Clone)]
+pub struct MapView {
+    pub geometry: GridGeometry,
+    /// Known free cells.
+    pub free: Vec<bool>,
+    /// Known occupied cells.
+    pub occupied: Vec<bool>,
+    /// Distance in metres from each cell centre to the nearest occupied cell centre.
+    pub clearance_m: Vec<f32>,
+    /// Free cells where the robot's disk fits: clearance above the robot radius. Paths, the
+    /// skeleton and reachability use these.
+    pub passable: Vec<bool>,
+    /// Passable cells that also keep the viewpoint margin: where coverage and verification
+    /// viewpoints may be placed.
+    pub placeable: Vec<bool>,
+}
+
+impl MapView {
+    /// Classifies `grid` with the configured thresholds. Fails on an invalid configuration or
+    /// a grid whose cell count does not match its geometry.
+    pub fn new(grid: &Grid<i8>, cfg: &ViewpointConfig) -> Result<MapView, ViewpointError> {
+        cfg.validate()?;
+        let geometry = grid.geometry;
+        if grid.cells.len() != geometry.n_cells() {
+            return Err(ViewpointError::GridSize { expected: geometry.n_cells(), got: grid.cells.len() });
+        }
+        if !(geometry.resolution_m > 0.0 && geometry.resolution_m.is_finite()) {
+            return Err(ViewpointError::Config(format!("grid resolution {} is not positive", geometry.resolution_m)));
+        }
+        let n = geometry.n_cells();
+        let mut free = vec![false; n];
+        let mut occupied = vec![false; n];
+        for (i, v) in grid.cells.iter().enumerate() {
+            match occupancy::classify(*v, cfg.free_at, cfg.occupied_at) {
+                CellState::Free => free[i] = true,
+                CellState::Occupied => occupied[i] = true,
+                CellState::Unknown => {}
+            }
+        }
+        let clearance_m = distance_transform(&geometry, &occupied);
+        // The same tolerance as `vantage_grid::inflate`: a cell at exactly the radius is blocked.
+        let radius = cfg.robot_radius_m + 1e-6;
+        let margin = cfg.viewpoint_clearance_m() + 1e-6;
+        let passable: Vec<bool> = (0..n).map(|i| free[i] && f64::from(clearance_m[i]) > radius).collect();
+        let placeable: Vec<bool> = (0..n).map(|i| passable[i] && f64::from(clearance_m[i]) > margin).collect();
+        Ok(MapView { geometry, free, occupied, clearance_m, passable, placeable })
+    }
+
+    /// The known free area in square metres (the quantity th_f is compared against).
+    pub fn free_area_m2(&self) -> f64 {
+        let r = self.geometry.resolution_m;
+        self.free.iter().filter(|f| **f).count() as f64 * r * r
+    }
+
+    /// True when the cell is neither free nor occupied.
+    pub fn is_unknown(&self, index: usize) -> bool {
+        !self.free[index] && !self.occupied[index]
+    }
+
+    /// Path distances from the robot over passable cells.
+    ///
+    /// The robot's own cell may lie inside the inflation (it stands close to a wall, or the
+    /// pose estimate puts it there): the field is then seeded from the nearest passable cell
+    /// within one metre that the straight line from the robot reaches over non-occupied cells.
+    pub fn distance_field(&self, robot: [f64; 2]) -> DistanceField {
+        let seed = self.seed_cell(robot, 1.0);
+        let dist_m = match seed {
+            Some(s) => dijkstra(&self.geometry, &self.passable, &[s], None),
+            None => vec![f32::INFINITY; self.geometry.n_cells()],
+        };
+        DistanceField { geometry: self.geometry, robot, seed, dist_m }
+    }
+
+    /// The passable cell nearest to `p` within `radius_m`, reached from `p` by a straight
+    /// line over non-occupied cells.
+    pub fn seed_cell(&self, p: [f64; 2], radius_m: f64) -> Option<usize> {
+        let g = &self.geometry;
+        let (pc, pr) = g.world_to_cell_unchecked(p);
+        if g.contains(pc, pr) {
+            let i = g.index(pc as usize, pr as usize);
+            if self.passable[i] {
+                return Some(i);
+            }
+        }
+        let r = (radius_m / g.resolution_m).ceil() as i64;
+        let mut best: Option<(f64, usize)> = None;
+        for dr in -r..=r {
+            for dc in -r..=r {
+                let (c, rr) = (pc + dc, pr + dr);
+                if !g.contains(c, rr) {
+                    continue;
+                }
+                let i = g.index(c as usize, rr as usize);
+                if !self.passable[i] {
+                    continue;
+                }
+                let q = g.index_center(i);
+                let d = (q[0] - p[0]).hypot(q[1] - p[1]);
+                if d > radius_m || best.is_some_and(|(bd, _)| bd <= d) {
+                    continue;
+                }
+                let clear = vantage_grid::trace_line((pc, pr), (c, rr), |x, y| {
+                    !g.contains(x, y) || !self.occupied[g.index(x as usize, y as usize)]
+                });
+                if clear {
+                    best = Some((d, i));
+                }
+            }
+        }
+        best.map(|(_, i)| i)
+    }
+}
+
+/// Path distances from the robot over the passable cells of a [`MapView`].
+#[derive(Debug, Clone)]
+pub struct DistanceField {
+    /// The geometry of the view it was computed on.
+    pub geometry: GridGeometry,
+    pub robot: [f64; 2],
+    /// The cell the field grows from (`None`: no passable cell near the robot, nothing is
+    /// reachable).
+    pub seed: Option<usize>,
+    /// Metres from the seed to each cell, `f32::INFINITY` where unreachable.
+    pub dist_m: Vec<f32>,
+}
+
+impl DistanceField {
+    /// `Err` unless the field was computed on a view with `view`'s geometry.
+    pub fn check(&self, view: &MapView) -> Result<(), ViewpointError> {
+        if self.geometry != view.geometry || self.dist_m.len() != view.geometry.n_cells() {
+            return Err(ViewpointError::Mismatch("the distance field was computed on another grid"));
+        }
+        Ok(())
+    }
+
+    pub fn is_reachable(&self, index: usize) -> bool {
+        self.dist_m.get(index).is_some_and(|d| d.is_finite())
+    }
+}
+
+/// A map of `Grid<i8>` values from a mask of reachable free cells: reachable cells free, every
+/// other cell occupied. This is the "everything known" map of a ground-truth raster (its
+/// unreachable free pockets are solid, so it has no frontier).
+pub fn occupancy_from_reachable(geometry: GridGeometry, reachable: &[bool]) -> Grid<i8> {
+    let mut grid = Grid::new(geometry, occupancy::OCCUPIED);
+    for (v, r) in grid.cells.iter_mut().zip(reachable) {
+        if *r {
+            *v = occupancy::FREE;
+        }
+    }
+    grid
+}
+
+/// The smallest window of `grid` that holds every cell with a value (not -1), grown by
+/// `margin` cells on each side and clamped to the grid. Every cost of the generators grows with
+/// the cell count, so a large, mostly unknown SLAM grid is worth cropping; results are in world
+/// coordinates and [`crate::CoverageState`] follows a moving window. The grid itself when no
+/// cell is known.
+pub fn crop_to_known(grid: &Grid<i8>, margin: usize) -> Grid<i8> {
+    let g = &grid.geometry;
+    let (mut c0, mut r0, mut c1, mut r1) = (usize::MAX, usize::MAX, 0, 0);
+    for r in 0..g.height {
+        let row = &grid.cells[r * g.width..(r + 1) * g.width];
+        if let (Some(first), Some(last)) = (row.iter().position(|v| *v >= 0), row.iter().rposition(|v| *v >= 0)) {
+            c0 = c0.min(first);
+            c1 = c1.max(last);
+            r0 = r0.min(r);
+            r1 = r1.max(r);
+        }
+    }
+    if c0 == usize::MAX {
+        return grid.clone();
+    }
+    let (c0, r0) = (c0.saturating_sub(margin), r0.saturating_sub(margin));
+    let (c1, r1) = ((c1 + margin).min(g.width - 1), (r1 + margin).min(g.height - 1));
+    let (w, h) = (c1 - c0 + 1, r1 - r0 + 1);
+    let origin = [g.origin[0] + c0 as f64 * g.resolution_m, g.origin[1] + r0 as f64 * g.resolution_m];
+    let mut cells = Vec::with_capacity(w * h);
+    for r in r0..=r1 {
+        cells.extend_from_slice(&grid.cells[r * g.width + c0..r * g.width + c1 + 1]);
+    }
+    Grid { geometry: GridGeometry::new(g.resolution_m, origin, w, h), cells }
+}
+
+/// The headings (radians, in `(-pi, pi]`) of the fewest sectors of width `sector_rad` that
+/// contain every bearing, each heading the centre of its sector, at most `max_headings` of
+/// them (when more would be needed, the sectors holding the most bearings are kept).
+///
+/// Optimal for points on a circle: every sector can start at a bearing, so the best cover is
+/// the best of the greedy covers that start at each bearing.
+pub fn sector_headings(bearings: &[f64], sector_rad: f64, max_headings: usize) -> Vec<f64> {
+    use std::f64::consts::TAU;
+    if bearings.is_empty() || max_headings == 0 {
+        return Vec::new();
+    }
+    let mut a: Vec<f64> = bearings.iter().map(|b| b.rem_euclid(TAU)).collect();
+    a.sort_by(f64::total_cmp);
+    a.dedup_by(|x, y| (*x - *y).abs() < 1e-12);
+    let n = a.len();
+    // The bearings twice around, so that a sector starting at any bearing reads forwards.
+    let b: Vec<f64> = a.iter().copied().chain(a.iter().map(|x| x + TAU)).collect();
+    // The greedy sectors from start `s`: (first, last) indices into `b`, stopping once there
+    // are `limit` of them.
+    let sectors_from = |s: usize, limit: usize| {
+        let mut out = Vec::new();
+        let mut pos = s;
+        while pos < s + n && out.len() < limit {
+            let end = b[pos] + sector_rad + 1e-12;
+            let next = pos + b[pos..s + n].partition_point(|&x| x <= end);
+            out.push((pos, next - 1));
+            pos = next;
+        }
+        (out, pos >= s + n)
+    };
+    let mut best: Option<(usize, usize)> = None;
+    for s in 0..n {
+        let limit = best.map_or(usize::MAX, |(count, _)| count - 1);
+        if limit == 0 {
+            break;
+        }
+        let (sectors, done) = sectors_from(s, limit);
+        if done {
+            best = Some((sectors.len(), s));
+        }
+    }
+    let Some((_, start)) = best else {
+        return Vec::new();
+    };
+    let mut sectors: Vec<(usize, usize)> = sectors_from(start, usize::MAX).0;
+    if sectors.len() > max_headings {
+        sectors.sort_by_key(|&(first, last)| std::cmp::Reverse(last - first));
+        sectors.truncate(max_headings);
+    }
+    sectors.iter().map(|&(first, last)| vantage_geometry::normalize_angle(0.5 * (b[first] + b[last]))).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sector_headings_cover_every_bearing_with_the_fewest_sectors() {
+        let w = 54f64.to_radians();
+        assert!(sector_headings(&[], w, 8).is_empty());
+        let h = sector_headings(&[0.1], w, 8);
+        assert_eq!(h.len(), 1);
+        assert!((h[0] - 0.1).abs() < 1e-9);
+        // Bearings around +-pi go into one sector across the wrap.
+        let h = sector_headings(&[3.1, -3.1], w, 8);
+        assert_eq!(h.len(), 1);
+        assert!((h[0].abs() - std::f64::consts::PI).abs() < 0.01, "{h:?}");
+        // Four bearings 90 degrees apart need four sectors.
+        let b: Vec<f64> = (0..4).map(|i| f64::from(i) * std::f64::consts::FRAC_PI_2).collect();
+        assert_eq!(sector_headings(&b, w, 8).len(), 4);
+        assert_eq!(sector_headings(&b, w, 2).len(), 2);
+        // Evenly spread bearings all around need ceil(360 / 54) = 7 sectors.
+        let b: Vec<f64> = (0..360).map(|i| f64::from(i).to_radians()).collect();
+        let h = sector_headings(&b, w, 8);
+        assert_eq!(h.len(), 7);
+        for x in &b {
+            assert!(h.iter().any(|c| vantage_geometry::normalize_angle(x - c).abs() <= 0.5 * w + 1e-9));
+        }
+    }
+
+    #[test]
+    fn cropping_keeps_the_known_cells_where_they_were() {
+        let g = GridGeometry::new(0.05, [-1.0, 2.0], 50, 40);
+        let mut grid = Grid::new(g, occupancy::UNKNOWN);
+        grid.cells[g.index(10, 5)] = 0;
+        grid.cells[g.index(20, 30)] = 100;
+        let cropped = crop_to_known(&grid, 2);
+        let cg = cropped.geometry;
+        assert_eq!((cg.width, cg.height), (15, 30));
+        for (c, r, v) in [(10, 5, 0i8), (20, 30, 100)] {
+            assert_eq!(cropped.at_world(g.cell_center(c, r)), Some(&v));
+        }
+        assert_eq!(crop_to_known(&grid, 100).geometry, g, "clamped to the grid");
+        assert_eq!(crop_to_known(&Grid::new(g, occupancy::UNKNOWN), 2), Grid::new(g, occupancy::UNKNOWN));
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn sector_headings_put_every_bearing_in_a_sector(
+            bearings in proptest::collection::vec(-4.0f64..4.0, 1..60), width in 0.2f64..2.5
+        ) {
+            let h = sector_headings(&bearings, width, 64);
+            proptest::prop_assert!(!h.is_empty());
+            for b in &bearings {
+                proptest::prop_assert!(h.iter().any(|c| vantage_geometry::normalize_angle(b - c).abs() <= 0.5 * width + 1e-9));
+            }
+            // Never more than the greedy cover from the smallest bearing.
+            let mut a: Vec<f64> = bearings.iter().map(|b| b.rem_euclid(std::f64::consts::TAU)).collect();
+            a.sort_by(f64::total_cmp);
+            let (mut n, mut start) = (1, a[0]);
+            for x in &a {
+                if x - start > width + 1e-12 {
+                    n += 1;
+                    start = *x;
+                }
+            }
+            proptest::prop_assert!(h.len() <= n);
+        }
+    }
+
+    #[test]
+    fn a_robot_inside_the_inflation_is_seeded_from_the_nearest_passable_cell() {
+        let g = GridGeometry::new(0.05, [0.0, 0.0], 40, 40);
+        let mut grid = Grid::new(g, 0i8);
+        for r in 0..40 {
+            grid.cells[g.index(0, r)] = 100;
+        }
+        let view = MapView::new(&grid, &ViewpointConfig::default()).expect("view");
+        let robot = g.cell_center(2, 20);
+        assert!(!view.passable[g.index(2, 20)]);
+        let field = view.distance_field(robot);
+        let seed = field.seed.expect("seeded");
+        assert!(view.passable[seed]);
+        assert_eq!(g.cell(seed), (6, 20));
+        assert!(field.is_reachable(g.index(30, 30)));
+    }
+
+    #[test]
+    fn a_grid_of_the_wrong_size_is_an_error() {
+        let g = GridGeometry::new(0.05, [0.0, 0.0], 4, 4);
+        let grid = Grid { geometry: g, cells: vec![0i8; 15] };
+        assert!(matches!(
+            MapView::new(&grid, &ViewpointConfig::default()),
+            Err(ViewpointError::GridSize { expected: 16, got: 15 })
+        ));
+    }
+}

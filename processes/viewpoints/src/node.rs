@@ -1,0 +1,290 @@
+//! The viewpoint generator's loop, with the paper's timing: V_e on every grid update, V_c when
+//! the free area grew by more than th_f since the last generation or exploration became
+//! complete, V_v on every new low-confidence object. Between regenerations, viewpoints whose
+//! targets the camera has meanwhile covered (or whose objects got verified) are dropped.
+//! Coverage is tracked from the camera frames at the estimated pose.
+
+use vantage_detector::ClassTable;
+use vantage_grid::Grid;
+use vantage_msg::services::{DEPTH, GRID, OBJECTS, ODOMETRY, POSE_ESTIMATE, VIEWPOINTS};
+use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, object_flags, viewpoint_kind};
+use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
+use vantage_runtime::{PoseTracker, Stage, StageArgs};
+use vantage_viewpoints::{
+    CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MapView, Regenerator, ViewpointConfig,
+    coverage_viewpoints, crop_to_known, exploration_viewpoint, frontiers, verification_viewpoints,
+};
+
+/// Cells of unknown margin kept around the known part of the map.
+const CROP_MARGIN_CELLS: usize = 20;
+/// An exploration viewpoint that moved less than this keeps its id.
+const SAME_VE_M: f64 = 0.25;
+
+/// One published viewpoint, with what it is for.
+#[derive(Debug, Clone)]
+struct Published {
+    id: u32,
+    kind: u8,
+    pos: [f64; 2],
+    headings: Vec<f64>,
+    /// Coverage: the targets it was chosen for (world positions).
+    targets: Vec<[f64; 2]>,
+    /// Verification: the objects it verifies.
+    objects: Vec<u32>,
+}
+
+#[derive(Debug, Default)]
+struct Sets {
+    ve: Option<Published>,
+    vc: Vec<Published>,
+    vv: Vec<Published>,
+    exploration_complete: bool,
+    /// A coverage generation ran after exploration completed.
+    covered_after_exploration: bool,
+    n_unverifiable: u32,
+    n_uncoverable: u32,
+    n_coverable: u32,
+}
+
+pub fn run(args: &StageArgs) -> anyhow::Result<()> {
+    let mut cfg: ViewpointConfig = args.load_config()?;
+    cfg.seed = args.stream_seed(5);
+    cfg.validate()?;
+    let classes = ClassTable::builtin()?;
+    let mut regen = Regenerator::from_config(&cfg);
+    let mut tracker = PoseTracker::new(200);
+
+    let mut stage = Stage::new(args)?;
+    let mut grids = stage.input(&GRID)?;
+    let mut poses = stage.input(&POSE_ESTIMATE)?;
+    let mut odometry = stage.input(&ODOMETRY)?;
+    let mut objects = stage.input(&OBJECTS)?;
+    let mut frames = stage.input(&DEPTH)?;
+    let mut out = stage.output(&VIEWPOINTS)?;
+    stage.ready()?;
+
+    let mut next_id = 1u32;
+    let mut sets = Sets::default();
+    let mut grid: Option<Grid<i8>> = None;
+    let mut view: Option<MapView> = None;
+    let mut targets: Option<CoverageTargets> = None;
+    let mut state: Option<CoverageState> = None;
+    let mut low_confidence: Vec<LowConfidenceObject> = Vec::new();
+    let mut version = 0u64;
+    let mut triggers_fired = [0u64; 4];
+    stage.run_loop(|stage, tick| {
+        for o in odometry.take(tick)? {
+            tracker.add_odometry(o.payload().header.stamp_ns, pose_from_msg(&o.payload().pose));
+        }
+        for p in poses.take(tick)? {
+            tracker.set_estimate(p.payload().header.stamp_ns, pose_from_msg(&p.payload().pose));
+        }
+        let mut triggers = 0u32;
+        let mut changed = false;
+        let mut grid_updated = false;
+        let mut source_ns = tick.woke_ns;
+
+        if let Some(g) = grids.latest(tick)? {
+            source_ns = g.payload().header.source_ns;
+            let cropped = crop_to_known(&grid_from_msg(g.payload()), CROP_MARGIN_CELLS);
+            let v = MapView::new(&cropped, &cfg)?;
+            match &mut state {
+                Some(s) => s.rebase(cropped.geometry),
+                None => state = Some(CoverageState::new(cropped.geometry)),
+            }
+            targets = Some(CoverageTargets::extract(&v));
+            view = Some(v);
+            grid = Some(cropped);
+            grid_updated = true;
+        }
+        // Camera frames mark coverage targets as seen, at the estimated pose of their stamp.
+        for f in frames.take(tick)? {
+            let f = f.payload();
+            let (Some(v), Some(t), Some(s), Some(robot)) =
+                (&view, &targets, &mut state, tracker.pose_at(f.header.stamp_ns))
+            else {
+                continue;
+            };
+            let hfov = 2.0 * (0.5 * f64::from(f.width) / f64::from(f.fx)).atan();
+            let ahead = robot.transform_point([f64::from(f.mount_x_m), 0.0]);
+            let camera = CameraView {
+                position: ahead,
+                yaw_rad: robot.yaw,
+                hfov_rad: hfov,
+                range_min_m: f64::from(f.range_min_m),
+                range_max_m: f64::from(f.range_max_m),
+            };
+            if s.observe(v, t, &camera, &cfg) > 0 {
+                changed = true;
+            }
+        }
+        if let Some(o) = objects.latest(tick)? {
+            low_confidence = o
+                .payload()
+                .objects()
+                .iter()
+                .filter(|o| o.flags & object_flags::LOW_CONFIDENCE != 0 && o.flags & object_flags::VERIFIED == 0)
+                .filter_map(|o| {
+                    Some(LowConfidenceObject {
+                        id: o.id,
+                        position: [o.position_m[0], o.position_m[1]],
+                        verify_distance_m: classes.d_verify_m(o.class_id)?,
+                    })
+                })
+                .collect();
+            // Objects that got verified leave their viewpoints.
+            let open: Vec<u32> = low_confidence.iter().map(|o| o.id).collect();
+            let before = sets.vv.len();
+            for vp in &mut sets.vv {
+                vp.objects.retain(|id| open.contains(id));
+            }
+            sets.vv.retain(|vp| !vp.objects.is_empty());
+            changed |= sets.vv.len() != before;
+            triggers |= regen.on_objects(&open).0;
+        }
+
+        if let (Some(g), Some(v), Some(t), Some(s), Some(robot)) = (&grid, &view, &targets, &state, tracker.pose_now())
+            && (grid_updated || triggers != 0)
+        {
+            let field = v.distance_field([robot.x, robot.y]);
+            if grid_updated {
+                // V_e on every grid update.
+                let clusters = frontiers(g, &cfg);
+                let ex = exploration_viewpoint(v, &field, &clusters, &cfg)?;
+                let new_ve = ex.ve.map(|c| {
+                    let id = match &sets.ve {
+                        Some(old) if (old.pos[0] - c.pos[0]).hypot(old.pos[1] - c.pos[1]) < SAME_VE_M => old.id,
+                        _ => {
+                            next_id += 1;
+                            next_id - 1
+                        }
+                    };
+                    Published {
+                        id,
+                        kind: viewpoint_kind::EXPLORATION,
+                        pos: c.pos,
+                        headings: vec![],
+                        targets: vec![],
+                        objects: vec![],
+                    }
+                });
+                sets.exploration_complete = ex.complete;
+                sets.ve = new_ve;
+                triggers |= regen.on_grid_update(v.free_area_m2(), ex.complete).0;
+                changed = true;
+            }
+            if triggers & vantage_viewpoints::trigger::FREE_AREA_GROWTH != 0
+                || triggers & vantage_viewpoints::trigger::EXPLORATION_COMPLETE != 0
+            {
+                let result = coverage_viewpoints(v, &field, t, s, &cfg)?;
+                sets.vc = result
+                    .viewpoints
+                    .iter()
+                    .map(|vp| {
+                        next_id += 1;
+                        Published {
+                            id: next_id - 1,
+                            kind: viewpoint_kind::COVERAGE,
+                            pos: vp.pos,
+                            headings: vp.headings_rad.clone(),
+                            targets: vp
+                                .targets
+                                .iter()
+                                .filter_map(|i| t.targets.get(*i as usize))
+                                .map(|t| t.pos)
+                                .collect(),
+                            objects: vec![],
+                        }
+                    })
+                    .collect();
+                sets.n_coverable = result.n_coverable as u32;
+                sets.n_uncoverable = result.n_uncoverable as u32;
+                sets.covered_after_exploration |= sets.exploration_complete;
+                changed = true;
+            }
+            if triggers & vantage_viewpoints::trigger::NEW_LOW_CONFIDENCE_OBJECT != 0 {
+                let result = verification_viewpoints(v, &field, &low_confidence, &cfg)?;
+                sets.vv = result
+                    .viewpoints
+                    .iter()
+                    .map(|vp| {
+                        next_id += 1;
+                        Published {
+                            id: next_id - 1,
+                            kind: viewpoint_kind::VERIFICATION,
+                            pos: vp.pos,
+                            headings: vp.headings_rad.clone(),
+                            targets: vec![],
+                            objects: vp.object_ids.clone(),
+                        }
+                    })
+                    .collect();
+                sets.n_unverifiable = result.unverifiable.len() as u32;
+                changed = true;
+            }
+            // Coverage viewpoints whose targets the camera meanwhile saw are no longer needed.
+            let before = sets.vc.len();
+            sets.vc.retain(|vp| vp.targets.iter().any(|p| !s.is_covered(*p)));
+            changed |= sets.vc.len() != before;
+        }
+        for (i, bit) in [1u32, 2, 4, 8].iter().enumerate() {
+            triggers_fired[i] += u64::from(triggers & bit != 0);
+        }
+        if changed {
+            let coverage_complete = sets.exploration_complete && sets.covered_after_exploration && sets.vc.is_empty();
+            let verification_complete = sets.vv.is_empty() && low_confidence.len() as u32 <= sets.n_unverifiable;
+            let (covered, coverable) = match (&targets, &state) {
+                (Some(t), Some(s)) => (s.covered(t).iter().filter(|c| **c).count() as u32, sets.n_coverable),
+                _ => (0, 0),
+            };
+            out.publish(tick, source_ns, |m| {
+                m.triggers = triggers;
+                let all = sets.ve.iter().chain(&sets.vc).chain(&sets.vv).take(MAX_VIEWPOINTS);
+                let mut n = 0;
+                for (dst, p) in m.viewpoints.iter_mut().zip(all) {
+                    *dst = to_msg(p);
+                    n += 1;
+                }
+                m.n_viewpoints = n;
+                m.version = version;
+                m.exploration_complete = u8::from(sets.exploration_complete);
+                m.coverage_complete = u8::from(coverage_complete);
+                m.verification_complete = u8::from(verification_complete);
+                m.n_targets_covered = covered;
+                m.n_targets_coverable = coverable;
+                m.n_targets_uncoverable = sets.n_uncoverable;
+                m.n_objects_unverifiable = sets.n_unverifiable;
+            })?;
+            version += 1;
+        }
+        if tick.shutdown {
+            for (name, n) in ["grid_update", "free_area_growth", "exploration_complete", "new_low_confidence_object"]
+                .iter()
+                .zip(triggers_fired)
+            {
+                stage.report_extra(&format!("trigger_{name}"), n as f64);
+            }
+        }
+        Ok(())
+    })
+}
+
+fn to_msg(p: &Published) -> Viewpoint {
+    let mut v = Viewpoint {
+        id: p.id,
+        kind: p.kind,
+        x_m: p.pos[0],
+        y_m: p.pos[1],
+        n_headings: p.headings.len().min(MAX_VIEWPOINT_HEADINGS) as u8,
+        n_objects: p.objects.len().min(MAX_VIEWPOINT_HEADINGS) as u8,
+        n_targets: p.targets.len() as u32,
+        ..Default::default()
+    };
+    for (dst, h) in v.headings_rad.iter_mut().zip(&p.headings) {
+        *dst = *h as f32;
+    }
+    for (dst, id) in v.object_ids.iter_mut().zip(&p.objects) {
+        *dst = *id;
+    }
+    v
+}

@@ -1,0 +1,169 @@
+//! When each viewpoint set is regenerated (paper 4.3 and 5.3), as a pure state machine.
+//!
+//! - V_e on every grid update.
+//! - V_c when the known free area has grown by more than th_f since the last V_c generation,
+//!   or when exploration becomes complete (on the transition, once per completion: a complete
+//!   map does not change enough to need a new V_c at every update; if a frontier reappears and
+//!   is explored, completion fires again). The first generation happens once the free area
+//!   exceeds th_f, as the baseline starts at zero.
+//! - V_v whenever a low-confidence object id that was never seen before is reported.
+
+use std::collections::BTreeSet;
+
+/// The trigger bits, equal to `vantage_msg::viewpoint_trigger` (the library does not depend on
+/// the message crate; a test pins the values).
+pub mod trigger {
+    /// V_e: the grid was updated.
+    pub const GRID_UPDATE: u32 = 1;
+    /// V_c: the free area grew by more than th_f since the last generation.
+    pub const FREE_AREA_GROWTH: u32 = 2;
+    /// V_c: exploration is complete.
+    pub const EXPLORATION_COMPLETE: u32 = 4;
+    /// V_v: a new low-confidence object was detected.
+    pub const NEW_LOW_CONFIDENCE_OBJECT: u32 = 8;
+}
+
+/// A set of fired trigger bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Triggers(pub u32);
+
+impl Triggers {
+    pub fn contains(self, bits: u32) -> bool {
+        self.0 & bits == bits
+    }
+
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// V_e must be regenerated.
+    pub fn exploration(self) -> bool {
+        self.0 & trigger::GRID_UPDATE != 0
+    }
+
+    /// V_c must be regenerated.
+    pub fn coverage(self) -> bool {
+        self.0 & (trigger::FREE_AREA_GROWTH | trigger::EXPLORATION_COMPLETE) != 0
+    }
+
+    /// V_v must be regenerated.
+    pub fn verification(self) -> bool {
+        self.0 & trigger::NEW_LOW_CONFIDENCE_OBJECT != 0
+    }
+}
+
+impl std::ops::BitOr for Triggers {
+    type Output = Triggers;
+    fn bitor(self, rhs: Triggers) -> Triggers {
+        Triggers(self.0 | rhs.0)
+    }
+}
+
+/// The regeneration timing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Regenerator {
+    free_area_growth_m2: f64,
+    area_at_last_coverage_m2: f64,
+    exploration_complete: bool,
+    seen_objects: BTreeSet<u32>,
+    n_coverage_generations: u64,
+}
+
+impl Regenerator {
+    /// With th_f from the configuration.
+    pub fn from_config(cfg: &crate::ViewpointConfig) -> Regenerator {
+        Regenerator::new(cfg.free_area_growth_m2)
+    }
+
+    pub fn new(free_area_growth_m2: f64) -> Regenerator {
+        Regenerator {
+            free_area_growth_m2,
+            area_at_last_coverage_m2: 0.0,
+            exploration_complete: false,
+            seen_objects: BTreeSet::new(),
+            n_coverage_generations: 0,
+        }
+    }
+
+    /// A new grid: V_e always; V_c when the free area grew by more than th_f since the last V_c
+    /// generation or exploration has just become complete. A fired V_c trigger records the
+    /// area as the new baseline.
+    pub fn on_grid_update(&mut self, free_area_m2: f64, exploration_complete: bool) -> Triggers {
+        let mut bits = trigger::GRID_UPDATE;
+        if free_area_m2 - self.area_at_last_coverage_m2 > self.free_area_growth_m2 {
+            bits |= trigger::FREE_AREA_GROWTH;
+        }
+        if exploration_complete && !self.exploration_complete {
+            bits |= trigger::EXPLORATION_COMPLETE;
+        }
+        self.exploration_complete = exploration_complete;
+        let fired = Triggers(bits);
+        if fired.coverage() {
+            self.area_at_last_coverage_m2 = free_area_m2;
+            self.n_coverage_generations += 1;
+        }
+        fired
+    }
+
+    /// The current low-confidence objects: V_v when any id was not reported before.
+    pub fn on_objects(&mut self, low_confidence_ids: &[u32]) -> Triggers {
+        let mut new = false;
+        for &id in low_confidence_ids {
+            new |= self.seen_objects.insert(id);
+        }
+        Triggers(if new { trigger::NEW_LOW_CONFIDENCE_OBJECT } else { 0 })
+    }
+
+    /// The free area at the last V_c generation.
+    pub fn area_at_last_coverage_m2(&self) -> f64 {
+        self.area_at_last_coverage_m2
+    }
+
+    pub fn n_coverage_generations(&self) -> u64 {
+        self.n_coverage_generations
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trigger_bits_equal_the_message_crates() {
+        assert_eq!(trigger::GRID_UPDATE, 1);
+        assert_eq!(trigger::FREE_AREA_GROWTH, 2);
+        assert_eq!(trigger::EXPLORATION_COMPLETE, 4);
+        assert_eq!(trigger::NEW_LOW_CONFIDENCE_OBJECT, 8);
+    }
+
+    #[test]
+    fn coverage_regenerates_after_more_than_th_f_of_growth_and_once_on_completion() {
+        let mut r = Regenerator::new(100.0);
+        let t = r.on_grid_update(40.0, false);
+        assert_eq!(t, Triggers(trigger::GRID_UPDATE));
+        assert!(t.exploration() && !t.coverage());
+        assert!(!r.on_grid_update(100.0, false).coverage(), "exactly th_f is not more than th_f");
+        let t = r.on_grid_update(100.5, false);
+        assert!(t.contains(trigger::FREE_AREA_GROWTH | trigger::GRID_UPDATE));
+        assert_eq!(r.area_at_last_coverage_m2(), 100.5);
+        assert!(!r.on_grid_update(190.0, false).coverage(), "growth counts from the last generation");
+        assert!(r.on_grid_update(201.0, false).contains(trigger::FREE_AREA_GROWTH));
+        let t = r.on_grid_update(205.0, true);
+        assert_eq!(t, Triggers(trigger::GRID_UPDATE | trigger::EXPLORATION_COMPLETE));
+        assert_eq!(r.area_at_last_coverage_m2(), 205.0);
+        assert!(!r.on_grid_update(206.0, true).coverage(), "once per completion");
+        r.on_grid_update(206.0, false);
+        assert!(r.on_grid_update(210.0, true).contains(trigger::EXPLORATION_COMPLETE), "completed again");
+        assert_eq!(r.n_coverage_generations(), 4);
+    }
+
+    #[test]
+    fn verification_regenerates_on_every_new_low_confidence_object() {
+        let mut r = Regenerator::new(100.0);
+        assert!(r.on_objects(&[]).is_empty());
+        assert!(r.on_objects(&[3, 5]).verification());
+        assert!(r.on_objects(&[5, 3]).is_empty());
+        assert!(r.on_objects(&[5]).is_empty(), "a verified object leaving is not new");
+        assert_eq!(r.on_objects(&[5, 9]), Triggers(trigger::NEW_LOW_CONFIDENCE_OBJECT));
+    }
+}
