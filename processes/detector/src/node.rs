@@ -47,9 +47,15 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 cy: f64::from(f.cy),
                 range_min_m: f64::from(f.range_min_m),
                 range_max_m: f64::from(f.range_max_m),
-                pose: Pose3::sensor_on_robot(&robot, f64::from(f.mount_x_m), f64::from(f.mount_z_m), f64::from(f.tilt_down_rad)),
+                pose: Pose3::sensor_on_robot(
+                    &robot,
+                    f64::from(f.mount_x_m),
+                    f64::from(f.mount_z_m),
+                    f64::from(f.tilt_down_rad),
+                ),
             };
-            let view = FrameView { camera, depth_m: f.depths(), instance: f.instances(), instance_class: &f.instance_class };
+            let view =
+                FrameView { camera, depth_m: f.depths(), instance: f.instances(), instance_class: &f.instance_class };
             n_frames += 1;
             let detections = match detector.detect(&view) {
                 Ok(d) => d,

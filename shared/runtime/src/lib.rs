@@ -22,9 +22,9 @@
 mod config;
 mod control;
 pub mod convert;
-mod pose_tracker;
 mod iox;
 pub(crate) mod ports;
+mod pose_tracker;
 mod stage;
 mod stats;
 

@@ -29,7 +29,8 @@ impl PoseTracker {
         self.estimate = Some((stamp_ns, pose));
     }
 
-    fn odometry_at(&self, stamp_ns: u64) -> Option<Pose2> {
+    /// The odometry pose recorded at exactly this stamp.
+    pub fn odometry_at(&self, stamp_ns: u64) -> Option<Pose2> {
         let i = self.odometry.partition_point(|(s, _)| *s < stamp_ns);
         self.odometry.get(i).filter(|(s, _)| *s == stamp_ns).map(|(_, p)| *p)
     }

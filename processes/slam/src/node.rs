@@ -1,0 +1,148 @@
+//! SLAM's loop: each scan is matched at its stamp's odometry and the pose estimate published;
+//! the grid is published when it changed, at most every [`GRID_MIN_PERIOD_NS`]; each depth frame
+//! is integrated into the voxel map at the estimated pose of its stamp; at the end `cloud.ply` is
+//! written to the run's output folder.
+
+use anyhow::Context;
+use std::collections::BTreeMap;
+use vantage_geometry::{Pose2, Pose3};
+use vantage_msg::pose_source;
+use vantage_msg::services::{DEPTH, GRID, GROUND_TRUTH, ODOMETRY, POSE_ESTIMATE, SCAN};
+use vantage_runtime::convert::{pose_from_msg, pose_to_msg};
+use vantage_runtime::{PoseTracker, Stage, StageArgs};
+use vantage_slam::{DepthView, ScanView, Slam, SlamConfig};
+
+/// The grid is published at most this often (simulated time): twice a second.
+pub const GRID_MIN_PERIOD_NS: u64 = 500_000_000;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PoseSource {
+    Slam,
+    GroundTruth,
+}
+
+pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
+    let mut config: SlamConfig = args.load_config()?;
+    if source == PoseSource::GroundTruth {
+        // The ground truth stands in for the odometry; a near-zero noise model pins the match to it.
+        config.odometry_translation_noise = 1e-6;
+        config.odometry_rotation_noise = 1e-6;
+        config.odometry_min_translation_sigma_m = 1e-6;
+        config.odometry_min_rotation_sigma_rad = 1e-6;
+    }
+    let mut slam = Slam::new(&config)?;
+    let mut tracker = PoseTracker::new(400);
+    let mut truth: BTreeMap<u64, Pose2> = BTreeMap::new();
+
+    let mut stage = Stage::new(args)?;
+    let mut scans = stage.input(&SCAN)?;
+    let mut odometry = stage.input(&ODOMETRY)?;
+    let mut frames = stage.input(&DEPTH)?;
+    let mut ground_truth = match source {
+        PoseSource::GroundTruth => Some(stage.input(&GROUND_TRUTH)?),
+        PoseSource::Slam => None,
+    };
+    let mut pose_out = stage.output(&POSE_ESTIMATE)?;
+    let mut grid_out = stage.output(&GRID)?;
+    stage.ready()?;
+
+    let mut published_version = u64::MAX;
+    let mut last_grid_ns: Option<u64> = None;
+    let mut n_depth_points = 0usize;
+    stage.run_loop(|stage, tick| {
+        for o in odometry.take(tick)? {
+            tracker.add_odometry(o.payload().header.stamp_ns, pose_from_msg(&o.payload().pose));
+        }
+        if let Some(gt) = &mut ground_truth {
+            for g in gt.take(tick)? {
+                truth.insert(g.payload().header.stamp_ns, pose_from_msg(&g.payload().pose));
+            }
+            while truth.len() > 400 {
+                truth.pop_first();
+            }
+        }
+        for s in scans.take(tick)? {
+            let s = s.payload();
+            let stamp = s.header.stamp_ns;
+            let prior = match source {
+                PoseSource::GroundTruth => truth.get(&stamp).copied(),
+                PoseSource::Slam => tracker.odometry_at(stamp),
+            };
+            let Some(prior) = prior else { continue };
+            let view = ScanView {
+                angle_min_rad: f64::from(s.angle_min_rad),
+                angle_increment_rad: f64::from(s.angle_increment_rad),
+                range_min_m: f64::from(s.range_min_m),
+                range_max_m: f64::from(s.range_max_m),
+                ranges_m: s.ranges(),
+                mount_x_m: f64::from(s.mount_x_m),
+            };
+            let step = slam.step(&view, prior, stamp);
+            let pose = if source == PoseSource::GroundTruth { prior } else { step.pose };
+            tracker.set_estimate(stamp, pose);
+            pose_out.publish_stamped(tick, stamp, s.header.source_ns, |m| {
+                m.pose = pose_to_msg(&pose);
+                m.covariance = step.covariance;
+                m.source = match source {
+                    PoseSource::Slam => pose_source::SLAM,
+                    PoseSource::GroundTruth => pose_source::GROUND_TRUTH,
+                };
+            })?;
+        }
+        for f in frames.take(tick)? {
+            let f = f.payload();
+            let Some(robot) = tracker.pose_at(f.header.stamp_ns) else { continue };
+            let camera = Pose3::sensor_on_robot(
+                &robot,
+                f64::from(f.mount_x_m),
+                f64::from(f.mount_z_m),
+                f64::from(f.tilt_down_rad),
+            );
+            let view = DepthView {
+                width: f.width as usize,
+                height: f.height as usize,
+                fx: f64::from(f.fx),
+                fy: f64::from(f.fy),
+                cx: f64::from(f.cx),
+                cy: f64::from(f.cy),
+                range_min_m: f64::from(f.range_min_m),
+                range_max_m: f64::from(f.range_max_m),
+                depth_m: f.depths(),
+            };
+            n_depth_points += slam.integrate_depth(&view, &camera);
+        }
+        let due = last_grid_ns.is_none_or(|t| tick.sim_time_ns >= t + GRID_MIN_PERIOD_NS);
+        if slam.version() != published_version && (due || tick.shutdown) {
+            let mut result = Ok(());
+            grid_out.publish(tick, tick.woke_ns, |m| {
+                match slam.occupancy_into(&mut m.cells) {
+                    Some(g) => {
+                        m.resolution_m = g.resolution_m;
+                        m.origin_x_m = g.origin[0];
+                        m.origin_y_m = g.origin[1];
+                        m.width = g.width as u32;
+                        m.height = g.height as u32;
+                    }
+                    None => result = Err(anyhow::anyhow!("the map outgrew the grid message")),
+                }
+                m.version = slam.version();
+                m.free_area_m2 = slam.free_area_m2();
+            })?;
+            result?;
+            published_version = slam.version();
+            last_grid_ns = Some(tick.sim_time_ns);
+        }
+        if tick.shutdown {
+            stage.report_extra("scans", slam.n_scans() as f64);
+            stage.report_extra("scans_matched", slam.n_matched() as f64);
+            stage.report_extra("depth_points", n_depth_points as f64);
+            stage.report_extra("voxels", slam.voxels().len() as f64);
+            if let Some(dir) = &args.out_dir {
+                let path = dir.join("cloud.ply");
+                let n = slam.write_ply(&path).with_context(|| format!("cannot write {}", path.display()))?;
+                stage.report_extra("cloud_points", n as f64);
+            }
+        }
+        Ok(())
+    })
+}
