@@ -328,6 +328,14 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, rec.pose_source) {
             report.sections.insert("slam".into(), serde_json::to_value(slam)?);
         }
+        if let Some(g) = &rec.grid {
+            let grid = vantage_grid::Grid {
+                geometry: vantage_grid::GridGeometry::new(g.resolution_m, g.origin, g.width, g.height),
+                cells: g.cells.clone(),
+            };
+            vantage_slam::write_map_yaml_pgm(&grid, &opts.out.join("map"), &vantage_slam::MapThresholds::default())
+                .with_context(|| format!("cannot write the map to {}", opts.out.display()))?;
+        }
         if let Some(surfaces) = &rec.surfaces {
             report.sections.insert("coverage_3d".into(), serde_json::to_value(surfaces.summary())?);
         }

@@ -27,6 +27,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
 
     let mut tracker = PoseTracker::new(ODOM_HISTORY);
     let mut source_ns = 0;
+    let mut last_logged = (u64::MAX, u8::MAX);
     stage.run_loop(|_, tick| {
         for o in odometry.take(tick)? {
             tracker.add_odometry(o.payload().header.stamp_ns, pose_from_msg(&o.payload().pose));
@@ -55,6 +56,17 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         let Some(pose) = tracker.pose_now() else { return Ok(()) };
         let out = navigator.tick(pose, tick.time_s());
+        if (out.goal_seq, out.state) != last_logged {
+            last_logged = (out.goal_seq, out.state);
+            eprintln!(
+                "navigator: t = {:.1} s  goal {} state {} at ({:.2}, {:.2})",
+                tick.time_s(),
+                out.goal_seq,
+                out.state,
+                pose.x,
+                pose.y
+            );
+        }
         let source = if source_ns > 0 { source_ns } else { tick.woke_ns };
         cmd_out.publish(tick, source, |m| {
             m.linear_mps = out.cmd.0;

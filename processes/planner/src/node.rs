@@ -64,6 +64,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut robot = None;
     let mut nav_report: Option<NavReport> = None;
     let mut source_ns = 0u64;
+    let mut last_logged_seq = 0u64;
+    let mut logged_done = false;
     stage.run_loop(|_, tick| {
         if let Some(s) = viewpoints.latest(tick)? {
             let s = s.payload();
@@ -107,6 +109,32 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             nav: nav_report,
             cost: cost_model,
         });
+        if let Some(t) = &out.target
+            && t.seq != last_logged_seq
+        {
+            last_logged_seq = t.seq;
+            eprintln!(
+                "planner: t = {:.1} s  target {} = {:?} {} at ({:.2}, {:.2}), tour of {} ({:.1} m), phase {}",
+                tick.time_s(),
+                t.seq,
+                t.candidate.kind,
+                t.candidate.id,
+                t.candidate.position[0],
+                t.candidate.position[1],
+                out.tour.len(),
+                out.tour_length_m,
+                out.phase
+            );
+        }
+        if out.done && !logged_done {
+            logged_done = true;
+            eprintln!(
+                "planner: t = {:.1} s  mission over: termination {}, completed {}",
+                tick.time_s(),
+                out.termination,
+                out.completed
+            );
+        }
         let source = if source_ns > 0 { source_ns } else { tick.woke_ns };
         tour_out.publish(tick, source, |m| {
             let n = out.tour.len().min(MAX_VIEWPOINTS);

@@ -262,6 +262,10 @@ pub struct PlannerConfig {
     /// A spot (kind and position within `blacklist_radius_m`) reached this many times is not
     /// offered again, so that a viewpoint the generator keeps re-creating cannot hold the robot.
     pub revisit_limit: u32,
+    /// When a set changes, keep the current target (if it still exists and is reachable) and
+    /// re-solve only the rest of the tour. The paper re-solves the whole tour; here that made the
+    /// target flip between near-equal viewpoints every few seconds as the map grew.
+    pub commit_to_target: bool,
     /// How travel costs are computed from the map (used by the planner process to build its
     /// [`crate::GridCost`]).
     pub paths: PathCostConfig,
@@ -277,6 +281,7 @@ impl Default for PlannerConfig {
             blacklist_radius_m: 0.3,
             same_target_m: 0.3,
             revisit_limit: 3,
+            commit_to_target: true,
             paths: PathCostConfig::default(),
         }
     }
@@ -491,7 +496,9 @@ impl Planner {
 
     /// Solves the open tour from the robot over the eligible candidates that the cost model can
     /// reach. Unreachable candidates are left out of this tour (not blacklisted: the map grows).
-    fn solve(&mut self, input: &PlannerInput<'_>, kinds: &[Kind]) {
+    /// With `commit`, a still eligible and reachable current target stays first and only the
+    /// rest of the tour is re-solved.
+    fn solve(&mut self, input: &PlannerInput<'_>, kinds: &[Kind], commit: Option<(Kind, u32)>) {
         let eligible: Vec<&Candidate> =
             input.candidates.iter().filter(|c| kinds.contains(&c.kind) && !self.blacklisted(c)).collect();
         let mut points = Vec::with_capacity(eligible.len() + 1);
@@ -499,11 +506,18 @@ impl Planner {
         points.extend(eligible.iter().map(|c| c.position));
         let full = input.cost.distance_matrix(&points);
         let reachable: Vec<usize> = (1..points.len()).filter(|&j| full.get(0, j).is_finite()).collect();
-        let nodes: Vec<usize> = std::iter::once(0).chain(reachable.iter().copied()).collect();
+        let committed = commit
+            .and_then(|key| reachable.iter().copied().find(|&j| (eligible[j - 1].kind, eligible[j - 1].id) == key));
+        // The tour starts at the robot, or at the committed target.
+        let start = committed.unwrap_or(0);
+        let nodes: Vec<usize> =
+            std::iter::once(start).chain(reachable.iter().copied().filter(|&j| j != start)).collect();
         let m = DistanceMatrix::from_fn(nodes.len(), |i, j| full.get(nodes[i], nodes[j]));
         let tour = solve_open(&m);
-        self.tour = tour.order.iter().skip(1).map(|&k| eligible[nodes[k] - 1].clone()).collect();
-        self.tour_length_m = if self.tour.is_empty() { 0.0 } else { tour.length };
+        let first_leg = if start == 0 { 0.0 } else { full.get(0, start) };
+        let order = tour.order.iter().copied().filter(|&k| nodes[k] != 0);
+        self.tour = order.map(|k| eligible[nodes[k] - 1].clone()).collect();
+        self.tour_length_m = if self.tour.is_empty() { 0.0 } else { first_leg + tour.length };
     }
 
     /// Picks the tour's first viewpoint as the target, keeping the current `seq` when it is the
@@ -591,7 +605,13 @@ impl Planner {
             None
         };
         if let Some(t) = trigger {
-            self.solve(input, &kinds);
+            let commit = match (t, &self.target) {
+                (Trigger::SetChanged, Some(current)) if self.config.commit_to_target => {
+                    Some((current.candidate.kind, current.candidate.id))
+                }
+                _ => None,
+            };
+            self.solve(input, &kinds, commit);
             self.retarget(matches!(t, Trigger::SetChanged | Trigger::Retry));
             self.planned = Some((input.sets_version, input.status));
             self.last_solve_s = input.time_s;

@@ -142,6 +142,9 @@ pub struct SlamConfig {
     pub no_return_clear_m: f64,
     /// The map is updated when the pose has moved this far since the last update...
     pub min_update_distance_m: f64,
+    /// The first this many scans are integrated whatever the motion, so that a robot standing
+    /// at its start pose already has free space around it to plan in.
+    pub initial_updates: u64,
     /// ...or turned this much.
     pub min_update_angle_rad: f64,
     /// A scan with fewer usable returns than this is not matched (the prediction is used).
@@ -176,6 +179,7 @@ impl Default for SlamConfig {
             max_range_m: 20.0,
             no_return_clear_m: 0.0,
             min_update_distance_m: 0.1,
+            initial_updates: 5,
             min_update_angle_rad: 3f64.to_radians(),
             min_points: 20,
             odometry_prior: true,
@@ -443,13 +447,14 @@ impl Slam {
             }
         }
 
-        let due = match self.last_update_pose {
-            None => true,
-            Some(last) => {
-                last.translation_distance(&self.pose) >= self.config.min_update_distance_m
-                    || normalize_angle(last.yaw - self.pose.yaw).abs() >= self.config.min_update_angle_rad
-            }
-        };
+        let due = self.n_scans <= self.config.initial_updates
+            || match self.last_update_pose {
+                None => true,
+                Some(last) => {
+                    last.translation_distance(&self.pose) >= self.config.min_update_distance_m
+                        || normalize_angle(last.yaw - self.pose.yaw).abs() >= self.config.min_update_angle_rad
+                }
+            };
         let map_changed = due && (!self.points.is_empty() || !self.clears_local.is_empty());
         if map_changed {
             self.integrate_scan();

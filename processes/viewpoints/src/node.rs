@@ -17,8 +17,11 @@ use vantage_viewpoints::{
 
 /// Cells of unknown margin kept around the known part of the map.
 const CROP_MARGIN_CELLS: usize = 20;
-/// An exploration viewpoint that moved less than this keeps its id.
-const SAME_VE_M: f64 = 0.25;
+/// Exploration cannot be complete before the robot stands in known free space and this much of
+/// it is known (the first scans of a run leave the map nearly empty).
+const MIN_FREE_AREA_M2: f64 = 2.0;
+/// The id of the exploration viewpoint; coverage and verification viewpoints count up from 2.
+const EXPLORATION_ID: u32 = 1;
 
 /// One published viewpoint, with what it is for.
 #[derive(Debug, Clone)]
@@ -63,7 +66,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut out = stage.output(&VIEWPOINTS)?;
     stage.ready()?;
 
-    let mut next_id = 1u32;
+    let mut next_id = EXPLORATION_ID + 1;
     let mut sets = Sets::default();
     let mut grid: Option<Grid<i8>> = None;
     let mut view: Option<MapView> = None;
@@ -80,7 +83,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             tracker.set_estimate(p.payload().header.stamp_ns, pose_from_msg(&p.payload().pose));
         }
         let mut triggers = 0u32;
+        // `changed`: publish; `material`: a set changed in a way the planner re-plans for (a
+        // viewpoint appeared or went, a generation ran, a flag flipped), which bumps the version.
         let mut changed = false;
+        let mut material = false;
         let mut grid_updated = false;
         let mut source_ns = tick.woke_ns;
 
@@ -139,7 +145,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 vp.objects.retain(|id| open.contains(id));
             }
             sets.vv.retain(|vp| !vp.objects.is_empty());
-            changed |= sets.vv.len() != before;
+            material |= sets.vv.len() != before;
             triggers |= regen.on_objects(&open).0;
         }
 
@@ -151,26 +157,22 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 // V_e on every grid update.
                 let clusters = frontiers(g, &cfg);
                 let ex = exploration_viewpoint(v, &field, &clusters, &cfg)?;
-                let new_ve = ex.ve.map(|c| {
-                    let id = match &sets.ve {
-                        Some(old) if (old.pos[0] - c.pos[0]).hypot(old.pos[1] - c.pos[1]) < SAME_VE_M => old.id,
-                        _ => {
-                            next_id += 1;
-                            next_id - 1
-                        }
-                    };
-                    Published {
-                        id,
-                        kind: viewpoint_kind::EXPLORATION,
-                        pos: c.pos,
-                        headings: vec![],
-                        targets: vec![],
-                        objects: vec![],
-                    }
+                // V_e keeps one id: it is *the* exploration viewpoint, moving as the map grows.
+                let new_ve = ex.ve.map(|c| Published {
+                    id: EXPLORATION_ID,
+                    kind: viewpoint_kind::EXPLORATION,
+                    pos: c.pos,
+                    headings: vec![],
+                    targets: vec![],
+                    objects: vec![],
                 });
-                sets.exploration_complete = ex.complete;
+                let known = field.seed.is_some() && v.free_area_m2() >= MIN_FREE_AREA_M2;
+                let complete = ex.complete && known;
+                material |= complete != sets.exploration_complete
+                    || new_ve.as_ref().map(|p| p.id) != sets.ve.as_ref().map(|p| p.id);
+                sets.exploration_complete = complete;
                 sets.ve = new_ve;
-                triggers |= regen.on_grid_update(v.free_area_m2(), ex.complete).0;
+                triggers |= regen.on_grid_update(v.free_area_m2(), sets.exploration_complete).0;
                 changed = true;
             }
             if triggers & vantage_viewpoints::trigger::FREE_AREA_GROWTH != 0
@@ -200,7 +202,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 sets.n_coverable = result.n_coverable as u32;
                 sets.n_uncoverable = result.n_uncoverable as u32;
                 sets.covered_after_exploration |= sets.exploration_complete;
-                changed = true;
+                material = true;
             }
             if triggers & vantage_viewpoints::trigger::NEW_LOW_CONFIDENCE_OBJECT != 0 {
                 let result = verification_viewpoints(v, &field, &low_confidence, &cfg)?;
@@ -220,17 +222,20 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     })
                     .collect();
                 sets.n_unverifiable = result.unverifiable.len() as u32;
-                changed = true;
+                material = true;
             }
             // Coverage viewpoints whose targets the camera meanwhile saw are no longer needed.
             let before = sets.vc.len();
             sets.vc.retain(|vp| vp.targets.iter().any(|p| !s.is_covered(*p)));
-            changed |= sets.vc.len() != before;
+            material |= sets.vc.len() != before;
         }
         for (i, bit) in [1u32, 2, 4, 8].iter().enumerate() {
             triggers_fired[i] += u64::from(triggers & bit != 0);
         }
-        if changed {
+        if material {
+            version += 1;
+        }
+        if changed || material {
             let coverage_complete = sets.exploration_complete && sets.covered_after_exploration && sets.vc.is_empty();
             let verification_complete = sets.vv.is_empty() && low_confidence.len() as u32 <= sets.n_unverifiable;
             let (covered, coverable) = match (&targets, &state) {
@@ -255,7 +260,6 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 m.n_targets_uncoverable = sets.n_uncoverable;
                 m.n_objects_unverifiable = sets.n_unverifiable;
             })?;
-            version += 1;
         }
         if tick.shutdown {
             for (name, n) in ["grid_update", "free_area_growth", "exploration_complete", "new_low_confidence_object"]
