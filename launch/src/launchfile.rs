@@ -20,8 +20,12 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// The built-in pipelines, by name.
-const BUILTIN: &[(&str, &str)] =
-    &[("drive", include_str!("../drive.toml")), ("mission", include_str!("../mission.toml"))];
+const BUILTIN: &[(&str, &str)] = &[
+    ("drive", include_str!("../drive.toml")),
+    ("slam", include_str!("../slam.toml")),
+    ("semantic", include_str!("../semantic.toml")),
+    ("mission", include_str!("../mission.toml")),
+];
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]

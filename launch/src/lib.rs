@@ -40,6 +40,40 @@ pub enum Cmd {
     },
     /// Check an environment file and summarise it.
     CheckEnv { file: PathBuf },
+    /// Run the SLAM library on a CARMEN log (FLASER and ODOM lines) and score it against the
+    /// log's poses; writes slam_eval.json and map.pgm + map.yaml.
+    SlamLog {
+        file: PathBuf,
+        /// Odometry noise as a fraction of each step's translation and rotation (0 for none).
+        #[arg(long, default_value_t = 0.05)]
+        odom_noise: f64,
+        /// Give SLAM no odometry at all.
+        #[arg(long)]
+        scans_only: bool,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output folder [default: runs/slam-log-FILE].
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Compute the viewpoint sets on a saved map and draw them (frontiers, informative band,
+    /// skeleton, candidates, V_c with what they cover, V_e, V_v with their disks).
+    Viewpoints {
+        /// The map's YAML (ROS map_server format), e.g. a run's map.yaml.
+        #[arg(long)]
+        map: PathBuf,
+        /// A run's semantic_map.json: its unverified low-confidence objects get V_v.
+        #[arg(long)]
+        objects: Option<PathBuf>,
+        /// The robot's position, `X,Y` in metres.
+        #[arg(long, value_parser = parse_xy)]
+        pose: [f64; 2],
+        #[arg(long)]
+        out: PathBuf,
+        /// Pixels per cell in the drawing.
+        #[arg(long, default_value_t = 2)]
+        scale: usize,
+    },
     /// Solve a TSPLIB instance (EUC_2D, closed tour) with the planner's solver; print its length.
     Tsp {
         file: PathBuf,
@@ -57,7 +91,7 @@ pub struct RunArgs {
     /// A built-in environment (A, B, C, D) or an environment file.
     #[arg(long, default_value = "A")]
     pub env: String,
-    /// A built-in pipeline (drive, mission) or a launch file [default: mission with --strategy,
+    /// A built-in pipeline (drive, slam, semantic, mission) or a launch file [default: mission with --strategy,
     /// else drive].
     #[arg(long)]
     pub pipeline: Option<String>,
@@ -103,6 +137,12 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
             print!("{}", envs_listing(json)?);
             Ok(0)
         }
+        Cmd::SlamLog { file, odom_noise, scans_only, seed, out } => {
+            slam_log_command(&file, odom_noise, scans_only, seed, out)
+        }
+        Cmd::Viewpoints { map, objects, pose, out, scale } => {
+            viewpoints_command(&map, objects.as_deref(), pose, &out, scale)
+        }
         Cmd::Tsp { file, opt_tour, starts } => tsp_command(&file, opt_tour.as_deref(), starts),
         Cmd::CheckEnv { file } => match Environment::load(&file) {
             Ok(env) => {
@@ -115,6 +155,92 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
             }
         },
     }
+}
+
+fn parse_xy(s: &str) -> Result<[f64; 2], String> {
+    let (x, y) = s.split_once(',').ok_or_else(|| format!("expected X,Y, got {s:?}"))?;
+    let parse = |v: &str| v.trim().parse::<f64>().map_err(|e| format!("{v:?} in {s:?}: {e}"));
+    Ok([parse(x)?, parse(y)?])
+}
+
+fn slam_log_command(
+    file: &std::path::Path,
+    noise: f64,
+    scans_only: bool,
+    seed: u64,
+    out: Option<PathBuf>,
+) -> anyhow::Result<i32> {
+    use anyhow::Context;
+    anyhow::ensure!(noise.is_finite() && noise >= 0.0, "--odom-noise must be a non-negative number, got {noise}");
+    let stem = file.file_name().map(|n| n.to_string_lossy().replace(".gz", "").replace(".log", "")).unwrap_or_default();
+    let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/slam-log-{stem}")));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let log = vantage_slam::carmen::read_carmen_file(file).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+    let config =
+        vantage_slam::eval::LogRunConfig { odom_noise_fraction: noise, scans_only, seed, ..Default::default() };
+    let run = vantage_slam::eval::run_log(&log, &config)?;
+    let json = serde_json::to_string_pretty(&run.eval)? + "\n";
+    report::write_atomic(&out.join("slam_eval.json"), json.as_bytes())?;
+    vantage_slam::write_map_yaml_pgm(&run.slam.occupancy(), &out.join("map"), &vantage_slam::MapThresholds::default())?;
+    println!("{json}");
+    eprintln!("[vantage] slam_eval.json, map.pgm and map.yaml in {}", out.display());
+    Ok(0)
+}
+
+fn viewpoints_command(
+    map: &std::path::Path,
+    objects: Option<&std::path::Path>,
+    pose: [f64; 2],
+    out: &std::path::Path,
+    scale: usize,
+) -> anyhow::Result<i32> {
+    use anyhow::Context;
+    let grid = vantage_slam::read_map_yaml(map)?;
+    let classes = vantage_detector::ClassTable::builtin()?;
+    let low_confidence = match objects {
+        None => Vec::new(),
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            let file: vantage_detector::SemanticMapFile = serde_json::from_str(&text)
+                .map_err(|e| anyhow::anyhow!("{}:{}:{}: {e}", path.display(), e.line(), e.column()))?;
+            file.objects
+                .iter()
+                .filter(|o| o.low_confidence && !o.verified)
+                .filter_map(|o| {
+                    Some(vantage_viewpoints::LowConfidenceObject {
+                        id: o.id,
+                        position: [o.x, o.y],
+                        verify_distance_m: classes.d_verify_m(o.class_id)?,
+                    })
+                })
+                .collect()
+        }
+    };
+    let cfg = vantage_viewpoints::ViewpointConfig::default();
+    let layers = vantage_viewpoints::inspect(&grid, &low_confidence, pose, &cfg)?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let png = out.join("viewpoints.png");
+    vantage_viewpoints::draw_png(&png, &layers, scale.max(1))?;
+    let c = &layers.coverage;
+    println!(
+        "V_e: {}; V_c: {} viewpoints (greedy {}, exact {}), targets {} (covered {}, coverable {}, uncoverable {}); V_v: {} viewpoints, {} unverifiable; drawn to {}",
+        layers
+            .exploration
+            .ve
+            .as_ref()
+            .map_or("none (exploration complete)".to_string(), |v| format!("({:.2}, {:.2})", v.pos[0], v.pos[1])),
+        c.viewpoints.len(),
+        c.greedy_count,
+        c.exact_count.map_or("-".to_string(), |n| n.to_string()),
+        c.n_targets,
+        c.n_covered,
+        c.n_coverable,
+        c.n_uncoverable,
+        layers.verification.viewpoints.len(),
+        layers.verification.unverifiable.len(),
+        png.display()
+    );
+    Ok(0)
 }
 
 fn tsp_command(file: &std::path::Path, opt_tour: Option<&std::path::Path>, starts: usize) -> anyhow::Result<i32> {

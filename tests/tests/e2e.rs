@@ -234,3 +234,121 @@ fn tsp_command_reproduces_the_optimal_tour_length_and_stays_near_it() {
     let length: f64 = text.split("tour length ").nth(1).unwrap().split_whitespace().next().unwrap().parse().unwrap();
     assert!(length <= 426.0 * 1.06, "{length}");
 }
+
+fn run_pipeline(test: &str, pipeline: &str, env: &str, sim_time_s: f64) -> (PathBuf, Value) {
+    let out = out_dir(test);
+    let output = vantage(&[
+        "run",
+        "--env",
+        env,
+        "--pipeline",
+        pipeline,
+        "--max-sim-time",
+        &sim_time_s.to_string(),
+        "--progress",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{pipeline}: {}", String::from_utf8_lossy(&output.stderr));
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    (out, report)
+}
+
+#[test]
+fn slam_pipeline_meets_the_accuracy_bars_on_environment_a() {
+    let (out, r) = run_pipeline("slam_a", "slam", "A", 120.0);
+    let s = &r["slam"];
+    assert_eq!(s["pose_source"], "slam", "{s}");
+    let ate = s["ate_rmse_m"].as_f64().unwrap();
+    let odo = s["odometry_ate_rmse_m"].as_f64().unwrap();
+    assert!(ate <= 0.05, "SLAM ATE {ate} m");
+    assert!(ate <= odo / 5.0, "SLAM ATE {ate} m against odometry {odo} m");
+    let iou = s["free_iou"].as_f64().unwrap();
+    assert!(iou >= 0.9, "free-space IoU {iou}");
+    for file in ["map.pgm", "map.yaml", "cloud.ply", "trajectory.csv"] {
+        assert!(out.join(file).is_file(), "{file} missing");
+    }
+    let yaml = std::fs::read_to_string(out.join("map.yaml")).unwrap();
+    for key in ["image:", "resolution:", "origin:", "negate:", "occupied_thresh:", "free_thresh:"] {
+        assert!(yaml.contains(key), "{key} missing from map.yaml:\n{yaml}");
+    }
+    // An estimate per scan: every second tick of the 20 Hz clock.
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let with_estimate = csv.lines().skip(1).filter(|l| !l.ends_with(",,")).count();
+    assert!(with_estimate >= 1150, "{with_estimate} rows with an estimate over 120 s");
+}
+
+#[test]
+fn semantic_pipeline_meets_the_detection_bars_on_environment_a() {
+    let (out, r) = run_pipeline("semantic_a", "semantic", "A", 600.0);
+    assert_eq!(r["termination"], "mission_done", "the route should be finished");
+    let o = &r["objects"];
+    let recall_seen = o["recall_seen"].as_f64().unwrap();
+    let precision = o["precision"].as_f64().unwrap();
+    let mean_error = o["mean_localisation_error_m"].as_f64().unwrap();
+    assert!(recall_seen >= 0.9, "recall of the objects the camera saw within 4 m: {recall_seen} ({o})");
+    assert!(precision >= 0.9, "precision {precision} ({o})");
+    assert!(mean_error <= 0.15, "mean localisation error {mean_error} m");
+    let map: Value = serde_json::from_str(&std::fs::read_to_string(out.join("semantic_map.json")).unwrap()).unwrap();
+    let objects = map["objects"].as_array().unwrap();
+    assert_eq!(objects.len() as u64, o["detected"].as_u64().unwrap());
+    for key in [
+        "id",
+        "class",
+        "x",
+        "y",
+        "z",
+        "best_confidence",
+        "first_confidence",
+        "low_confidence",
+        "verified",
+        "n_observations",
+        "first_seen_s",
+        "verified_s",
+    ] {
+        assert!(objects[0].get(key).is_some(), "{key} missing from {}", objects[0]);
+    }
+}
+
+#[test]
+fn viewpoints_command_draws_the_sets_on_a_saved_map() {
+    let (out, _) = run_pipeline("vp_map", "slam", "B", 40.0);
+    let png = out.join("inspection");
+    let output = vantage(&[
+        "viewpoints",
+        "--map",
+        out.join("map.yaml").to_str().unwrap(),
+        "--pose",
+        "2.0,2.0",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let text = String::from_utf8_lossy(&output.stdout);
+    assert!(text.contains("V_c:") && text.contains("V_e:"), "{text}");
+    let bytes = std::fs::read(png.join("viewpoints.png")).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+}
+
+#[test]
+fn slam_log_command_scores_the_intel_log() {
+    let log = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/carmen/intel-corrected.log.gz");
+    if !log.is_file() {
+        eprintln!("skipped: {} is absent (the reference data lives beside the repository)", log.display());
+        return;
+    }
+    let out = out_dir("intel");
+    let output = vantage(&["slam-log", log.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let e: Value = serde_json::from_str(&std::fs::read_to_string(out.join("slam_eval.json")).unwrap()).unwrap();
+    assert_eq!(e["n_scans"], 910);
+    let slam = &e["slam"];
+    let odo = &e["odometry"];
+    let t = slam["relative"]["trans_mean_m"].as_f64().unwrap();
+    let rot = slam["relative"]["rot_mean_deg"].as_f64().unwrap();
+    let ate = slam["absolute"]["rmse_m"].as_f64().unwrap();
+    assert!(t <= 0.05 && rot <= 1.0 && ate <= 0.3, "SLAM on Intel: {slam}");
+    assert!(t < odo["relative"]["trans_mean_m"].as_f64().unwrap() && ate < odo["absolute"]["rmse_m"].as_f64().unwrap());
+    assert!(out.join("map.pgm").is_file() && out.join("map.yaml").is_file());
+}
