@@ -90,6 +90,38 @@ pub fn slam_section(
     })
 }
 
+/// The fused objects of an `ObjectMap` message as the detector library's objects, for scoring
+/// and for `semantic_map.json` (the message carries only confirmed objects).
+pub fn semantic_objects(objects: &[vantage_msg::MapObject]) -> Vec<vantage_detector::SemanticObject> {
+    use vantage_msg::object_flags::{LOW_CONFIDENCE, VERIFIED};
+    objects
+        .iter()
+        .map(|o| vantage_detector::SemanticObject {
+            id: o.id,
+            class_id: o.class_id,
+            position_m: o.position_m,
+            n_observations: o.n_observations,
+            best_confidence: o.best_confidence,
+            first_confidence: o.first_confidence,
+            low_confidence: o.flags & LOW_CONFIDENCE != 0,
+            verified: o.flags & VERIFIED != 0,
+            first_seen_ns: o.first_seen_ns,
+            verified_ns: (o.flags & VERIFIED != 0).then_some(o.verified_ns),
+            status: vantage_detector::ObjectStatus::Confirmed,
+        })
+        .collect()
+}
+
+/// The `objects` section: the map scored against the environment's objects.
+pub fn objects_section(
+    objects: &[vantage_detector::SemanticObject],
+    env: &vantage_world::Environment,
+    seen: &[bool],
+) -> vantage_detector::ObjectsReport {
+    let truth: Vec<(u16, [f64; 3])> = env.objects.iter().map(|o| (o.class_id, o.center_3d())).collect();
+    vantage_detector::evaluate(objects, &truth, seen)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -139,36 +171,4 @@ mod tests {
         };
         assert!((free_iou(&grid, &truth).expect("iou") - 1.0).abs() < 1e-12);
     }
-}
-
-/// The fused objects of an `ObjectMap` message as the detector library's objects, for scoring
-/// and for `semantic_map.json` (the message carries only confirmed objects).
-pub fn semantic_objects(objects: &[vantage_msg::MapObject]) -> Vec<vantage_detector::SemanticObject> {
-    use vantage_msg::object_flags::{LOW_CONFIDENCE, VERIFIED};
-    objects
-        .iter()
-        .map(|o| vantage_detector::SemanticObject {
-            id: o.id,
-            class_id: o.class_id,
-            position_m: o.position_m,
-            n_observations: o.n_observations,
-            best_confidence: o.best_confidence,
-            first_confidence: o.first_confidence,
-            low_confidence: o.flags & LOW_CONFIDENCE != 0,
-            verified: o.flags & VERIFIED != 0,
-            first_seen_ns: o.first_seen_ns,
-            verified_ns: (o.flags & VERIFIED != 0).then_some(o.verified_ns),
-            status: vantage_detector::ObjectStatus::Confirmed,
-        })
-        .collect()
-}
-
-/// The `objects` section: the map scored against the environment's objects.
-pub fn objects_section(
-    objects: &[vantage_detector::SemanticObject],
-    env: &vantage_world::Environment,
-    seen: &[bool],
-) -> vantage_detector::ObjectsReport {
-    let truth: Vec<(u16, [f64; 3])> = env.objects.iter().map(|o| (o.class_id, o.center_3d())).collect();
-    vantage_detector::evaluate(objects, &truth, seen)
 }

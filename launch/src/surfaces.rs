@@ -202,6 +202,19 @@ mod tests {
     use vantage_rgbd::{Rgbd, RgbdConfig};
     use vantage_world::World;
 
+    fn geometry<'a>(frame: &vantage_rgbd::Frame, depth_m: &'a [f32]) -> FrameGeometry<'a> {
+        FrameGeometry {
+            width: frame.width,
+            height: frame.height,
+            fx: frame.fx,
+            fy: frame.fy,
+            cx: frame.cx,
+            cy: frame.cy,
+            depth_m,
+            camera: frame.camera_pose,
+        }
+    }
+
     #[test]
     fn a_frame_facing_a_wall_sees_its_points_and_none_behind_the_robot() {
         let env = Environment::builtin("A").expect("A");
@@ -212,17 +225,7 @@ mod tests {
         let config = RgbdConfig { noise: vantage_rgbd::DepthNoise::NONE, ..RgbdConfig::default() };
         let mut rgbd = Rgbd::new(&config);
         let frame = rgbd.render(&world, &env.robot_start);
-        let view = |depth_m: &[f32]| FrameGeometry {
-            width: frame.width,
-            height: frame.height,
-            fx: frame.fx,
-            fy: frame.fy,
-            cx: frame.cx,
-            cy: frame.cy,
-            depth_m,
-            camera: frame.camera_pose,
-        };
-        cov.observe(&view(&frame.depth_m));
+        cov.observe(&geometry(&frame, &frame.depth_m));
         let s = cov.summary();
         assert!(s.n_seen > 10, "one frame should see some surface: {s:?}");
         for (p, seen) in cov.points.iter().zip(&cov.seen) {
@@ -234,7 +237,8 @@ mod tests {
         }
         // A frame without valid depth sees nothing.
         let mut fresh = SurfaceCoverage::sample(&env, &truth, ViewLimits::default());
-        fresh.observe(&view(&vec![0.0; frame.depth_m.len()]));
+        let blank = vec![0.0; frame.depth_m.len()];
+        fresh.observe(&geometry(&frame, &blank));
         assert_eq!(fresh.summary().n_seen, 0);
     }
 }
