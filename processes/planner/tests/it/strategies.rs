@@ -291,7 +291,8 @@ fn nothing_happens_before_the_generator_has_published() {
 
 #[test]
 fn the_target_seq_changes_only_with_the_target_and_stale_reports_are_ignored() {
-    let mut planner = Planner::new(&config(Strategy::Int));
+    // Without commitment, as in the paper: every set change re-solves the whole tour.
+    let mut planner = Planner::new(&PlannerConfig { commit_to_target: false, ..config(Strategy::Int) });
     let status = SetStatus { generated: true, ..SetStatus::default() };
     let robot = Pose2::default();
     let mut c = vec![vp(1, Kind::Exploration, 5.0, 0.0), vp(2, Kind::Coverage, 9.0, 0.0)];
@@ -409,4 +410,35 @@ fn path_costs_pick_the_viewpoint_nearer_by_path_and_skip_unreachable_ones() {
     assert_eq!(out.tour.iter().map(|c| c.id).collect::<Vec<_>>(), vec![2, 1]);
     assert_eq!(out.counters.n_dropped, 0);
     assert!(out.tour_length_m > 2.1 + 8.0);
+}
+
+#[test]
+fn a_set_change_keeps_the_committed_target_and_reorders_the_rest() {
+    let mut planner = Planner::new(&config(Strategy::Int));
+    let status = SetStatus { generated: true, ..SetStatus::default() };
+    let mut c = vec![vp(1, Kind::Exploration, 5.0, 0.0), vp(2, Kind::Coverage, 9.0, 0.0)];
+    let mut step = |c: &[Candidate], version: u64, time_s: f64| {
+        planner.update(&PlannerInput {
+            time_s,
+            robot: Pose2::default(),
+            candidates: c,
+            sets_version: version,
+            status,
+            nav: None,
+            cost: &EuclideanCost,
+        })
+    };
+    let first = step(&c, 1, 0.0).target.expect("a target");
+    assert_eq!(first.candidate.id, 1);
+    // A nearer viewpoint appears: the robot keeps going to its target; the newcomer joins the tour.
+    c.push(vp(4, Kind::Verification, 1.0, 0.0));
+    let out = step(&c, 2, 1.0);
+    let t = out.target.expect("a target");
+    assert_eq!((t.seq, t.candidate.id, out.replanned), (first.seq, 1, Some(Trigger::SetChanged)));
+    assert_eq!(out.tour.len(), 3);
+    assert_eq!(out.tour[0].id, 1);
+    // The target leaves the set: the tour is re-solved from the robot.
+    c.remove(0);
+    let t = step(&c, 3, 2.0).target.expect("a target");
+    assert_eq!((t.seq, t.candidate.id), (first.seq + 1, 4));
 }
