@@ -98,8 +98,8 @@ pub struct RunArgs {
     /// The planner's strategy: int, seq, int-geo or seq-geo (implies the mission pipeline).
     #[arg(long, value_parser = ["int", "seq", "int-geo", "seq-geo"])]
     pub strategy: Option<String>,
-    /// End the run at this simulated time, seconds.
-    #[arg(long, default_value_t = 600.0)]
+    /// End the run at this simulated time, seconds (the paper's slowest mission took 32 min).
+    #[arg(long, default_value_t = 1800.0)]
     pub max_sim_time: f64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

@@ -20,8 +20,13 @@ const CROP_MARGIN_CELLS: usize = 20;
 /// Exploration cannot be complete before the robot stands in known free space and this much of
 /// it is known (the first scans of a run leave the map nearly empty).
 const MIN_FREE_AREA_M2: f64 = 2.0;
-/// The id of the exploration viewpoint; coverage and verification viewpoints count up from 2.
-const EXPLORATION_ID: u32 = 1;
+/// The robot counts as having reached V_e within this distance of it (the navigator may stop
+/// up to 0.5 m short of a goal it cannot stand on)...
+const ARRIVED_M: f64 = 0.7;
+/// ...and frontier candidates within this distance of a reached one are not offered again.
+const VISITED_RADIUS_M: f64 = 1.0;
+/// An exploration viewpoint within this distance of where it got its id keeps the id.
+const SAME_VE_M: f64 = 1.0;
 
 /// One published viewpoint, with what it is for.
 #[derive(Debug, Clone)]
@@ -66,7 +71,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut out = stage.output(&VIEWPOINTS)?;
     stage.ready()?;
 
-    let mut next_id = EXPLORATION_ID + 1;
+    let mut next_id = 1u32;
+    let mut ve_anchor: Option<(u32, [f64; 2])> = None;
+    let mut visited: Vec<[f64; 2]> = Vec::new();
     let mut sets = Sets::default();
     let mut grid: Option<Grid<i8>> = None;
     let mut view: Option<MapView> = None;
@@ -149,6 +156,14 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             triggers |= regen.on_objects(&open).0;
         }
 
+        // Every tick: has the robot reached the current V_e?
+        if let (Some(ve), Some(robot)) = (&sets.ve, tracker.pose_now())
+            && (ve.pos[0] - robot.x).hypot(ve.pos[1] - robot.y) <= ARRIVED_M
+            && !visited.iter().any(|p: &[f64; 2]| (p[0] - ve.pos[0]).hypot(p[1] - ve.pos[1]) < 1e-9)
+        {
+            visited.push(ve.pos);
+            grid_updated |= grid.is_some();
+        }
         if let (Some(g), Some(v), Some(t), Some(s), Some(robot)) = (&grid, &view, &targets, &state, tracker.pose_now())
             && (grid_updated || triggers != 0)
         {
@@ -157,17 +172,42 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 // V_e on every grid update.
                 let clusters = frontiers(g, &cfg);
                 let ex = exploration_viewpoint(v, &field, &clusters, &cfg)?;
-                // V_e keeps one id: it is *the* exploration viewpoint, moving as the map grows.
-                let new_ve = ex.ve.map(|c| Published {
-                    id: EXPLORATION_ID,
-                    kind: viewpoint_kind::EXPLORATION,
-                    pos: c.pos,
-                    headings: vec![],
-                    targets: vec![],
-                    objects: vec![],
+                // V_e keeps its id while it stays within SAME_VE_M of where the id was given, so
+                // that a frontier creeping forward is one viewpoint; a frontier elsewhere is new.
+                // A frontier the robot already stood at that is still there (a gap along a wall the
+                // laser cannot close) is not offered again: V_e is the nearest reachable candidate
+                // away from every visited spot, and exploration is complete when none is left.
+                let fresh = |pos: [f64; 2]| visited.iter().all(|p| (p[0] - pos[0]).hypot(p[1] - pos[1]) > VISITED_RADIUS_M);
+                // Stick to the current frontier while it lasts, so that V_e does not flip between
+                // two frontiers at similar distances as the robot moves.
+                let near_current = |pos: [f64; 2]| {
+                    sets.ve.as_ref().is_some_and(|ve| (ve.pos[0] - pos[0]).hypot(ve.pos[1] - pos[1]) < SAME_VE_M)
+                };
+                let choice = ex
+                    .reachable
+                    .iter()
+                    .find(|c| fresh(c.pos) && near_current(c.pos))
+                    .or_else(|| ex.reachable.iter().find(|c| fresh(c.pos)));
+                let new_ve = choice.map(|c| {
+                    let id = match ve_anchor {
+                        Some((id, at)) if (at[0] - c.pos[0]).hypot(at[1] - c.pos[1]) < SAME_VE_M => id,
+                        _ => {
+                            next_id += 1;
+                            ve_anchor = Some((next_id - 1, c.pos));
+                            next_id - 1
+                        }
+                    };
+                    Published {
+                        id,
+                        kind: viewpoint_kind::EXPLORATION,
+                        pos: c.pos,
+                        headings: vec![],
+                        targets: vec![],
+                        objects: vec![],
+                    }
                 });
                 let known = field.seed.is_some() && v.free_area_m2() >= MIN_FREE_AREA_M2;
-                let complete = ex.complete && known;
+                let complete = choice.is_none() && known;
                 material |= complete != sets.exploration_complete
                     || new_ve.as_ref().map(|p| p.id) != sets.ve.as_ref().map(|p| p.id);
                 sets.exploration_complete = complete;
