@@ -352,3 +352,23 @@ fn slam_log_command_scores_the_intel_log() {
     assert!(t < odo["relative"]["trans_mean_m"].as_f64().unwrap() && ate < odo["absolute"]["rmse_m"].as_f64().unwrap());
     assert!(out.join("map.pgm").is_file() && out.join("map.yaml").is_file());
 }
+
+#[test]
+fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies_every_object() {
+    // The whole pipeline (sim, sensors, SLAM, detector, viewpoints, planner, navigator) on the
+    // two-room test environment. It does not yet end as `completed` (a last coverage viewpoint
+    // stays out of the planner's reach); what it must do already is checked here.
+    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("envs/two_rooms.toml");
+    let run = |test: &str| run_pipeline(test, "mission", env.to_str().unwrap(), 300.0);
+    let (a, r) = run("mission_a");
+    let (b, _) = run("mission_b");
+    assert_eq!(r["strategy"], "int");
+    assert_eq!(r["collisions"], 0);
+    assert_eq!(r["objects"]["ground_truth_count"], 4);
+    assert_eq!(r["objects"]["verified_true_positives"], 4, "{}", r["objects"]);
+    assert!(r["slam"]["ate_rmse_m"].as_f64().unwrap() < 0.05);
+    assert!(r["distance_m"].as_f64().unwrap() > 5.0);
+    let ta = std::fs::read(a.join("trajectory.csv")).unwrap();
+    let tb = std::fs::read(b.join("trajectory.csv")).unwrap();
+    assert!(ta == tb, "two lockstep missions with one seed differ");
+}

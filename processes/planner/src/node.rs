@@ -66,6 +66,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut source_ns = 0u64;
     let mut last_logged_seq = 0u64;
     let mut logged_done = false;
+    let mut had_target = false;
     stage.run_loop(|_, tick| {
         if let Some(s) = viewpoints.latest(tick)? {
             let s = s.payload();
@@ -126,6 +127,17 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 out.phase
             );
         }
+        if out.target.is_none() && !out.done && had_target {
+            eprintln!(
+                "planner: t = {:.1} s  no reachable target among {} viewpoints (exploration {}, coverage {}, verification {} complete)",
+                tick.time_s(),
+                cands.len(),
+                status.exploration_complete,
+                status.coverage_complete,
+                status.verification_complete
+            );
+        }
+        had_target = out.target.is_some();
         if out.done && !logged_done {
             logged_done = true;
             eprintln!(

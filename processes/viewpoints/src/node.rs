@@ -6,8 +6,8 @@
 
 use vantage_detector::ClassTable;
 use vantage_grid::Grid;
-use vantage_msg::services::{DEPTH, GRID, OBJECTS, ODOMETRY, POSE_ESTIMATE, VIEWPOINTS};
-use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, object_flags, viewpoint_kind};
+use vantage_msg::services::{DEPTH, GRID, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS};
+use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, nav_state, object_flags, viewpoint_kind};
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
@@ -25,6 +25,8 @@ const MIN_FREE_AREA_M2: f64 = 2.0;
 const ARRIVED_M: f64 = 0.7;
 /// ...and frontier candidates within this distance of a reached one are not offered again.
 const VISITED_RADIUS_M: f64 = 1.0;
+/// A dropped target matches a published viewpoint within this distance.
+const DROPPED_MATCH_M: f64 = 0.3;
 /// An exploration viewpoint within this distance of where it got its id keeps the id.
 const SAME_VE_M: f64 = 1.0;
 
@@ -68,12 +70,18 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut odometry = stage.input(&ODOMETRY)?;
     let mut objects = stage.input(&OBJECTS)?;
     let mut frames = stage.input(&DEPTH)?;
+    let mut tours = stage.input(&TOUR)?;
+    let mut nav = stage.input(&NAV_STATUS)?;
     let mut out = stage.output(&VIEWPOINTS)?;
     stage.ready()?;
 
     let mut next_id = 1u32;
     let mut ve_anchor: Option<(u32, [f64; 2])> = None;
     let mut visited: Vec<[f64; 2]> = Vec::new();
+    // The planner's current target (seq, kind, position) and the targets the navigator gave up on.
+    let mut target: Option<(u64, u8, [f64; 2])> = None;
+    let mut handled_seq = 0u64;
+    let mut given_up_objects: Vec<u32> = Vec::new();
     let mut sets = Sets::default();
     let mut grid: Option<Grid<i8>> = None;
     let mut view: Option<MapView> = None;
@@ -137,6 +145,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 .objects()
                 .iter()
                 .filter(|o| o.flags & object_flags::LOW_CONFIDENCE != 0 && o.flags & object_flags::VERIFIED == 0)
+                .filter(|o| !given_up_objects.contains(&o.id))
                 .filter_map(|o| {
                     Some(LowConfidenceObject {
                         id: o.id,
@@ -156,6 +165,53 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             triggers |= regen.on_objects(&open).0;
         }
 
+        // A target the navigator could not reach is given up here too, so that the completion
+        // flags stay true to what the robot can do: a frontier counts as visited, a coverage or
+        // verification viewpoint is removed (its targets or objects count as out of reach).
+        if let Some(t) = tours.latest(tick)?
+            && t.payload().has_target != 0
+        {
+            let t = t.payload();
+            target = Some((t.target_seq, t.target.kind, [t.target.x_m, t.target.y_m]));
+        }
+        if let Some(n) = nav.latest(tick)?
+            && let Some((seq, kind, pos)) = target
+        {
+            let n = n.payload();
+            let failed = n.state == nav_state::UNREACHABLE || n.state == nav_state::STUCK;
+            if failed && n.target_seq == seq && seq > handled_seq {
+                handled_seq = seq;
+                let near = |p: [f64; 2]| (p[0] - pos[0]).hypot(p[1] - pos[1]) <= DROPPED_MATCH_M;
+                match kind {
+                    viewpoint_kind::EXPLORATION => {
+                        visited.push(pos);
+                        grid_updated |= grid.is_some();
+                    }
+                    viewpoint_kind::COVERAGE => {
+                        let before = sets.vc.len();
+                        sets.vc.retain(|vp| {
+                            let keep = !near(vp.pos);
+                            if !keep {
+                                sets.n_uncoverable += vp.targets.len() as u32;
+                            }
+                            keep
+                        });
+                        material |= sets.vc.len() != before;
+                    }
+                    _ => {
+                        let before = sets.vv.len();
+                        sets.vv.retain(|vp| {
+                            let keep = !near(vp.pos);
+                            if !keep {
+                                given_up_objects.extend(vp.objects.iter().copied());
+                            }
+                            keep
+                        });
+                        material |= sets.vv.len() != before;
+                    }
+                }
+            }
+        }
         // Every tick: has the robot reached the current V_e?
         if let (Some(ve), Some(robot)) = (&sets.ve, tracker.pose_now())
             && (ve.pos[0] - robot.x).hypot(ve.pos[1] - robot.y) <= ARRIVED_M
@@ -177,7 +233,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 // A frontier the robot already stood at that is still there (a gap along a wall the
                 // laser cannot close) is not offered again: V_e is the nearest reachable candidate
                 // away from every visited spot, and exploration is complete when none is left.
-                let fresh = |pos: [f64; 2]| visited.iter().all(|p| (p[0] - pos[0]).hypot(p[1] - pos[1]) > VISITED_RADIUS_M);
+                let fresh =
+                    |pos: [f64; 2]| visited.iter().all(|p| (p[0] - pos[0]).hypot(p[1] - pos[1]) > VISITED_RADIUS_M);
                 // Stick to the current frontier while it lasts, so that V_e does not flip between
                 // two frontiers at similar distances as the robot moves.
                 let near_current = |pos: [f64; 2]| {
