@@ -2,13 +2,13 @@
 //! estimates for `trajectory.csv` and the report, and ends the run (at a deterministic tick) when
 //! the simulated-time limit is reached or the mission says it is done.
 
-use crate::surfaces::{FrameGeometry, SurfaceCoverage, camera_pose};
+use crate::surfaces::{FrameGeometry, SurfaceCoverage};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use vantage_msg::services::{CONTACT, DEPTH, GRID, GROUND_TRUTH, MISSION, OBJECTS, ODOMETRY, POSE_ESTIMATE};
 use vantage_msg::{MapObject, MissionState, Pose2Msg, StageReport, stop_reason};
-use vantage_runtime::convert::pose_from_msg;
+use vantage_runtime::convert::{camera_pose, pose_from_msg};
 use vantage_runtime::{RunControl, Stage, StageArgs};
 
 /// One row of `trajectory.csv`.
@@ -128,12 +128,7 @@ pub fn run(
                 *seen |= pixel_counts[i + 1] >= SEEN_MIN_PIXELS;
             }
             if let Some(gt) = gt_by_stamp.get(&f.header.stamp_ns) {
-                let camera = camera_pose(
-                    &pose_from_msg(gt),
-                    f64::from(f.mount_x_m),
-                    f64::from(f.mount_z_m),
-                    f64::from(f.tilt_down_rad),
-                );
+                let camera = camera_pose(f, &pose_from_msg(gt));
                 surfaces.observe(&FrameGeometry {
                     width: f.width as usize,
                     height: f.height as usize,

@@ -2,7 +2,7 @@
 //! of the walls below 2 m and the tops of the furniture), and which of them the camera really saw
 //! within its range and at most 80° incidence, from the frames it took at the true poses.
 
-use vantage_geometry::{Pose2, Pose3};
+use vantage_geometry::Pose3;
 use vantage_world::{Environment, GroundTruthGrid};
 
 /// Sample spacing along surfaces, metres.
@@ -189,11 +189,6 @@ impl SurfaceCoverage {
             furniture_top_share_seen: share(Some(SurfaceKind::FurnitureTop)),
         }
     }
-}
-
-/// The camera pose for a robot at `robot`, for a frame's mount.
-pub fn camera_pose(robot: &Pose2, mount_x_m: f64, mount_z_m: f64, tilt_down_rad: f64) -> Pose3 {
-    Pose3::sensor_on_robot(robot, mount_x_m, mount_z_m, tilt_down_rad)
 }
 
 #[cfg(test)]

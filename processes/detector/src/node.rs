@@ -3,10 +3,9 @@
 //! published.
 
 use vantage_detector::{Camera, Detector, DetectorConfig, FrameView, SemanticMap};
-use vantage_geometry::Pose3;
 use vantage_msg::services::{DEPTH, OBJECTS, ODOMETRY, POSE_ESTIMATE};
 use vantage_msg::{MAX_OBJECTS, MapObject, object_flags};
-use vantage_runtime::convert::pose_from_msg;
+use vantage_runtime::convert::{camera_pose, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
@@ -47,12 +46,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 cy: f64::from(f.cy),
                 range_min_m: f64::from(f.range_min_m),
                 range_max_m: f64::from(f.range_max_m),
-                pose: Pose3::sensor_on_robot(
-                    &robot,
-                    f64::from(f.mount_x_m),
-                    f64::from(f.mount_z_m),
-                    f64::from(f.tilt_down_rad),
-                ),
+                pose: camera_pose(f, &robot),
             };
             let view =
                 FrameView { camera, depth_m: f.depths(), instance: f.instances(), instance_class: &f.instance_class };

@@ -5,10 +5,10 @@
 
 use anyhow::Context;
 use std::collections::BTreeMap;
-use vantage_geometry::{Pose2, Pose3};
+use vantage_geometry::Pose2;
 use vantage_msg::pose_source;
 use vantage_msg::services::{DEPTH, GRID, GROUND_TRUTH, ODOMETRY, POSE_ESTIMATE, SCAN};
-use vantage_runtime::convert::{pose_from_msg, pose_to_msg};
+use vantage_runtime::convert::{camera_pose, pose_from_msg, pose_to_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_slam::{DepthView, ScanView, Slam, SlamConfig};
 
@@ -92,12 +92,7 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
         for f in frames.take(tick)? {
             let f = f.payload();
             let Some(robot) = tracker.pose_at(f.header.stamp_ns) else { continue };
-            let camera = Pose3::sensor_on_robot(
-                &robot,
-                f64::from(f.mount_x_m),
-                f64::from(f.mount_z_m),
-                f64::from(f.tilt_down_rad),
-            );
+            let camera = camera_pose(f, &robot);
             let view = DepthView {
                 width: f.width as usize,
                 height: f.height as usize,

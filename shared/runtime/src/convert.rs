@@ -1,9 +1,9 @@
 //! Conversions between message fields and the libraries' types, so that each process's
 //! `node.rs` stays a thin loop.
 
-use vantage_geometry::Pose2;
+use vantage_geometry::{Pose2, Pose3};
 use vantage_grid::{Grid, GridGeometry};
-use vantage_msg::{MAX_GRID_CELLS, OccupancyGrid, Pose2Msg};
+use vantage_msg::{DepthFrame, MAX_GRID_CELLS, OccupancyGrid, Pose2Msg};
 
 pub fn pose_from_msg(p: &Pose2Msg) -> Pose2 {
     Pose2::new(p.x_m, p.y_m, p.yaw_rad)
@@ -11,6 +11,17 @@ pub fn pose_from_msg(p: &Pose2Msg) -> Pose2 {
 
 pub fn pose_to_msg(p: &Pose2) -> Pose2Msg {
     Pose2Msg { x_m: p.x, y_m: p.y, yaw_rad: p.yaw }
+}
+
+/// The camera's mount frame (x forward, y left, z up) in the map frame, for a robot at `robot`
+/// and the mount a depth frame carries. Consumers pass their *estimated* pose.
+pub fn camera_pose(frame: &DepthFrame, robot: &Pose2) -> Pose3 {
+    Pose3::sensor_on_robot(
+        robot,
+        f64::from(frame.mount_x_m),
+        f64::from(frame.mount_z_m),
+        f64::from(frame.tilt_down_rad),
+    )
 }
 
 /// The grid of an `OccupancyGrid` message, copied out of shared memory.
