@@ -149,9 +149,10 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     };
     let progress = Arc::new(Mutex::new(Progress::default()));
     let abort = Arc::new(AtomicBool::new(false));
+    // The ground truth the run is scored against: the surfaces to cover and, at the end, the map.
+    let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, LRF_HEIGHT_M);
     let recorder = {
         let (progress, abort) = (progress.clone(), abort.clone());
-        let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, LRF_HEIGHT_M);
         let config = RecorderConfig {
             max_sim_time_s: opts.max_sim_time_s,
             n_objects: env.objects.len(),
@@ -324,7 +325,6 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     );
     if let Some(rec) = &recording {
         write_atomic(&opts.out.join("trajectory.csv"), recorder::trajectory_csv(&rec.rows).as_bytes())?;
-        let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, LRF_HEIGHT_M);
         if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, rec.pose_source) {
             report.sections.insert("slam".into(), serde_json::to_value(slam)?);
         }
