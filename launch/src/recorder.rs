@@ -1,13 +1,17 @@
 //! The launcher's recorder: a lockstep participant that reads ground truth, odometry and pose
-//! estimates for `trajectory.csv` and the report, and ends the run (at a deterministic tick) when
-//! the simulated-time limit is reached or the mission says it is done.
+//! estimates for `trajectory.csv` and the report, the last grid, object map, viewpoint sets, tour
+//! and mission state, and the navigator's arrivals for the report and `mission.png`, and ends the
+//! run (at a deterministic tick) when the simulated-time limit is reached or the mission says it
+//! is done.
 
 use crate::surfaces::{FrameGeometry, SurfaceCoverage};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use vantage_msg::services::{CONTACT, DEPTH, GRID, GROUND_TRUTH, MISSION, OBJECTS, ODOMETRY, POSE_ESTIMATE};
-use vantage_msg::{MapObject, MissionState, Pose2Msg, StageReport, stop_reason};
+use vantage_msg::services::{
+    CONTACT, DEPTH, GRID, GROUND_TRUTH, MISSION, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS,
+};
+use vantage_msg::{MapObject, MissionState, Pose2Msg, StageReport, ViewpointSets, nav_state, stop_reason};
 use vantage_runtime::convert::{camera_pose, pose_from_msg};
 use vantage_runtime::{RunControl, Stage, StageArgs};
 
@@ -57,6 +61,49 @@ pub struct GridSnapshot {
     pub version: u64,
 }
 
+/// The last viewpoint sets of the run: their counts and flags, and where the viewpoints were.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ViewpointsSummary {
+    pub version: u64,
+    pub exploration_complete: bool,
+    pub coverage_complete: bool,
+    pub verification_complete: bool,
+    pub n_targets_covered: u32,
+    pub n_targets_coverable: u32,
+    pub n_targets_uncoverable: u32,
+    pub n_objects_unverifiable: u32,
+    /// The positions of the viewpoints of every kind, metres.
+    pub viewpoints_m: Vec<[f64; 2]>,
+}
+
+impl ViewpointsSummary {
+    pub fn from_msg(s: &ViewpointSets) -> Self {
+        ViewpointsSummary {
+            version: s.version,
+            exploration_complete: s.exploration_complete != 0,
+            coverage_complete: s.coverage_complete != 0,
+            verification_complete: s.verification_complete != 0,
+            n_targets_covered: s.n_targets_covered,
+            n_targets_coverable: s.n_targets_coverable,
+            n_targets_uncoverable: s.n_targets_uncoverable,
+            n_objects_unverifiable: s.n_objects_unverifiable,
+            viewpoints_m: s.viewpoints().iter().map(|v| [v.x_m, v.y_m]).collect(),
+        }
+    }
+}
+
+/// A tour target the navigator reported as reached (`nav_state::ARRIVED`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VisitedViewpoint {
+    /// The target's `Tour::target_seq`: each is recorded once.
+    pub target_seq: u64,
+    /// One of `vantage_msg::viewpoint_kind`.
+    pub kind: u8,
+    pub position_m: [f64; 2],
+    /// When the navigator reported the arrival.
+    pub time_s: f64,
+}
+
 #[derive(Debug, Clone, Default)]
 pub struct Recording {
     pub rows: Vec<TrajectoryRow>,
@@ -78,6 +125,14 @@ pub struct Recording {
     pub pose_source: Option<u8>,
     /// The ground-truth surfaces and which the camera saw.
     pub surfaces: Option<SurfaceCoverage>,
+    /// The last viewpoint sets, if a viewpoint generator published any.
+    pub viewpoints: Option<ViewpointsSummary>,
+    /// Whether a planner published a tour.
+    pub tour_seen: bool,
+    /// The target of the last tour, if it had one.
+    pub target_m: Option<[f64; 2]>,
+    /// The tour targets the navigator arrived at, in order.
+    pub visited: Vec<VisitedViewpoint>,
 }
 
 /// Runs the recorder until the shutdown tick, or until `abort` is set.
@@ -98,6 +153,9 @@ pub fn run(
     let mut depth = stage.input(&DEPTH)?;
     let mut grids = stage.input(&GRID)?;
     let mut objects = stage.input(&OBJECTS)?;
+    let mut viewpoints = stage.input(&VIEWPOINTS)?;
+    let mut tours = stage.input(&TOUR)?;
+    let mut nav_statuses = stage.input(&NAV_STATUS)?;
     stage.ready()?;
 
     let mut rec = Recording { seen_by_camera: vec![false; config.n_objects], ..Default::default() };
@@ -107,6 +165,8 @@ pub fn run(
     let mut odom_by_tick: BTreeMap<u64, Pose2Msg> = BTreeMap::new();
     let mut est_by_stamp: BTreeMap<u64, Pose2Msg> = BTreeMap::new();
     let mut last_gt: Option<Pose2Msg> = None;
+    // Each tour target by its sequence number: kind and position.
+    let mut targets_by_seq: BTreeMap<u64, (u8, [f64; 2])> = BTreeMap::new();
     let keep_waiting = || !abort.load(Ordering::Relaxed);
     while let Some(tick) = stage.next_tick_while(&keep_waiting)? {
         for s in odometry.take(&tick)? {
@@ -178,6 +238,32 @@ pub fn run(
         }
         if let Some(m) = mission.latest(&tick)? {
             rec.mission = Some(*m.payload());
+        }
+        if let Some(v) = viewpoints.latest(&tick)? {
+            rec.viewpoints = Some(ViewpointsSummary::from_msg(v.payload()));
+        }
+        // Every tour, not only the latest: a target may last a single tick.
+        for t in tours.take(&tick)? {
+            let t = t.payload();
+            rec.tour_seen = true;
+            rec.target_m = (t.has_target != 0).then_some([t.target.x_m, t.target.y_m]);
+            if t.has_target != 0 {
+                targets_by_seq.insert(t.target_seq, (t.target.kind, [t.target.x_m, t.target.y_m]));
+            }
+        }
+        for n in nav_statuses.take(&tick)? {
+            let n = n.payload();
+            if n.state != nav_state::ARRIVED || rec.visited.iter().any(|v| v.target_seq == n.target_seq) {
+                continue;
+            }
+            if let Some(&(kind, position_m)) = targets_by_seq.get(&n.target_seq) {
+                rec.visited.push(VisitedViewpoint {
+                    target_seq: n.target_seq,
+                    kind,
+                    position_m,
+                    time_s: n.header.stamp_ns as f64 * 1e-9,
+                });
+            }
         }
         rec.last_tick = tick.tick;
         rec.sim_time_s = tick.time_s();

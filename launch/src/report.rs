@@ -1,9 +1,12 @@
 //! `report.json` and the atomic writing of every output file.
 
+pub mod mission_png;
+
+use crate::recorder::ViewpointsSummary;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
-use vantage_msg::{LatencySummary, StageReport};
+use vantage_msg::{LatencySummary, MissionState, StageReport, mission_phase, termination};
 
 /// Writes `content` to `path` through a temporary file in the same folder and a rename, so that
 /// a reader never sees half a file and an earlier version survives a crash.
@@ -150,4 +153,202 @@ pub fn message_counts(reports: &[StageReport]) -> BTreeMap<String, u64> {
         }
     }
     counts
+}
+
+/// `termination` of a [`MissionState`] by name.
+pub fn termination_name(code: u32) -> String {
+    match code {
+        termination::RUNNING => "running".into(),
+        termination::COMPLETED => "completed".into(),
+        termination::TIME_LIMIT => "time_limit".into(),
+        termination::NO_REACHABLE_GOAL => "no_reachable_goal".into(),
+        other => format!("unknown ({other})"),
+    }
+}
+
+/// `phase` of a [`MissionState`] by name.
+pub fn phase_name(phase: u8) -> String {
+    match phase {
+        mission_phase::STARTING => "starting".into(),
+        mission_phase::EXPLORING => "exploring".into(),
+        mission_phase::COVERING => "covering".into(),
+        mission_phase::VERIFYING => "verifying".into(),
+        mission_phase::INTEGRATED => "integrated".into(),
+        mission_phase::ROUTE => "route".into(),
+        mission_phase::DONE => "done".into(),
+        other => format!("unknown ({other})"),
+    }
+}
+
+/// Viewpoints reached, by kind.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct ViewpointCounts {
+    pub exploration: u32,
+    pub coverage: u32,
+    pub verification: u32,
+}
+
+/// Tour re-solves, in total and by trigger.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct ReplanCounts {
+    pub total: u32,
+    pub target_reached: u32,
+    pub set_changed: u32,
+    pub target_dropped: u32,
+    /// Periodic retries while there was no target.
+    pub retry: u32,
+}
+
+/// The `mission` section: the last mission state the planner (or the test driver) published.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct MissionSection {
+    /// "completed", "time_limit", "no_reachable_goal" or "running" (the run stopped first).
+    pub termination: String,
+    pub completed: bool,
+    pub phase: String,
+    pub viewpoints_visited: ViewpointCounts,
+    pub viewpoints_dropped: u32,
+    pub replans: ReplanCounts,
+}
+
+impl MissionSection {
+    pub fn from_state(m: &MissionState) -> Self {
+        let [target_reached, set_changed, target_dropped, retry] = m.n_replans_by_trigger;
+        MissionSection {
+            termination: termination_name(m.termination),
+            completed: m.completed != 0,
+            phase: phase_name(m.phase),
+            viewpoints_visited: ViewpointCounts {
+                exploration: m.n_reached[0],
+                coverage: m.n_reached[1],
+                verification: m.n_reached[2],
+            },
+            viewpoints_dropped: m.n_dropped,
+            replans: ReplanCounts { total: m.n_replans, target_reached, set_changed, target_dropped, retry },
+        }
+    }
+}
+
+/// The `coverage_2d` section: the viewpoint generator's last count of the coverage targets (free
+/// cells next to obstacles) and its completion flags.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Coverage2dSection {
+    /// Targets the camera has covered, on the last map.
+    pub targets_covered: u32,
+    /// Targets still open at the last V_c generation that some candidate sees.
+    pub targets_coverable: u32,
+    /// Targets still open at the last V_c generation that no candidate sees, plus the open
+    /// targets of coverage viewpoints the navigator gave up on.
+    pub targets_uncoverable: u32,
+    /// The covered share of the targets: covered over covered plus the open ones, `null` when
+    /// there are none. Open are the uncoverable targets, plus the coverable ones while coverage
+    /// is not complete (once it is, every coverable target was covered or given up). Approximate
+    /// while coverage is not complete: the open counts date from the last V_c generation, so
+    /// targets covered since count twice and the share is too low.
+    pub share_covered: Option<f64>,
+    pub objects_unverifiable: u32,
+    pub exploration_complete: bool,
+    pub coverage_complete: bool,
+    pub verification_complete: bool,
+}
+
+impl Coverage2dSection {
+    pub fn from_summary(v: &ViewpointsSummary) -> Self {
+        let open_coverable = if v.coverage_complete { 0 } else { v.n_targets_coverable };
+        let all = u64::from(v.n_targets_covered) + u64::from(open_coverable) + u64::from(v.n_targets_uncoverable);
+        Coverage2dSection {
+            targets_covered: v.n_targets_covered,
+            targets_coverable: v.n_targets_coverable,
+            targets_uncoverable: v.n_targets_uncoverable,
+            share_covered: (all > 0).then(|| f64::from(v.n_targets_covered) / all as f64),
+            objects_unverifiable: v.n_objects_unverifiable,
+            exploration_complete: v.exploration_complete,
+            coverage_complete: v.coverage_complete,
+            verification_complete: v.verification_complete,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+    use vantage_msg::{MAX_VIEWPOINTS, Viewpoint, ViewpointSets};
+
+    #[test]
+    fn mission_section_names_the_termination_and_splits_the_counters() {
+        let state = MissionState {
+            phase: mission_phase::DONE,
+            done: 1,
+            completed: 1,
+            termination: termination::COMPLETED,
+            n_replans: 12,
+            n_reached: [3, 5, 2, 0],
+            n_dropped: 1,
+            n_replans_by_trigger: [7, 3, 1, 1],
+            ..Default::default()
+        };
+        let value = serde_json::to_value(MissionSection::from_state(&state)).expect("json");
+        assert_eq!(
+            value,
+            json!({
+                "termination": "completed",
+                "completed": true,
+                "phase": "done",
+                "viewpoints_visited": {"exploration": 3, "coverage": 5, "verification": 2},
+                "viewpoints_dropped": 1,
+                "replans": {"total": 12, "target_reached": 7, "set_changed": 3, "target_dropped": 1, "retry": 1},
+            })
+        );
+        let running = MissionState { termination: termination::RUNNING, phase: mission_phase::INTEGRATED, ..state };
+        let value = serde_json::to_value(MissionSection::from_state(&running)).expect("json");
+        assert_eq!((&value["termination"], &value["phase"]), (&json!("running"), &json!("integrated")));
+        assert_eq!(termination_name(termination::TIME_LIMIT), "time_limit");
+        assert_eq!(termination_name(termination::NO_REACHABLE_GOAL), "no_reachable_goal");
+    }
+
+    #[test]
+    fn coverage_2d_section_comes_from_the_last_viewpoint_sets() {
+        let mut sets = Box::new(ViewpointSets {
+            header: Default::default(),
+            triggers: 0,
+            n_viewpoints: 2,
+            version: 9,
+            exploration_complete: 1,
+            coverage_complete: 0,
+            verification_complete: 1,
+            reserved: [0; 5],
+            n_targets_covered: 30,
+            n_targets_coverable: 15,
+            n_targets_uncoverable: 5,
+            n_objects_unverifiable: 1,
+            viewpoints: [Viewpoint::default(); MAX_VIEWPOINTS],
+        });
+        sets.viewpoints[1].x_m = 2.5;
+        let summary = ViewpointsSummary::from_msg(&sets);
+        assert_eq!(summary.viewpoints_m, vec![[0.0, 0.0], [2.5, 0.0]]);
+        let value = serde_json::to_value(Coverage2dSection::from_summary(&summary)).expect("json");
+        assert_eq!(
+            value,
+            json!({
+                "targets_covered": 30,
+                "targets_coverable": 15,
+                "targets_uncoverable": 5,
+                "share_covered": 0.6,
+                "objects_unverifiable": 1,
+                "exploration_complete": true,
+                "coverage_complete": false,
+                "verification_complete": true,
+            })
+        );
+        let complete = ViewpointsSummary { coverage_complete: true, ..summary };
+        let share =
+            serde_json::to_value(Coverage2dSection::from_summary(&complete)).expect("json")["share_covered"].clone();
+        assert_eq!(share, json!(30.0 / 35.0), "no coverable target is open once coverage is complete");
+        let empty = ViewpointsSummary::default();
+        assert_eq!(
+            serde_json::to_value(Coverage2dSection::from_summary(&empty)).expect("json")["share_covered"],
+            json!(null)
+        );
+    }
 }

@@ -4,7 +4,10 @@
 use crate::eval;
 use crate::launchfile::{LaunchFile, resolve_program};
 use crate::recorder::{self, Progress, RecorderConfig, Recording};
-use crate::report::{ProcessEntry, RunReport, StageEntry, message_counts, write_atomic};
+use crate::report::mission_png::MissionPicture;
+use crate::report::{
+    Coverage2dSection, MissionSection, ProcessEntry, RunReport, StageEntry, message_counts, write_atomic,
+};
 use crate::surfaces::{SurfaceCoverage, ViewLimits};
 use anyhow::Context;
 use std::fs::File;
@@ -345,6 +348,15 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             write_atomic(&opts.out.join("semantic_map.json"), json.as_bytes())?;
             let section = eval::objects_section(&objects, &env, &rec.seen_by_camera);
             report.sections.insert("objects".into(), serde_json::to_value(section)?);
+        }
+        if let Some(mission) = &rec.mission {
+            report.sections.insert("mission".into(), serde_json::to_value(MissionSection::from_state(mission))?);
+        }
+        if let Some(sets) = &rec.viewpoints {
+            report.sections.insert("coverage_2d".into(), serde_json::to_value(Coverage2dSection::from_summary(sets))?);
+        }
+        if let Some(picture) = MissionPicture::from_recording(rec) {
+            picture.write_png(&opts.out.join("mission.png"))?;
         }
     }
     let json = serde_json::to_string_pretty(&report)? + "\n";

@@ -88,6 +88,10 @@ fn drive_pipeline_runs_twenty_simulated_seconds_and_reports() {
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 402);
     assert!(csv.starts_with("tick,time_s,gt_x_m"));
+    // The driver's mission state is reported; the picture and the 2D coverage need a planner.
+    assert_eq!(r["mission"]["phase"], "route", "{}", r["mission"]);
+    assert!(r.get("coverage_2d").is_none());
+    assert!(!out.join("mission.png").exists(), "mission.png without a planner");
     // No temporary files are left behind.
     let leftovers: Vec<_> = std::fs::read_dir(&out)
         .unwrap()
@@ -371,4 +375,35 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     let ta = std::fs::read(a.join("trajectory.csv")).unwrap();
     let tb = std::fs::read(b.join("trajectory.csv")).unwrap();
     assert!(ta == tb, "two lockstep missions with one seed differ");
+    // The planner's last mission state and the viewpoint generator's last sets.
+    let m = &r["mission"];
+    let termination = m["termination"].as_str().unwrap();
+    assert!(["completed", "time_limit", "no_reachable_goal", "running"].contains(&termination), "{m}");
+    assert_eq!(m["completed"], r["completed"], "{m}");
+    assert!(m["phase"].is_string(), "{m}");
+    let visited = &m["viewpoints_visited"];
+    let n_visited: u64 = ["exploration", "coverage", "verification"].iter().map(|k| visited[k].as_u64().unwrap()).sum();
+    assert!(n_visited > 0, "{m}");
+    assert!(m["viewpoints_dropped"].is_u64(), "{m}");
+    let replans = &m["replans"];
+    let by_trigger: u64 =
+        ["target_reached", "set_changed", "target_dropped", "retry"].iter().map(|k| replans[k].as_u64().unwrap()).sum();
+    assert!(by_trigger <= replans["total"].as_u64().unwrap(), "{m}");
+    let c = &r["coverage_2d"];
+    let covered = c["targets_covered"].as_u64().unwrap() as f64;
+    let open_coverable = if c["coverage_complete"] == true { 0 } else { c["targets_coverable"].as_u64().unwrap() };
+    let open = open_coverable + c["targets_uncoverable"].as_u64().unwrap();
+    let share = c["share_covered"].as_f64().unwrap();
+    assert!(covered > 0.0 && (share - covered / (covered + open as f64)).abs() < 1e-12, "{c}");
+    assert!(c["objects_unverifiable"].is_u64(), "{c}");
+    assert_eq!(c["exploration_complete"], true, "{c}");
+    assert!(c["coverage_complete"].is_boolean() && c["verification_complete"].is_boolean(), "{c}");
+    let png = std::fs::read(a.join("mission.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let leftovers: Vec<_> = std::fs::read_dir(&a)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
 }

@@ -127,7 +127,7 @@ impl Default for NavigatorConfig {
             heading_timeout_s: 10.0,
             densify_step_m: 0.1,
             escape_radius_m: 0.6,
-            escape_clearance_m: 0.03,
+            escape_clearance_m: 0.05,
             max_path_deviation_m: 0.6,
             blocked_wait_s: 3.0,
             stuck_window_s: 8.0,

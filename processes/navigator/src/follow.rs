@@ -182,6 +182,11 @@ fn arc_point(pose: &Pose2, s: f64, kappa: f64) -> [f64; 2] {
 
 /// Whether driving `(v, w)` for the latency and then braking at the full deceleration keeps the
 /// robot `robot_radius + guard_margin` from occupied cells, or at least no closer than it is.
+///
+/// Distances are between cell centres, so moving along an obstacle at a constant true distance
+/// can lower them by up to a cell. Inside the guard band such a step is allowed as long as it
+/// stays at least `robot_radius + escape_clearance` away, the clearance the planner's escape
+/// paths keep; otherwise the robot could not follow a path out of the band.
 pub(crate) fn motion_is_safe(config: &NavigatorConfig, cm: &CostMap, pose: &Pose2, v: f64, w: f64) -> bool {
     if v <= 1e-6 {
         return true;
@@ -189,12 +194,14 @@ pub(crate) fn motion_is_safe(config: &NavigatorConfig, cm: &CostMap, pose: &Pose
     let kappa = w / v;
     let reach = v * (config.latency_s + config.control_period_s) + v * v / (2.0 * config.max_linear_acc_mps2) + 0.02;
     let guard = config.robot_radius_m + config.guard_margin_m;
+    let floor = config.robot_radius_m + config.escape_clearance_m;
     let now = cm.dist_at([pose.x, pose.y]);
+    let quantum = cm.geometry.resolution_m;
     let step = 0.5 * cm.geometry.resolution_m;
     let n = (reach / step).ceil().max(1.0) as usize;
     (1..=n).all(|k| {
         let d = cm.dist_at(arc_point(pose, reach * k as f64 / n as f64, kappa));
-        d >= guard || d >= now - 1e-6
+        d >= guard || d >= now - 1e-6 || (d >= floor && d >= now - quantum - 1e-6)
     })
 }
 

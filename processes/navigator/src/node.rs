@@ -2,6 +2,7 @@
 //! from; the navigator moves it forward by the odometry since that scan (the usual map-odom
 //! correction), so that it steers from where the robot is now.
 
+use vantage_grid::occupancy::crop_to_known;
 use vantage_msg::services::{CMD_VEL, GRID, NAV_STATUS, ODOMETRY, PATH, POSE_ESTIMATE, TOUR};
 use vantage_msg::{MAX_PATH_POINTS, MAX_VIEWPOINT_HEADINGS};
 use vantage_navigator::{Goal, Navigator, NavigatorConfig};
@@ -10,6 +11,10 @@ use vantage_runtime::{PoseTracker, Stage, StageArgs};
 
 /// How many odometry poses to keep for moving an estimate forward (10 s at 20 Hz).
 const ODOM_HISTORY: usize = 200;
+/// Unless unknown space is passable, the map is cropped to its known cells plus this margin:
+/// unknown cells are then neither passable nor obstacles, and the cost map's work grows with
+/// the cell count.
+const CROP_MARGIN_CELLS: usize = 10;
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let config: NavigatorConfig = args.load_config()?;
@@ -34,7 +39,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         if let Some(g) = grids.latest(tick)? {
             let g = g.payload();
-            navigator.set_map(&grid_from_msg(g), g.version);
+            let grid = grid_from_msg(g);
+            let grid = if config.unknown_is_passable { grid } else { crop_to_known(&grid, CROP_MARGIN_CELLS) };
+            navigator.set_map(&grid, g.version);
         }
         if let Some(p) = poses.latest(tick)? {
             let p = p.payload();

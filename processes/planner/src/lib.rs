@@ -16,7 +16,9 @@ pub mod strategy;
 pub mod tsp;
 pub mod tsplib;
 
-pub use paths::{CostModel, EuclideanCost, GridCost, PathCostConfig, passable_from_occupancy, path_distance_matrix};
+pub use paths::{
+    CostModel, EuclideanCost, GridCost, LazyGridCost, PathCostConfig, passable_from_occupancy, path_distance_matrix,
+};
 pub use strategy::{
     Candidate, Counters, Kind, NavOutcome, NavReport, Planner, PlannerConfig, PlannerInput, PlannerOutput, SetStatus,
     Strategy, Target, Trigger, codes,

@@ -1,14 +1,18 @@
 //! The planner's loop: viewpoints, grid, pose and the navigator's reports in; the tour, its
 //! target and the mission state out, every tick.
 
+use vantage_grid::occupancy::crop_to_known;
 use vantage_msg::services::{GRID, MISSION, NAV_STATUS, POSE_ESTIMATE, TOUR, VIEWPOINTS};
 use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, ViewpointSets};
-use vantage_planner::paths::{CostModel, EuclideanCost, GridCost};
+use vantage_planner::paths::{CostModel, EuclideanCost, LazyGridCost};
 use vantage_planner::strategy::{
     Candidate, Kind, NavOutcome, NavReport, Planner, PlannerConfig, PlannerInput, SetStatus,
 };
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{Stage, StageArgs};
+
+/// The map is cropped to its known cells plus this margin before travel costs are computed.
+const CROP_MARGIN_CELLS: usize = 10;
 
 fn candidates(sets: &ViewpointSets) -> Vec<Candidate> {
     sets.viewpoints()
@@ -59,7 +63,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut cands: Vec<Candidate> = Vec::new();
     let mut status = SetStatus::default();
     let mut sets_version = 0u64;
-    let mut cost: Option<GridCost> = None;
+    let mut cost: Option<LazyGridCost> = None;
     let mut grid_version = u64::MAX;
     let mut robot = None;
     let mut nav_report: Option<NavReport> = None;
@@ -84,7 +88,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             let g = g.payload();
             if g.version != grid_version {
                 grid_version = g.version;
-                cost = Some(GridCost::from_occupancy(&grid_from_msg(g), &config.paths));
+                // Unknown cells are impassable: the known part of the map is all the costs need.
+                cost = Some(LazyGridCost::new(crop_to_known(&grid_from_msg(g), CROP_MARGIN_CELLS), &config.paths));
             }
         }
         if let Some(p) = poses.latest(tick)? {

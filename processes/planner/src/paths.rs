@@ -12,6 +12,7 @@
 
 use crate::tsp::DistanceMatrix;
 use serde::{Deserialize, Serialize};
+use std::cell::OnceCell;
 use vantage_grid::occupancy::{CellState, classify};
 use vantage_grid::{Grid, GridGeometry, dijkstra, inflate};
 
@@ -273,6 +274,33 @@ impl GridCost {
 impl CostModel for GridCost {
     fn distance_matrix(&self, points: &[[f64; 2]]) -> DistanceMatrix {
         path_distance_matrix_snapped(&self.coarse.geometry, &self.coarse.passable, None, points, self.snap_radius_m)
+    }
+}
+
+/// A [`GridCost`] built from an occupancy grid on its first use. Maps arrive every second but
+/// the planner re-solves only when a target is settled or a viewpoint set changes, so most maps
+/// are never needed.
+#[derive(Debug, Clone)]
+pub struct LazyGridCost {
+    grid: Grid<i8>,
+    config: PathCostConfig,
+    cost: OnceCell<GridCost>,
+}
+
+impl LazyGridCost {
+    pub fn new(grid: Grid<i8>, config: &PathCostConfig) -> LazyGridCost {
+        LazyGridCost { grid, config: *config, cost: OnceCell::new() }
+    }
+
+    /// The travel costs, built now if they were not yet.
+    pub fn get(&self) -> &GridCost {
+        self.cost.get_or_init(|| GridCost::from_occupancy(&self.grid, &self.config))
+    }
+}
+
+impl CostModel for LazyGridCost {
+    fn distance_matrix(&self, points: &[[f64; 2]]) -> DistanceMatrix {
+        self.get().distance_matrix(points)
     }
 }
 

@@ -495,7 +495,8 @@ impl Planner {
     }
 
     /// Solves the open tour from the robot over the eligible candidates that the cost model can
-    /// reach. Unreachable candidates are left out of this tour (not blacklisted: the map grows).
+    /// reach. Unreachable candidates are left out of this tour (not blacklisted: the map grows);
+    /// when none is reachable, the tour is the nearest one alone (the navigator decides).
     /// With `commit`, a still eligible and reachable current target stays first and only the
     /// rest of the tour is re-solved.
     fn solve(&mut self, input: &PlannerInput<'_>, kinds: &[Kind], commit: Option<(Kind, u32)>) {
@@ -506,6 +507,19 @@ impl Planner {
         points.extend(eligible.iter().map(|c| c.position));
         let full = input.cost.distance_matrix(&points);
         let reachable: Vec<usize> = (1..points.len()).filter(|&j| full.get(0, j).is_finite()).collect();
+        if reachable.is_empty() {
+            // The travel costs run on a coarser grid than the generator's and the navigator's
+            // maps, so a viewpoint they can reach may have no finite cost here. Rather than stop,
+            // hand the nearest one to the navigator: it reaches it, or reports it unreachable and
+            // it is dropped, so every such attempt settles one viewpoint.
+            let nearest = eligible.iter().min_by(|a, b| {
+                let (da, db) = (distance(points[0], a.position), distance(points[0], b.position));
+                da.total_cmp(&db).then(a.id.cmp(&b.id))
+            });
+            self.tour = nearest.map(|c| (*c).clone()).into_iter().collect();
+            self.tour_length_m = self.tour.first().map_or(0.0, |c| distance(points[0], c.position));
+            return;
+        }
         let committed = commit
             .and_then(|key| reachable.iter().copied().find(|&j| (eligible[j - 1].kind, eligible[j - 1].id) == key));
         // The tour starts at the robot, or at the committed target.

@@ -100,6 +100,10 @@ pub struct RgbdConfig {
     pub rate_hz: f64,
     /// The run's seed; the noise seed is derived from it.
     pub seed: u64,
+    /// Threads that cast a frame's rays (1: the calling thread only). The frame is the same for
+    /// any number: the noise is drawn in pixel order before the rays are cast. In lockstep the
+    /// other stages wait for the frame, so a second core is otherwise idle.
+    pub render_threads: usize,
 }
 
 impl Default for RgbdConfig {
@@ -117,6 +121,7 @@ impl Default for RgbdConfig {
             noise: DepthNoise::KINECT,
             rate_hz: 5.0,
             seed: 0,
+            render_threads: 2,
         }
     }
 }
@@ -328,26 +333,43 @@ impl Rgbd {
 
         let m = pose.rotation_matrix();
         let origin = pose.translation;
-        for &(ray, z_per_m) in &self.rays {
-            let dir = mat_vec(&m, ray);
-            let noise: f64 = StandardNormal.sample(&mut self.rng);
-            // The longest ray whose z-depth is still in range, plus a little for rounding.
-            let max_len = c.range_max_m / z_per_m + 1e-3;
-            let (depth, id) = match world.cast_ray(origin, dir, max_len) {
-                Some(hit) => {
+        let noise: Vec<f64> = (0..self.rays.len()).map(|_| StandardNormal.sample(&mut self.rng)).collect();
+        out.depth_m.resize(self.rays.len(), NO_DEPTH);
+        out.instance.resize(self.rays.len(), 0);
+        let cast = |rays: &[([f64; 3], f64)], noise: &[f64], depth: &mut [f32], instance: &mut [u16]| {
+            for (k, &(ray, z_per_m)) in rays.iter().enumerate() {
+                let dir = mat_vec(&m, ray);
+                // The longest ray whose z-depth is still in range, plus a little for rounding.
+                let max_len = c.range_max_m / z_per_m + 1e-3;
+                if let Some(hit) = world.cast_ray(origin, dir, max_len) {
                     let z = hit.distance_m * z_per_m;
                     if (c.range_min_m..=c.range_max_m).contains(&z) {
-                        let noisy = (z + c.noise.sigma_m(z) * noise).clamp(c.range_min_m, c.range_max_m);
-                        (noisy as f32, hit.part.instance_id())
-                    } else {
-                        (NO_DEPTH, 0)
+                        let noisy = (z + c.noise.sigma_m(z) * noise[k]).clamp(c.range_min_m, c.range_max_m);
+                        depth[k] = noisy as f32;
+                        instance[k] = hit.part.instance_id();
                     }
                 }
-                None => (NO_DEPTH, 0),
-            };
-            out.depth_m.push(depth);
-            out.instance.push(id);
-        }
+            }
+        };
+        let chunk = self.rays.len().div_ceil(c.render_threads.max(1)).max(1);
+        std::thread::scope(|scope| {
+            let parts = self
+                .rays
+                .chunks(chunk)
+                .zip(noise.chunks(chunk))
+                .zip(out.depth_m.chunks_mut(chunk).zip(out.instance.chunks_mut(chunk)));
+            let mut first = None;
+            for (k, ((rays, noise), (depth, instance))) in parts.enumerate() {
+                if k == 0 {
+                    first = Some((rays, noise, depth, instance));
+                } else {
+                    scope.spawn(move || cast(rays, noise, depth, instance));
+                }
+            }
+            if let Some((rays, noise, depth, instance)) = first {
+                cast(rays, noise, depth, instance);
+            }
+        });
     }
 }
 

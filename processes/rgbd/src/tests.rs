@@ -203,3 +203,25 @@ fn frames_are_reproducible_per_seed() {
     assert_ne!(a.depth_m, c.depth_m);
     assert_eq!(a.instance, c.instance);
 }
+
+#[test]
+fn frames_do_not_depend_on_the_number_of_render_threads() {
+    let world = world_with(2.5, vec![cube()]);
+    let pose = Pose2::new(0.1, -0.2, 0.15);
+    let render = |threads: usize| {
+        let mut cam = Rgbd::new(&RgbdConfig { render_threads: threads, seed: 9, ..RgbdConfig::default() });
+        // Two frames, so that the noise stream carries over between frames too.
+        let _ = cam.render(&world, &pose);
+        cam.render(&world, &pose)
+    };
+    let one = render(1);
+    assert!(one.depth_m.iter().any(|d| d.is_finite() && *d > 0.0));
+    for threads in [2, 3, 7] {
+        let other = render(threads);
+        assert_eq!(
+            one.depth_m.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+            other.depth_m.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+        );
+        assert_eq!(one.instance, other.instance);
+    }
+}

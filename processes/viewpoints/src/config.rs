@@ -18,6 +18,15 @@ pub struct ViewpointConfig {
     pub cluster_distance_m: f64,
     /// th_n: a frontier cluster is kept when it has more than this many cells.
     pub min_cluster_cells: usize,
+    /// Unknown cells 8-adjacent to an occupied cell do not make frontiers (not in the paper).
+    /// They are mostly the inside of walls, which the laser never sees but reaches through the
+    /// gaps grazing rays leave in a wall's face; counted, they make frontiers that no viewpoint
+    /// can close, and exploration never completes. Off: the paper's plain definition.
+    pub ignore_unknown_at_walls: bool,
+    /// A connected unknown region (after the rule above) smaller than this that does not reach
+    /// the map's edge does not make frontiers either (not in the paper): it is the inside of a
+    /// piece of furniture, whose faces the laser sees but never its inside. 0 keeps them all.
+    pub min_unknown_region_m2: f64,
 
     /// Informative regions: known free space within this distance of the free-space boundary.
     pub informative_band_m: f64,
@@ -79,6 +88,8 @@ impl Default for ViewpointConfig {
             occupied_at: 65,
             cluster_distance_m: 0.25,
             min_cluster_cells: 13,
+            ignore_unknown_at_walls: true,
+            min_unknown_region_m2: 3.0,
             informative_band_m: 1.0,
             camera_range_min_m: 0.5,
             camera_range_max_m: 4.5,
@@ -129,6 +140,7 @@ impl ViewpointConfig {
             ("candidate_spacing_m", self.candidate_spacing_m),
             ("verify_min_distance_m", self.verify_min_distance_m),
             ("object_los_slack_m", self.object_los_slack_m),
+            ("min_unknown_region_m2", self.min_unknown_region_m2),
         ];
         for (name, v) in non_negative {
             if !(v >= 0.0 && v.is_finite()) {

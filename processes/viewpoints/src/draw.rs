@@ -63,7 +63,7 @@ pub fn inspect(
     })
 }
 
-/// An RGB image.
+/// An RGB image, drawn in by the inspection and by the launcher's `mission.png`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Image {
     pub width: usize,
@@ -92,7 +92,8 @@ const VV: Rgb = [0, 200, 220];
 const ROBOT: Rgb = [255, 69, 0];
 
 impl Image {
-    fn new(width: usize, height: usize) -> Image {
+    /// A black image.
+    pub fn new(width: usize, height: usize) -> Image {
         Image { width, height, rgb: vec![0; width * height * 3] }
     }
 
@@ -101,14 +102,16 @@ impl Image {
         [self.rgb[k], self.rgb[k + 1], self.rgb[k + 2]]
     }
 
-    fn put(&mut self, x: i64, y: i64, c: Rgb) {
+    /// Sets one pixel; pixels outside the image are ignored.
+    pub fn put(&mut self, x: i64, y: i64, c: Rgb) {
         if x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height {
             let k = (y as usize * self.width + x as usize) * 3;
             self.rgb[k..k + 3].copy_from_slice(&c);
         }
     }
 
-    fn disk(&mut self, x: i64, y: i64, r: i64, c: Rgb) {
+    /// A filled disk of radius `r` pixels.
+    pub fn disk(&mut self, x: i64, y: i64, r: i64, c: Rgb) {
         for dy in -r..=r {
             for dx in -r..=r {
                 if dx * dx + dy * dy <= r * r {
@@ -118,7 +121,8 @@ impl Image {
         }
     }
 
-    fn circle(&mut self, x: i64, y: i64, r: i64, c: Rgb) {
+    /// A circle outline of radius `r` pixels.
+    pub fn circle(&mut self, x: i64, y: i64, r: i64, c: Rgb) {
         let n = (8 * r).max(16);
         for k in 0..n {
             let a = std::f64::consts::TAU * k as f64 / n as f64;
@@ -126,11 +130,42 @@ impl Image {
         }
     }
 
-    fn line(&mut self, a: (i64, i64), b: (i64, i64), c: Rgb) {
+    /// A one-pixel line from `a` to `b`.
+    pub fn line(&mut self, a: (i64, i64), b: (i64, i64), c: Rgb) {
         vantage_grid::trace_line(a, b, |x, y| {
             self.put(x, y, c);
             true
         });
+    }
+
+    /// Writes the image as an 8-bit RGB PNG to `path` atomically (a temporary file beside it,
+    /// then a rename), so a reader never sees half an image. The temporary file is removed on
+    /// failure; every error names `path`.
+    pub fn write_png(&self, path: &Path) -> Result<(), ViewpointError> {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "image.png".into());
+        let tmp = path.with_file_name(format!(".{name}.tmp"));
+        let io = |source: std::io::Error| ViewpointError::Io { path: path.to_path_buf(), source };
+        let write = || -> Result<(), ViewpointError> {
+            let file = std::fs::File::create(&tmp).map_err(io)?;
+            let mut w = std::io::BufWriter::new(file);
+            {
+                let png_err = |source: png::EncodingError| ViewpointError::Png { path: path.to_path_buf(), source };
+                let mut enc = png::Encoder::new(&mut w, self.width as u32, self.height as u32);
+                enc.set_color(png::ColorType::Rgb);
+                enc.set_depth(png::BitDepth::Eight);
+                let mut writer = enc.write_header().map_err(png_err)?;
+                writer.write_image_data(&self.rgb).map_err(png_err)?;
+                writer.finish().map_err(png_err)?;
+            }
+            let file = w.into_inner().map_err(|e| io(e.into_error()))?;
+            file.sync_all().map_err(io)?;
+            std::fs::rename(&tmp, path).map_err(io)
+        };
+        let result = write();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        result
     }
 }
 
@@ -236,34 +271,9 @@ pub fn render(layers: &InspectionLayers, scale: usize) -> Image {
     img
 }
 
-/// Renders the layers and writes a PNG to `path` atomically (a temporary file beside it,
-/// then a rename), so a reader never sees half an image.
+/// Renders the layers and writes a PNG to `path` atomically (see [`Image::write_png`]).
 pub fn draw_png(path: &Path, layers: &InspectionLayers, scale: usize) -> Result<(), ViewpointError> {
-    let img = render(layers, scale);
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "inspection.png".into());
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
-    let io = |source: std::io::Error| ViewpointError::Io { path: path.to_path_buf(), source };
-    let write = || -> Result<(), ViewpointError> {
-        let file = std::fs::File::create(&tmp).map_err(io)?;
-        let mut w = std::io::BufWriter::new(file);
-        {
-            let png_err = |source: png::EncodingError| ViewpointError::Png { path: path.to_path_buf(), source };
-            let mut enc = png::Encoder::new(&mut w, img.width as u32, img.height as u32);
-            enc.set_color(png::ColorType::Rgb);
-            enc.set_depth(png::BitDepth::Eight);
-            let mut writer = enc.write_header().map_err(png_err)?;
-            writer.write_image_data(&img.rgb).map_err(png_err)?;
-            writer.finish().map_err(png_err)?;
-        }
-        let file = w.into_inner().map_err(|e| io(e.into_error()))?;
-        file.sync_all().map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
-    };
-    let result = write();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    render(layers, scale).write_png(path)
 }
 
 #[cfg(test)]

@@ -39,20 +39,41 @@ pub struct ExplorationResult {
 }
 
 /// Known free cells with a 4-neighbour that is unknown (cells outside the grid do not count:
-/// the map ends there), ascending.
+/// the map ends there), ascending. With [`ViewpointConfig::ignore_unknown_at_walls`], unknown
+/// cells next to an occupied cell do not count either.
 pub fn frontier_cells(grid: &Grid<i8>, cfg: &ViewpointConfig) -> Vec<usize> {
     let g = &grid.geometry;
     let (w, h) = (g.width, g.height);
     if grid.cells.len() != g.n_cells() || w == 0 || h == 0 {
         return Vec::new();
     }
-    // Unknown flags with a one-cell border of "not unknown", so neighbours need no bounds test.
+    // Unknown and occupied flags with a one-cell border of neither, so neighbours need no
+    // bounds test.
     let pw = w + 2;
     let mut unknown = vec![false; pw * (h + 2)];
+    let mut occupied = vec![false; pw * (h + 2)];
     for r in 0..h {
         for (c, v) in grid.cells[r * w..(r + 1) * w].iter().enumerate() {
-            unknown[(r + 1) * pw + c + 1] = occupancy::classify(*v, cfg.free_at, cfg.occupied_at) == CellState::Unknown;
+            let state = occupancy::classify(*v, cfg.free_at, cfg.occupied_at);
+            unknown[(r + 1) * pw + c + 1] = state == CellState::Unknown;
+            occupied[(r + 1) * pw + c + 1] = state == CellState::Occupied;
         }
+    }
+    if cfg.ignore_unknown_at_walls {
+        let near_wall = |p: usize| {
+            [p - pw - 1, p - pw, p - pw + 1, p - 1, p + 1, p + pw - 1, p + pw, p + pw + 1].iter().any(|&q| occupied[q])
+        };
+        let walled: Vec<usize> = (0..h)
+            .flat_map(|r| (0..w).map(move |c| (r + 1) * pw + c + 1))
+            .filter(|&p| unknown[p] && near_wall(p))
+            .collect();
+        for p in walled {
+            unknown[p] = false;
+        }
+    }
+    let min_cells = (cfg.min_unknown_region_m2 / (g.resolution_m * g.resolution_m)).ceil() as usize;
+    if min_cells > 0 {
+        drop_small_enclosed_regions(&mut unknown, pw, w, h, min_cells);
     }
     let mut out = Vec::new();
     for r in 0..h {
@@ -67,6 +88,39 @@ pub fn frontier_cells(grid: &Grid<i8>, cfg: &ViewpointConfig) -> Vec<usize> {
         }
     }
     out
+}
+
+/// Clears the 4-connected regions of `unknown` (a padded `pw`-wide grid of `w x h` cells) that
+/// have fewer than `min_cells` cells and do not touch the grid's edge.
+fn drop_small_enclosed_regions(unknown: &mut [bool], pw: usize, w: usize, h: usize, min_cells: usize) {
+    let mut seen = vec![false; unknown.len()];
+    let mut region = Vec::new();
+    let mut stack = Vec::new();
+    for start in 0..unknown.len() {
+        if !unknown[start] || seen[start] {
+            continue;
+        }
+        region.clear();
+        let mut at_edge = false;
+        seen[start] = true;
+        stack.push(start);
+        while let Some(p) = stack.pop() {
+            region.push(p);
+            let (c, r) = (p % pw, p / pw);
+            at_edge |= c == 1 || r == 1 || c == w || r == h;
+            for q in [p - 1, p + 1, p - pw, p + pw] {
+                if unknown[q] && !seen[q] {
+                    seen[q] = true;
+                    stack.push(q);
+                }
+            }
+        }
+        if !at_edge && region.len() < min_cells {
+            for &p in &region {
+                unknown[p] = false;
+            }
+        }
+    }
 }
 
 /// The frontier clusters of a grid: frontier cells linked when their centres are at most
@@ -286,6 +340,45 @@ mod tests {
         let cells = frontier_cells(&grid, &ViewpointConfig::default());
         assert_eq!(cells.len(), 60);
         assert!(cells.iter().all(|&i| grid.geometry.cell(i).0 == 29));
+    }
+
+    #[test]
+    fn the_inside_of_a_wall_seen_through_gaps_in_its_face_makes_no_frontier() {
+        // Free on both sides of a wall three cells thick (rows 29..32) whose middle row the
+        // laser never saw; its lower face has one-cell gaps every other cell.
+        let g = GridGeometry::new(0.05, [0.0, 0.0], 60, 60);
+        let mut grid = Grid::new(g, FREE);
+        for c in 0..60 {
+            grid.cells[g.index(c, 29)] = if c % 2 == 0 { OCCUPIED } else { FREE };
+            grid.cells[g.index(c, 30)] = UNKNOWN;
+            grid.cells[g.index(c, 31)] = OCCUPIED;
+        }
+        let raw = ViewpointConfig { ignore_unknown_at_walls: false, min_unknown_region_m2: 0.0, ..Default::default() };
+        assert_eq!(frontiers(&grid, &raw).len(), 1, "the paper's definition sees one long frontier");
+        assert!(frontier_cells(&grid, &ViewpointConfig::default()).is_empty());
+    }
+
+    #[test]
+    fn a_small_enclosed_unknown_region_makes_no_frontier_and_a_large_one_does() {
+        let g = GridGeometry::new(0.05, [0.0, 0.0], 100, 100);
+        let mut grid = Grid::new(g, FREE);
+        // A 1 m x 1 m unknown pocket in the middle (the inside of a cabinet with open faces)...
+        for r in 40..60 {
+            for c in 40..60 {
+                grid.cells[g.index(c, r)] = UNKNOWN;
+            }
+        }
+        let cfg = ViewpointConfig::default();
+        assert!(frontier_cells(&grid, &cfg).is_empty());
+        let keep_all = ViewpointConfig { min_unknown_region_m2: 0.0, ..Default::default() };
+        assert_eq!(frontiers(&grid, &keep_all).len(), 1);
+        // ...but the same pocket reaching the map's edge is unexplored space.
+        for r in 40..60 {
+            for c in 60..100 {
+                grid.cells[g.index(c, r)] = UNKNOWN;
+            }
+        }
+        assert_eq!(frontiers(&grid, &cfg).len(), 1);
     }
 
     #[test]

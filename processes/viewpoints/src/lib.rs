@@ -42,12 +42,13 @@ pub use draw::{Image, InspectionLayers, draw_png, inspect, render};
 pub use frontier::{
     ExplorationCandidate, ExplorationResult, FrontierCluster, exploration_viewpoint, frontier_cells, frontiers,
 };
-pub use map::{DistanceField, MapView, crop_to_known, occupancy_from_reachable, sector_headings};
+pub use map::{DistanceField, MapView, occupancy_from_reachable, sector_headings};
 pub use setcover::{
     ExactBudget, ExactStats, exact_set_cover, exact_set_cover_stats, greedy_set_cover, plain_greedy_set_cover,
 };
 pub use skeleton::{junctions, skeleton};
 pub use timing::{Regenerator, Triggers, trigger};
+pub use vantage_grid::occupancy::crop_to_known;
 pub use verification::{
     LowConfidenceObject, VerificationResult, VerificationViewpoint, verification_viewpoints, verifying_cells,
 };

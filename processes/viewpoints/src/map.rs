@@ -159,37 +159,6 @@ pub fn occupancy_from_reachable(geometry: GridGeometry, reachable: &[bool]) -> G
     grid
 }
 
-/// The smallest window of `grid` that holds every cell with a value (not -1), grown by
-/// `margin` cells on each side and clamped to the grid. Every cost of the generators grows with
-/// the cell count, so a large, mostly unknown SLAM grid is worth cropping; results are in world
-/// coordinates and [`crate::CoverageState`] follows a moving window. The grid itself when no
-/// cell is known.
-pub fn crop_to_known(grid: &Grid<i8>, margin: usize) -> Grid<i8> {
-    let g = &grid.geometry;
-    let (mut c0, mut r0, mut c1, mut r1) = (usize::MAX, usize::MAX, 0, 0);
-    for r in 0..g.height {
-        let row = &grid.cells[r * g.width..(r + 1) * g.width];
-        if let (Some(first), Some(last)) = (row.iter().position(|v| *v >= 0), row.iter().rposition(|v| *v >= 0)) {
-            c0 = c0.min(first);
-            c1 = c1.max(last);
-            r0 = r0.min(r);
-            r1 = r1.max(r);
-        }
-    }
-    if c0 == usize::MAX {
-        return grid.clone();
-    }
-    let (c0, r0) = (c0.saturating_sub(margin), r0.saturating_sub(margin));
-    let (c1, r1) = ((c1 + margin).min(g.width - 1), (r1 + margin).min(g.height - 1));
-    let (w, h) = (c1 - c0 + 1, r1 - r0 + 1);
-    let origin = [g.origin[0] + c0 as f64 * g.resolution_m, g.origin[1] + r0 as f64 * g.resolution_m];
-    let mut cells = Vec::with_capacity(w * h);
-    for r in r0..=r1 {
-        cells.extend_from_slice(&grid.cells[r * g.width + c0..r * g.width + c1 + 1]);
-    }
-    Grid { geometry: GridGeometry::new(g.resolution_m, origin, w, h), cells }
-}
-
 /// The headings (radians, in `(-pi, pi]`) of the fewest sectors of width `sector_rad` that
 /// contain every bearing, each heading the centre of its sector, at most `max_headings` of
 /// them (when more would be needed, the sectors holding the most bearings are kept).
@@ -268,22 +237,6 @@ mod tests {
         for x in &b {
             assert!(h.iter().any(|c| vantage_geometry::normalize_angle(x - c).abs() <= 0.5 * w + 1e-9));
         }
-    }
-
-    #[test]
-    fn cropping_keeps_the_known_cells_where_they_were() {
-        let g = GridGeometry::new(0.05, [-1.0, 2.0], 50, 40);
-        let mut grid = Grid::new(g, occupancy::UNKNOWN);
-        grid.cells[g.index(10, 5)] = 0;
-        grid.cells[g.index(20, 30)] = 100;
-        let cropped = crop_to_known(&grid, 2);
-        let cg = cropped.geometry;
-        assert_eq!((cg.width, cg.height), (15, 30));
-        for (c, r, v) in [(10, 5, 0i8), (20, 30, 100)] {
-            assert_eq!(cropped.at_world(g.cell_center(c, r)), Some(&v));
-        }
-        assert_eq!(crop_to_known(&grid, 100).geometry, g, "clamped to the grid");
-        assert_eq!(crop_to_known(&Grid::new(g, occupancy::UNKNOWN), 2), Grid::new(g, occupancy::UNKNOWN));
     }
 
     proptest::proptest! {

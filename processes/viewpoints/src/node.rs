@@ -165,9 +165,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             triggers |= regen.on_objects(&open).0;
         }
 
-        // A target the navigator could not reach is given up here too, so that the completion
-        // flags stay true to what the robot can do: a frontier counts as visited, a coverage or
-        // verification viewpoint is removed (its targets or objects count as out of reach).
+        // A target the navigator reached or could not reach is settled here too, so that the
+        // completion flags stay true to what the robot can do (the planner never offers it
+        // again): a frontier counts as visited; a coverage or verification viewpoint is removed,
+        // and the targets it did not get covered count as uncoverable, the objects it did not
+        // get verified as given up. A reached viewpoint normally covered its targets already.
         if let Some(t) = tours.latest(tick)?
             && t.payload().has_target != 0
         {
@@ -178,8 +180,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             && let Some((seq, kind, pos)) = target
         {
             let n = n.payload();
-            let failed = n.state == nav_state::UNREACHABLE || n.state == nav_state::STUCK;
-            if failed && n.target_seq == seq && seq > handled_seq {
+            let settled =
+                n.state == nav_state::ARRIVED || n.state == nav_state::UNREACHABLE || n.state == nav_state::STUCK;
+            if settled && n.target_seq == seq && seq > handled_seq {
                 handled_seq = seq;
                 let near = |p: [f64; 2]| (p[0] - pos[0]).hypot(p[1] - pos[1]) <= DROPPED_MATCH_M;
                 match kind {
@@ -192,7 +195,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         sets.vc.retain(|vp| {
                             let keep = !near(vp.pos);
                             if !keep {
-                                sets.n_uncoverable += vp.targets.len() as u32;
+                                let open =
+                                    vp.targets.iter().filter(|p| !state.as_ref().is_some_and(|s| s.is_covered(**p)));
+                                sets.n_uncoverable += open.count() as u32;
                             }
                             keep
                         });
@@ -223,10 +228,16 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         if let (Some(g), Some(v), Some(t), Some(s), Some(robot)) = (&grid, &view, &targets, &state, tracker.pose_now())
             && (grid_updated || triggers != 0)
         {
-            let field = v.distance_field([robot.x, robot.y]);
-            if grid_updated {
+            // The frontiers need only the grid: they are found on a second thread while the
+            // distance field is computed (in lockstep the other stages wait for this one).
+            let (field, clusters) = std::thread::scope(|scope| {
+                let clusters = grid_updated.then(|| scope.spawn(|| frontiers(g, &cfg)));
+                let field = v.distance_field([robot.x, robot.y]);
+                (field, clusters.map(|h| h.join()))
+            });
+            if let Some(clusters) = clusters {
+                let clusters = clusters.map_err(|_| anyhow::anyhow!("the frontier thread panicked"))?;
                 // V_e on every grid update.
-                let clusters = frontiers(g, &cfg);
                 let ex = exploration_viewpoint(v, &field, &clusters, &cfg)?;
                 // V_e keeps its id while it stays within SAME_VE_M of where the id was given, so
                 // that a frontier creeping forward is one viewpoint; a frontier elsewhere is new.

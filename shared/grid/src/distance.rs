@@ -3,19 +3,21 @@
 
 use crate::GridGeometry;
 
-/// The 1D squared-distance transform of `f` (values: 0 at sites, a large number elsewhere).
-fn edt_1d(f: &[f64], out: &mut [f64], v: &mut [usize], z: &mut [f64]) {
-    let n = f.len();
-    if n == 0 {
+/// The 1D squared-distance transform of `f` over the candidate positions `sites` (ascending;
+/// the positions where `f` is finite): `out[q] = min over p in sites of (q - p)^2 + f[p]`.
+/// `v` and `z` are scratch space of at least `sites.len()` and `sites.len() + 1` entries.
+fn edt_1d(f: &[f64], sites: &[usize], out: &mut [f64], v: &mut [usize], z: &mut [f64]) {
+    let Some(&first) = sites.first() else {
+        out.fill(f64::INFINITY);
         return;
-    }
+    };
     let intersect =
         |q: usize, p: usize| ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
     let mut k = 0usize;
-    v[0] = 0;
+    v[0] = first;
     z[0] = f64::NEG_INFINITY;
     z[1] = f64::INFINITY;
-    for q in 1..n {
+    for &q in &sites[1..] {
         let mut s = intersect(q, v[k]);
         // z[0] is minus infinity, so this stops at k = 0 at the latest.
         while s <= z[k] {
@@ -40,31 +42,62 @@ fn edt_1d(f: &[f64], out: &mut [f64], v: &mut [usize], z: &mut [f64]) {
 
 /// The distance in metres from each cell centre to the nearest cell where `is_site` is true
 /// (0 on sites; `f32::INFINITY` everywhere when there is no site).
+///
+/// The first pass (along columns) is a distance to the nearest site in the same column, two
+/// sweeps over the rows; the second (along rows) the lower envelope of the parabolas of the
+/// cells that have a site in their column.
 pub fn distance_transform(geometry: &GridGeometry, is_site: &[bool]) -> Vec<f32> {
     let (w, h) = (geometry.width, geometry.height);
-    const FAR: f64 = 1e20;
-    let mut cols = vec![0.0f64; w * h];
-    let n = w.max(h);
-    let (mut f, mut out, mut v, mut z) = (vec![0.0; n], vec![0.0; n], vec![0usize; n], vec![0.0; n + 1]);
-    // Along each column.
-    for c in 0..w {
-        for r in 0..h {
-            f[r] = if is_site[r * w + c] { 0.0 } else { FAR };
+    let mut result = vec![f32::INFINITY; w * h];
+    if w == 0 || h == 0 {
+        return result;
+    }
+    // Rows to the nearest site in the column: below (the forward sweep), then above.
+    const NONE: u32 = u32::MAX;
+    let mut gap = vec![NONE; w * h];
+    let mut last = vec![NONE; w];
+    for r in 0..h {
+        let row = &is_site[r * w..(r + 1) * w];
+        let out = &mut gap[r * w..(r + 1) * w];
+        for c in 0..w {
+            if row[c] {
+                last[c] = r as u32;
+            }
+            if last[c] != NONE {
+                out[c] = r as u32 - last[c];
+            }
         }
-        edt_1d(&f[..h], &mut out[..h], &mut v, &mut z);
-        for r in 0..h {
-            cols[r * w + c] = out[r];
+    }
+    last.fill(NONE);
+    for r in (0..h).rev() {
+        let row = &is_site[r * w..(r + 1) * w];
+        let out = &mut gap[r * w..(r + 1) * w];
+        for c in 0..w {
+            if row[c] {
+                last[c] = r as u32;
+            }
+            if last[c] != NONE {
+                out[c] = out[c].min(last[c] - r as u32);
+            }
         }
     }
     // Along each row.
-    let mut result = vec![f32::INFINITY; w * h];
+    let (mut f, mut out, mut sites) = (vec![0.0f64; w], vec![0.0f64; w], Vec::with_capacity(w));
+    let (mut v, mut z) = (vec![0usize; w], vec![0.0f64; w + 1]);
     for r in 0..h {
-        f[..w].copy_from_slice(&cols[r * w..(r + 1) * w]);
-        edt_1d(&f[..w], &mut out[..w], &mut v, &mut z);
-        for c in 0..w {
-            let d2 = out[c];
-            result[r * w + c] =
-                if d2 >= FAR * 0.5 { f32::INFINITY } else { (d2.sqrt() * geometry.resolution_m) as f32 };
+        sites.clear();
+        for (c, &d) in gap[r * w..(r + 1) * w].iter().enumerate() {
+            if d != NONE {
+                f[c] = f64::from(d) * f64::from(d);
+                sites.push(c);
+            }
+        }
+        if sites.is_empty() {
+            continue;
+        }
+        edt_1d(&f, &sites, &mut out, &mut v, &mut z);
+        for (dst, d2) in result[r * w..(r + 1) * w].iter_mut().zip(&out) {
+            *dst = (d2.sqrt() * geometry.resolution_m) as f32;
         }
     }
     result

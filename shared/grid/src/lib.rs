@@ -40,6 +40,37 @@ pub mod occupancy {
             CellState::Unknown
         }
     }
+
+    /// The smallest window of `grid` that holds every cell with a value (not -1), grown by
+    /// `margin` cells on each side and clamped to the grid. Every cost of a map consumer grows with
+    /// the cell count, so a large, mostly unknown SLAM grid is worth cropping; results are in world
+    /// coordinates and a consumer that keeps state across grids must follow the moving window. The grid itself when no
+    /// cell is known.
+    pub fn crop_to_known(grid: &crate::Grid<i8>, margin: usize) -> crate::Grid<i8> {
+        let g = &grid.geometry;
+        let (mut c0, mut r0, mut c1, mut r1) = (usize::MAX, usize::MAX, 0, 0);
+        for r in 0..g.height {
+            let row = &grid.cells[r * g.width..(r + 1) * g.width];
+            if let (Some(first), Some(last)) = (row.iter().position(|v| *v >= 0), row.iter().rposition(|v| *v >= 0)) {
+                c0 = c0.min(first);
+                c1 = c1.max(last);
+                r0 = r0.min(r);
+                r1 = r1.max(r);
+            }
+        }
+        if c0 == usize::MAX {
+            return grid.clone();
+        }
+        let (c0, r0) = (c0.saturating_sub(margin), r0.saturating_sub(margin));
+        let (c1, r1) = ((c1 + margin).min(g.width - 1), (r1 + margin).min(g.height - 1));
+        let (w, h) = (c1 - c0 + 1, r1 - r0 + 1);
+        let origin = [g.origin[0] + c0 as f64 * g.resolution_m, g.origin[1] + r0 as f64 * g.resolution_m];
+        let mut cells = Vec::with_capacity(w * h);
+        for r in r0..=r1 {
+            cells.extend_from_slice(&grid.cells[r * g.width + c0..r * g.width + c1 + 1]);
+        }
+        crate::Grid { geometry: crate::GridGeometry::new(g.resolution_m, origin, w, h), cells }
+    }
 }
 
 /// Where a grid lies: `width x height` square cells of `resolution_m`, cell `(0, 0)` with its
@@ -199,6 +230,23 @@ pub fn line_of_sight(geometry: &GridGeometry, from: [f64; 2], to: [f64; 2], bloc
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cropping_keeps_the_known_cells_where_they_were() {
+        let g = GridGeometry::new(0.05, [-1.0, 2.0], 50, 40);
+        let mut grid = Grid::new(g, occupancy::UNKNOWN);
+        grid.cells[g.index(10, 5)] = 0;
+        grid.cells[g.index(20, 30)] = 100;
+        let cropped = occupancy::crop_to_known(&grid, 2);
+        let cg = cropped.geometry;
+        assert_eq!((cg.width, cg.height), (15, 30));
+        for (c, r, v) in [(10, 5, 0i8), (20, 30, 100)] {
+            assert_eq!(cropped.at_world(g.cell_center(c, r)), Some(&v));
+        }
+        assert_eq!(occupancy::crop_to_known(&grid, 100).geometry, g, "clamped to the grid");
+        assert_eq!(occupancy::crop_to_known(&Grid::new(g, occupancy::UNKNOWN), 2), Grid::new(g, occupancy::UNKNOWN));
+    }
+
     use proptest::prelude::*;
 
     #[test]

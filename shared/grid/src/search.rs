@@ -27,24 +27,123 @@ impl PartialOrd for Entry {
     }
 }
 
-fn step_cost(geometry: &GridGeometry, len_cells: f64, penalty: Option<&[f32]>, to: usize) -> f64 {
-    let extra = penalty.map_or(0.0, |p| f64::from(p[to]));
-    len_cells * geometry.resolution_m * (1.0 + extra)
-}
+/// The 8 steps in the order of [`GridGeometry::neighbours8`], with their lengths in cells.
+const STEPS: [(isize, isize, f64); 8] = [
+    (1, 0, 1.0),
+    (-1, 0, 1.0),
+    (0, 1, 1.0),
+    (0, -1, 1.0),
+    (1, 1, std::f64::consts::SQRT_2),
+    (1, -1, std::f64::consts::SQRT_2),
+    (-1, 1, std::f64::consts::SQRT_2),
+    (-1, -1, std::f64::consts::SQRT_2),
+];
 
-/// True when an 8-connected step from `from` to `to` does not cut the corner of a blocked cell.
-fn corner_free(geometry: &GridGeometry, passable: &[bool], from: usize, to: usize) -> bool {
-    let (fc, fr) = geometry.cell(from);
-    let (tc, tr) = geometry.cell(to);
-    if fc == tc || fr == tr {
-        return true;
+/// Calls `visit(neighbour, step_cost_m)` for every passable 8-neighbour of `index` that a step
+/// reaches without cutting the corner of a blocked cell. A step costs its length in metres times
+/// `1 + penalty` of the cell it enters.
+#[inline]
+fn expand(
+    geometry: &GridGeometry,
+    passable: &[bool],
+    penalty: Option<&[f32]>,
+    index: usize,
+    mut visit: impl FnMut(usize, f64),
+) {
+    let (w, h) = (geometry.width as isize, geometry.height as isize);
+    let (c, r) = ((index % geometry.width) as isize, (index / geometry.width) as isize);
+    for (dc, dr, len) in STEPS {
+        let (nc, nr) = (c + dc, r + dr);
+        if nc < 0 || nr < 0 || nc >= w || nr >= h {
+            continue;
+        }
+        let n = (nr * w + nc) as usize;
+        // A diagonal step needs both cells it passes by.
+        if !passable[n] || (dc != 0 && dr != 0 && !(passable[(r * w + nc) as usize] && passable[(nr * w + c) as usize]))
+        {
+            continue;
+        }
+        let extra = penalty.map_or(0.0, |p| f64::from(p[n]));
+        visit(n, len * geometry.resolution_m * (1.0 + extra));
     }
-    passable[geometry.index(tc, fr)] && passable[geometry.index(fc, tr)]
 }
 
 /// Path distances in metres from the nearest of `sources` to every passable cell
 /// (`f32::INFINITY` where unreachable). Sources that are not passable are ignored.
+///
+/// Without a penalty the steps cost whole multiples of a unit (straight [`STRAIGHT_UNITS`],
+/// diagonal [`DIAGONAL_UNITS`], whose ratio is sqrt(2) within 1e-5), and a bucket queue (Dial's
+/// algorithm) replaces the heap: the same shortest paths at a fraction of the cost. With a
+/// penalty the steps cost real numbers and a binary heap orders them.
 pub fn dijkstra(geometry: &GridGeometry, passable: &[bool], sources: &[usize], penalty: Option<&[f32]>) -> Vec<f32> {
+    match penalty {
+        None => dijkstra_uniform(geometry, passable, sources),
+        Some(p) => dijkstra_heap(geometry, passable, sources, Some(p)),
+    }
+}
+
+/// A straight step in the units of [`dijkstra`] without a penalty...
+pub const STRAIGHT_UNITS: u32 = 169;
+/// ...and a diagonal one (239 / 169 = 1.414201, sqrt(2) = 1.414214).
+pub const DIAGONAL_UNITS: u32 = 239;
+
+fn dijkstra_uniform(geometry: &GridGeometry, passable: &[bool], sources: &[usize]) -> Vec<f32> {
+    const UNREACHED: u32 = u32::MAX;
+    let n_cells = geometry.n_cells();
+    let mut dist = vec![UNREACHED; n_cells];
+    // Bucket `d % N` holds the cells at distance `d`; no step is longer than N - 1 units, so the
+    // buckets in use never wrap onto each other.
+    const N: usize = DIAGONAL_UNITS as usize + 1;
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); N];
+    let mut pending = 0usize;
+    for &s in sources {
+        if s < n_cells && passable[s] && dist[s] != 0 {
+            dist[s] = 0;
+            buckets[0].push(s as u32);
+            pending += 1;
+        }
+    }
+    let (w, h) = (geometry.width as isize, geometry.height as isize);
+    let mut d = 0u32;
+    let mut current = Vec::new();
+    while pending > 0 {
+        std::mem::swap(&mut current, &mut buckets[d as usize % N]);
+        for &i in &current {
+            pending -= 1;
+            let index = i as usize;
+            if dist[index] != d {
+                continue;
+            }
+            let (c, r) = ((index % geometry.width) as isize, (index / geometry.width) as isize);
+            for (dc, dr, _) in STEPS {
+                let (nc, nr) = (c + dc, r + dr);
+                if nc < 0 || nr < 0 || nc >= w || nr >= h {
+                    continue;
+                }
+                let nb = (nr * w + nc) as usize;
+                let diagonal = dc != 0 && dr != 0;
+                if !passable[nb] || (diagonal && !(passable[(r * w + nc) as usize] && passable[(nr * w + c) as usize]))
+                {
+                    continue;
+                }
+                let nd = d + if diagonal { DIAGONAL_UNITS } else { STRAIGHT_UNITS };
+                if nd < dist[nb] {
+                    dist[nb] = nd;
+                    buckets[nd as usize % N].push(nb as u32);
+                    pending += 1;
+                }
+            }
+        }
+        current.clear();
+        d += 1;
+    }
+    let metres_per_unit = geometry.resolution_m / f64::from(STRAIGHT_UNITS);
+    dist.into_iter()
+        .map(|u| if u == UNREACHED { f32::INFINITY } else { (f64::from(u) * metres_per_unit) as f32 })
+        .collect()
+}
+
+fn dijkstra_heap(geometry: &GridGeometry, passable: &[bool], sources: &[usize], penalty: Option<&[f32]>) -> Vec<f32> {
     let mut dist = vec![f64::INFINITY; geometry.n_cells()];
     let mut heap = BinaryHeap::new();
     for &s in sources {
@@ -57,16 +156,13 @@ pub fn dijkstra(geometry: &GridGeometry, passable: &[bool], sources: &[usize], p
         if priority > dist[index] {
             continue;
         }
-        for (n, len) in geometry.neighbours8(index) {
-            if !passable[n] || !corner_free(geometry, passable, index, n) {
-                continue;
-            }
-            let d = priority + step_cost(geometry, len, penalty, n);
+        expand(geometry, passable, penalty, index, |n, cost| {
+            let d = priority + cost;
             if d < dist[n] {
                 dist[n] = d;
                 heap.push(Entry { priority: d, index: n });
             }
-        }
+        });
     }
     dist.into_iter().map(|d| d as f32).collect()
 }
@@ -108,17 +204,15 @@ pub fn astar(
         if priority > g[index] + h(index) + 1e-9 {
             continue;
         }
-        for (nb, len) in geometry.neighbours8(index) {
-            if !passable[nb] || !corner_free(geometry, passable, index, nb) {
-                continue;
-            }
-            let d = g[index] + step_cost(geometry, len, penalty, nb);
+        let g_here = g[index];
+        expand(geometry, passable, penalty, index, |nb, cost| {
+            let d = g_here + cost;
             if d < g[nb] {
                 g[nb] = d;
                 parent[nb] = index;
                 heap.push(Entry { priority: d + h(nb), index: nb });
             }
-        }
+        });
     }
     None
 }
@@ -171,6 +265,29 @@ mod tests {
             passable[g.index(10, r)] = false;
         }
         assert_eq!(astar(&g, &passable, None, s, t), None);
+    }
+
+    #[test]
+    fn the_bucket_queue_matches_the_heap_within_the_unit_rounding() {
+        // A maze-like grid: every third column walled with gaps at alternating ends.
+        let g = GridGeometry::new(0.05, [0.0, 0.0], 61, 40);
+        let mut passable = vec![true; g.n_cells()];
+        for c in (3..60).step_by(6) {
+            for r in 0..40 {
+                let gap = if (c / 6) % 2 == 0 { r >= 36 } else { r < 4 };
+                passable[g.index(c, r)] = gap || (r * 7 + c) % 11 == 0;
+            }
+        }
+        let sources = [g.index(0, 0), g.index(60, 39)];
+        let fast = dijkstra(&g, &passable, &sources, None);
+        let exact = dijkstra_heap(&g, &passable, &sources, None);
+        for (a, b) in fast.iter().zip(&exact) {
+            assert_eq!(a.is_finite(), b.is_finite());
+            if a.is_finite() {
+                assert!((a - b).abs() <= 1e-5 * b + 1e-6, "{a} vs {b}");
+            }
+        }
+        assert!(fast.iter().filter(|d| d.is_finite()).count() > 1500);
     }
 
     #[test]

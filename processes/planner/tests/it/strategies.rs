@@ -442,3 +442,21 @@ fn a_set_change_keeps_the_committed_target_and_reorders_the_rest() {
     let t = step(&c, 3, 2.0).target.expect("a target");
     assert_eq!((t.seq, t.candidate.id), (first.seq + 1, 4));
 }
+
+#[test]
+fn with_nothing_reachable_the_nearest_viewpoint_goes_to_the_navigator_which_settles_it() {
+    // Only the enclosed box's viewpoints are left: the travel costs cannot reach either, so the
+    // planner hands the nearer one to the navigator; reported unreachable, it is dropped and the
+    // other one follows, and then nothing is left.
+    let cost = walled_room();
+    let mut script =
+        Script::new(Vec::new(), vec![vp(1, Kind::Coverage, 8.5, 1.5), vp(2, Kind::Coverage, 8.0, 1.0)], Vec::new());
+    let unreachable = |_: &Candidate| NavOutcome::Unreachable;
+    let run = run(&config(Strategy::Int), &mut script, &cost, &unreachable, 20);
+    let mut targets: Vec<u32> = run.outputs.iter().filter_map(|o| o.target.as_ref().map(|t| t.candidate.id)).collect();
+    targets.dedup();
+    assert_eq!(targets, vec![2, 1]);
+    let last = run.outputs.last().expect("outputs");
+    assert_eq!(last.counters.n_dropped, 2);
+    assert!(last.done && !last.completed && last.termination == termination::NO_REACHABLE_GOAL, "{last:?}");
+}
