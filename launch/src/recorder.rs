@@ -92,7 +92,12 @@ impl ViewpointsSummary {
     }
 }
 
-/// A tour target the navigator reported as reached (`nav_state::ARRIVED`).
+/// A target replaced while the robot was this close to it counts as visited: the planner's
+/// default `reached_radius_m`.
+const REACHED_RADIUS_M: f64 = 1.0;
+
+/// A tour target the navigator reported as reached (`nav_state::ARRIVED`), or that was replaced
+/// while the robot was within [`REACHED_RADIUS_M`] of it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VisitedViewpoint {
     /// The target's `Tour::target_seq`: each is recorded once.
@@ -245,6 +250,20 @@ pub fn run(
         // Every tour, not only the latest: a target may last a single tick.
         for t in tours.take(&tick)? {
             let t = t.payload();
+            // A target replaced while the robot was near it was reached, even when the navigator
+            // did not get to say so (the planner counts it the same way).
+            if let (Some((seq, (kind, position_m))), Some(robot)) = (targets_by_seq.last_key_value(), last_gt)
+                && (t.has_target == 0 || t.target_seq != *seq)
+                && !rec.visited.iter().any(|v| v.target_seq == *seq)
+                && (robot.x_m - position_m[0]).hypot(robot.y_m - position_m[1]) <= REACHED_RADIUS_M
+            {
+                rec.visited.push(VisitedViewpoint {
+                    target_seq: *seq,
+                    kind: *kind,
+                    position_m: *position_m,
+                    time_s: t.header.stamp_ns as f64 * 1e-9,
+                });
+            }
             rec.tour_seen = true;
             rec.target_m = (t.has_target != 0).then_some([t.target.x_m, t.target.y_m]);
             if t.has_target != 0 {

@@ -233,18 +233,14 @@ impl MissionSection {
 /// cells next to obstacles) and its completion flags.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Coverage2dSection {
-    /// Targets the camera has covered, on the last map.
+    /// Coverage targets (free cells next to obstacles on the last map) the camera covered.
     pub targets_covered: u32,
-    /// Targets still open at the last V_c generation that some candidate sees.
+    /// All the targets but the uncoverable ones.
     pub targets_coverable: u32,
-    /// Targets still open at the last V_c generation that no candidate sees, plus the open
-    /// targets of coverage viewpoints the navigator gave up on.
+    /// Targets not covered that no coverage candidate sees, or whose viewpoint the robot reached
+    /// or gave up without covering them.
     pub targets_uncoverable: u32,
-    /// The covered share of the targets: covered over covered plus the open ones, `null` when
-    /// there are none. Open are the uncoverable targets, plus the coverable ones while coverage
-    /// is not complete (once it is, every coverable target was covered or given up). Approximate
-    /// while coverage is not complete: the open counts date from the last V_c generation, so
-    /// targets covered since count twice and the share is too low.
+    /// `targets_covered / targets_coverable`; `null` without coverable targets.
     pub share_covered: Option<f64>,
     pub objects_unverifiable: u32,
     pub exploration_complete: bool,
@@ -254,13 +250,12 @@ pub struct Coverage2dSection {
 
 impl Coverage2dSection {
     pub fn from_summary(v: &ViewpointsSummary) -> Self {
-        let open_coverable = if v.coverage_complete { 0 } else { v.n_targets_coverable };
-        let all = u64::from(v.n_targets_covered) + u64::from(open_coverable) + u64::from(v.n_targets_uncoverable);
+        let coverable = v.n_targets_coverable;
         Coverage2dSection {
             targets_covered: v.n_targets_covered,
             targets_coverable: v.n_targets_coverable,
             targets_uncoverable: v.n_targets_uncoverable,
-            share_covered: (all > 0).then(|| f64::from(v.n_targets_covered) / all as f64),
+            share_covered: (coverable > 0).then(|| f64::from(v.n_targets_covered) / f64::from(coverable)),
             objects_unverifiable: v.n_objects_unverifiable,
             exploration_complete: v.exploration_complete,
             coverage_complete: v.coverage_complete,
@@ -319,7 +314,7 @@ mod tests {
             verification_complete: 1,
             reserved: [0; 5],
             n_targets_covered: 30,
-            n_targets_coverable: 15,
+            n_targets_coverable: 40,
             n_targets_uncoverable: 5,
             n_objects_unverifiable: 1,
             viewpoints: [Viewpoint::default(); MAX_VIEWPOINTS],
@@ -332,19 +327,15 @@ mod tests {
             value,
             json!({
                 "targets_covered": 30,
-                "targets_coverable": 15,
+                "targets_coverable": 40,
                 "targets_uncoverable": 5,
-                "share_covered": 0.6,
+                "share_covered": 0.75,
                 "objects_unverifiable": 1,
                 "exploration_complete": true,
                 "coverage_complete": false,
                 "verification_complete": true,
             })
         );
-        let complete = ViewpointsSummary { coverage_complete: true, ..summary };
-        let share =
-            serde_json::to_value(Coverage2dSection::from_summary(&complete)).expect("json")["share_covered"].clone();
-        assert_eq!(share, json!(30.0 / 35.0), "no coverable target is open once coverage is complete");
         let empty = ViewpointsSummary::default();
         assert_eq!(
             serde_json::to_value(Coverage2dSection::from_summary(&empty)).expect("json")["share_covered"],

@@ -1,7 +1,7 @@
 //! End to end: the real launcher starts the real processes, which talk over shared memory.
 #![allow(clippy::unwrap_used)]
 
-use serde_json::Value;
+use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
@@ -360,8 +360,7 @@ fn slam_log_command_scores_the_intel_log() {
 #[test]
 fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies_every_object() {
     // The whole pipeline (sim, sensors, SLAM, detector, viewpoints, planner, navigator) on the
-    // two-room test environment. It does not yet end as `completed` (a last coverage viewpoint
-    // stays out of the planner's reach); what it must do already is checked here.
+    // two-room test environment, to completion: explored, covered and every object verified.
     let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("envs/two_rooms.toml");
     let run = |test: &str| run_pipeline(test, "mission", env.to_str().unwrap(), 300.0);
     let (a, r) = run("mission_a");
@@ -378,8 +377,8 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     // The planner's last mission state and the viewpoint generator's last sets.
     let m = &r["mission"];
     let termination = m["termination"].as_str().unwrap();
-    assert!(["completed", "time_limit", "no_reachable_goal", "running"].contains(&termination), "{m}");
-    assert_eq!(m["completed"], r["completed"], "{m}");
+    assert_eq!(termination, "completed", "{m}");
+    assert_eq!((&m["completed"], &r["completed"]), (&json!(true), &json!(true)), "{m}");
     assert!(m["phase"].is_string(), "{m}");
     let visited = &m["viewpoints_visited"];
     let n_visited: u64 = ["exploration", "coverage", "verification"].iter().map(|k| visited[k].as_u64().unwrap()).sum();
@@ -391,10 +390,11 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     assert!(by_trigger <= replans["total"].as_u64().unwrap(), "{m}");
     let c = &r["coverage_2d"];
     let covered = c["targets_covered"].as_u64().unwrap() as f64;
-    let open_coverable = if c["coverage_complete"] == true { 0 } else { c["targets_coverable"].as_u64().unwrap() };
-    let open = open_coverable + c["targets_uncoverable"].as_u64().unwrap();
+    let coverable = c["targets_coverable"].as_u64().unwrap() as f64;
     let share = c["share_covered"].as_f64().unwrap();
-    assert!(covered > 0.0 && (share - covered / (covered + open as f64)).abs() < 1e-12, "{c}");
+    assert!(covered > 0.0 && (share - covered / coverable).abs() < 1e-12, "{c}");
+    // A complete mission covered nearly every coverable target (the bar is 0.95).
+    assert!(share >= 0.95, "{c}");
     assert!(c["objects_unverifiable"].is_u64(), "{c}");
     assert_eq!(c["exploration_complete"], true, "{c}");
     assert!(c["coverage_complete"].is_boolean() && c["verification_complete"].is_boolean(), "{c}");

@@ -266,6 +266,10 @@ pub struct PlannerConfig {
     /// re-solve only the rest of the tour. The paper re-solves the whole tour; here that made the
     /// target flip between near-equal viewpoints every few seconds as the map grew.
     pub commit_to_target: bool,
+    /// A target that leaves the viewpoint sets while the robot is within this distance of it
+    /// counts as reached: the generator drops a frontier the robot came near and a verification
+    /// viewpoint whose objects got verified on the way, often before the navigator arrives.
+    pub reached_radius_m: f64,
     /// How travel costs are computed from the map (used by the planner process to build its
     /// [`crate::GridCost`]).
     pub paths: PathCostConfig,
@@ -282,6 +286,7 @@ impl Default for PlannerConfig {
             same_target_m: 0.3,
             revisit_limit: 3,
             commit_to_target: true,
+            reached_radius_m: 1.0,
             paths: PathCostConfig::default(),
         }
     }
@@ -376,7 +381,8 @@ pub struct Planner {
     tour_length_m: f64,
     /// The last `seq` handed out (0: none yet).
     last_seq: u64,
-    /// The last `seq` whose navigator report was acted upon.
+    /// The last `seq` whose navigator report was acted upon, or that was counted as reached when
+    /// it left the sets.
     handled_seq: u64,
     /// The set version and flags the current tour was solved for.
     planned: Option<(u64, SetStatus)>,
@@ -494,6 +500,25 @@ impl Planner {
         }
     }
 
+    /// Counts the target as reached when it left the sets near the robot (see
+    /// [`PlannerConfig::reached_radius_m`]).
+    fn note_target_gone(&mut self, input: &PlannerInput<'_>) {
+        let Some(target) = &self.target else { return };
+        let c = &target.candidate;
+        if target.seq <= self.handled_seq
+            || !input.status.generated
+            || input.candidates.iter().any(|x| x.kind == c.kind && x.id == c.id)
+            || distance([input.robot.x, input.robot.y], c.position) > self.config.reached_radius_m
+        {
+            return;
+        }
+        self.handled_seq = target.seq;
+        let reached = c.clone();
+        self.excluded_ids.insert((reached.kind, reached.id));
+        self.counters.n_reached[reached.kind.index()] += 1;
+        self.record_visit(&reached);
+    }
+
     /// Solves the open tour from the robot over the eligible candidates that the cost model can
     /// reach. Unreachable candidates are left out of this tour (not blacklisted: the map grows);
     /// when none is reachable, the tour is the nearest one alone (the navigator decides).
@@ -541,8 +566,10 @@ impl Planner {
             self.target = None;
             return;
         };
+        let handled = self.handled_seq;
         if keep
             && let Some(current) = self.target.as_mut()
+            && current.seq > handled
             && current.candidate.kind == first.kind
             && (current.candidate.id == first.id
                 || distance(current.candidate.position, first.position) <= self.config.same_target_m)
@@ -595,6 +622,7 @@ impl Planner {
             return self.output(mission_phase::DONE, None);
         }
         let report_trigger = self.handle_report(input.nav);
+        self.note_target_gone(input);
         if self.is_complete(&input.status) {
             self.finish(termination::COMPLETED);
             return self.output(mission_phase::DONE, None);

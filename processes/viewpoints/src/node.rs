@@ -52,8 +52,9 @@ struct Sets {
     /// A coverage generation ran after exploration completed.
     covered_after_exploration: bool,
     n_unverifiable: u32,
-    n_uncoverable: u32,
-    n_coverable: u32,
+    /// Targets no viewpoint can cover: those of the last V_c generation that no candidate saw,
+    /// and those of coverage viewpoints the robot reached or gave up without covering them.
+    uncoverable: Vec<[f64; 2]>,
 }
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
@@ -197,7 +198,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                             if !keep {
                                 let open =
                                     vp.targets.iter().filter(|p| !state.as_ref().is_some_and(|s| s.is_covered(**p)));
-                                sets.n_uncoverable += open.count() as u32;
+                                sets.uncoverable.extend(open);
                             }
                             keep
                         });
@@ -307,8 +308,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         }
                     })
                     .collect();
-                sets.n_coverable = result.n_coverable as u32;
-                sets.n_uncoverable = result.n_uncoverable as u32;
+                sets.uncoverable =
+                    result.uncoverable.iter().filter_map(|k| t.targets.get(*k as usize)).map(|t| t.pos).collect();
                 sets.covered_after_exploration |= sets.exploration_complete;
                 material = true;
             }
@@ -346,9 +347,26 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         if changed || material {
             let coverage_complete = sets.exploration_complete && sets.covered_after_exploration && sets.vc.is_empty();
             let verification_complete = sets.vv.is_empty() && low_confidence.len() as u32 <= sets.n_unverifiable;
-            let (covered, coverable) = match (&targets, &state) {
-                (Some(t), Some(s)) => (s.covered(t).iter().filter(|c| **c).count() as u32, sets.n_coverable),
-                _ => (0, 0),
+            // Over the current targets (the map and its targets change): covered ones, and the
+            // uncovered ones within a cell of a target found uncoverable; the rest are coverable.
+            let (covered, uncoverable, total) = match (&targets, &state, &view) {
+                (Some(t), Some(s), Some(v)) => {
+                    let reach = 1.5 * v.geometry.resolution_m;
+                    let near_uncoverable = |p: [f64; 2]| {
+                        sets.uncoverable.iter().any(|u| (u[0] - p[0]).abs() <= reach && (u[1] - p[1]).abs() <= reach)
+                    };
+                    let mut covered = 0u32;
+                    let mut uncoverable = 0u32;
+                    for target in &t.targets {
+                        if s.is_covered(target.pos) {
+                            covered += 1;
+                        } else if near_uncoverable(target.pos) {
+                            uncoverable += 1;
+                        }
+                    }
+                    (covered, uncoverable, t.targets.len() as u32)
+                }
+                _ => (0, 0, 0),
             };
             out.publish(tick, source_ns, |m| {
                 m.triggers = triggers;
@@ -364,8 +382,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 m.coverage_complete = u8::from(coverage_complete);
                 m.verification_complete = u8::from(verification_complete);
                 m.n_targets_covered = covered;
-                m.n_targets_coverable = coverable;
-                m.n_targets_uncoverable = sets.n_uncoverable;
+                m.n_targets_coverable = total - uncoverable;
+                m.n_targets_uncoverable = uncoverable;
                 m.n_objects_unverifiable = sets.n_unverifiable;
             })?;
         }

@@ -67,7 +67,9 @@ pub struct ViewpointSets {
     pub coverage_complete: u8,
     pub verification_complete: u8,
     pub reserved: [u8; 5],
-    /// Coverage targets: covered, coverable, uncoverable.
+    /// The current coverage targets: covered by the camera so far; coverable (all but the
+    /// uncoverable ones, so covered / coverable is the share covered); uncoverable (not covered
+    /// and found out of every viewpoint's sight).
     pub n_targets_covered: u32,
     pub n_targets_coverable: u32,
     pub n_targets_uncoverable: u32,

@@ -460,3 +460,31 @@ fn with_nothing_reachable_the_nearest_viewpoint_goes_to_the_navigator_which_sett
     assert_eq!(last.counters.n_dropped, 2);
     assert!(last.done && !last.completed && last.termination == termination::NO_REACHABLE_GOAL, "{last:?}");
 }
+
+#[test]
+fn a_target_that_leaves_the_sets_near_the_robot_counts_as_reached() {
+    let mut planner = Planner::new(&config(Strategy::Int));
+    let status = SetStatus { generated: true, ..SetStatus::default() };
+    let mut step = |c: &[Candidate], version: u64, robot: Pose2| {
+        planner.update(&PlannerInput {
+            time_s: version as f64,
+            robot,
+            candidates: c,
+            sets_version: version,
+            status,
+            nav: None,
+            cost: &EuclideanCost,
+        })
+    };
+    let c = vec![vp(1, Kind::Exploration, 5.0, 0.0), vp(2, Kind::Verification, 9.0, 0.0)];
+    let first = step(&c, 1, Pose2::default()).target.expect("a target");
+    assert_eq!(first.candidate.id, 1);
+    // The frontier goes while the robot is 0.6 m from it: reached, before the navigator said so.
+    let out = step(&c[1..], 2, Pose2::new(4.4, 0.0, 0.0));
+    assert_eq!(out.counters.n_reached, [1, 0, 0]);
+    let second = out.target.expect("the next target");
+    assert_eq!((second.candidate.id, second.seq), (2, first.seq + 1));
+    // The object gets verified from 3 m away: the viewpoint goes, but it was not reached.
+    let out = step(&[], 3, Pose2::new(6.0, 0.0, 0.0));
+    assert_eq!(out.counters.n_reached, [1, 0, 0]);
+}
