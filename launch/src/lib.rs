@@ -11,6 +11,7 @@ pub mod recorder;
 pub mod report;
 pub mod run;
 pub mod surfaces;
+pub mod table;
 
 use anyhow::bail;
 use clap::{Parser, Subcommand};
@@ -73,6 +74,25 @@ pub enum Cmd {
         /// Pixels per cell in the drawing.
         #[arg(long, default_value_t = 2)]
         scale: usize,
+    },
+    /// The paper's experiment (Table 3): a lockstep mission of every strategy on every
+    /// environment; writes each run's outputs, table.json and table.md beside the paper's
+    /// figures.
+    Table {
+        /// Environments, comma-separated (built-in names or files).
+        #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
+        envs: Vec<String>,
+        /// Strategies, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "int,seq,int-geo,seq-geo", value_parser = ["int", "seq", "int-geo", "seq-geo"])]
+        strategies: Vec<String>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Each mission ends at this simulated time, seconds.
+        #[arg(long, default_value_t = 1800.0)]
+        max_sim_time: f64,
+        /// Output folder [default: runs/table-sSEED].
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Solve a TSPLIB instance (EUC_2D, closed tour) with the planner's solver; print its length.
     Tsp {
@@ -144,6 +164,9 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
             viewpoints_command(&map, objects.as_deref(), pose, &out, scale)
         }
         Cmd::Tsp { file, opt_tour, starts } => tsp_command(&file, opt_tour.as_deref(), starts),
+        Cmd::Table { envs, strategies, seed, max_sim_time, out } => {
+            table_command(&envs, &strategies, seed, max_sim_time, out)
+        }
         Cmd::CheckEnv { file } => match Environment::load(&file) {
             Ok(env) => {
                 println!("{}: ok: {}", file.display(), summary_line(&env));
@@ -315,6 +338,69 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         (true, _) => 0,
         (false, _) => 1,
     })
+}
+
+fn table_command(
+    envs: &[String],
+    strategies: &[String],
+    seed: u64,
+    max_sim_time: f64,
+    out: Option<PathBuf>,
+) -> anyhow::Result<i32> {
+    use anyhow::Context;
+    if max_sim_time.is_nan() || max_sim_time <= 0.0 {
+        bail!("--max-sim-time must be positive, got {max_sim_time}");
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/table-s{seed}")));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut rows = Vec::new();
+    let mut failed = false;
+    'runs: for env in envs {
+        for strategy in strategies {
+            let env_name = std::path::Path::new(env)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| env.clone());
+            let run_out = out.join(format!("{env_name}-{strategy}"));
+            eprintln!("[vantage] table: {env_name} {strategy} -> {}", run_out.display());
+            let opts = run::RunOptions {
+                env: env.clone(),
+                pipeline: "mission".into(),
+                strategy: Some(strategy.clone()),
+                max_sim_time_s: max_sim_time,
+                seed,
+                out: run_out.clone(),
+                realtime: None,
+                swaps: Vec::new(),
+                ready_timeout_s: 60.0,
+                progress_every_s: 0.0,
+            };
+            let outcome = run::run(&opts)?;
+            let row = table::TableRow::from_report(&env_name, strategy, &outcome.report, run_out);
+            eprintln!(
+                "[vantage] table: {env_name} {strategy}: {} ({}) {:.1} min, {:.1} m, {} collisions, {:.1}x",
+                if row.completed { "completed" } else { "not completed" },
+                row.termination,
+                row.time_min,
+                row.distance_m,
+                row.collisions,
+                row.speedup
+            );
+            failed |= !outcome.succeeded();
+            let interrupted = outcome.report.termination == "interrupted";
+            rows.push(row);
+            // Written after every mission, so that an interrupted table keeps what it has.
+            let json = serde_json::json!({ "seed": seed, "rows": rows, "comparisons": table::comparisons(&rows) });
+            report::write_atomic(&out.join("table.json"), (serde_json::to_string_pretty(&json)? + "\n").as_bytes())?;
+            report::write_atomic(&out.join("table.md"), table::markdown(&rows, seed).as_bytes())?;
+            if interrupted {
+                break 'runs;
+            }
+        }
+    }
+    print!("{}", table::markdown(&rows, seed));
+    eprintln!("[vantage] table.md and table.json in {}", out.display());
+    Ok(if failed { 1 } else { 0 })
 }
 
 fn summary_line(env: &Environment) -> String {

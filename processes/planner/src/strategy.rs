@@ -394,6 +394,9 @@ pub struct Planner {
     /// Reached spots with their visit counts.
     visits: Vec<Spot>,
     idle_since_s: Option<f64>,
+    /// For the sequential strategies, the completion flags seen so far: a phase once over is
+    /// over.
+    latched: SetStatus,
     /// The `termination` code once the mission is over.
     finished: Option<u32>,
     counters: Counters,
@@ -414,6 +417,7 @@ impl Planner {
             blacklist: Vec::new(),
             visits: Vec::new(),
             idle_since_s: None,
+            latched: SetStatus::default(),
             finished: None,
             counters: Counters::default(),
         }
@@ -425,6 +429,24 @@ impl Planner {
 
     pub fn counters(&self) -> Counters {
         self.counters
+    }
+
+    /// The flags the phases follow. The integrated strategies take the generator's flags as they
+    /// are (a frontier that reappears joins the tour again). The sequential ones never go back
+    /// to a phase they finished: the paper explores until exploration is complete and then
+    /// covers; a frontier that flickers at the edge of the map afterwards would otherwise send
+    /// the robot back and forth between the phases.
+    fn phase_status(&mut self, status: SetStatus) -> SetStatus {
+        if self.config.strategy.is_integrated() {
+            return status;
+        }
+        let l = &mut self.latched;
+        l.generated |= status.generated;
+        l.exploration_complete |= status.exploration_complete;
+        // Coverage and verification count only once the phases before them are over.
+        l.coverage_complete |= l.exploration_complete && status.coverage_complete;
+        l.verification_complete |= l.coverage_complete && status.verification_complete;
+        *l
     }
 
     /// The mission is complete when exploration, coverage and (for strategies that verify)
@@ -623,7 +645,8 @@ impl Planner {
         }
         let report_trigger = self.handle_report(input.nav);
         self.note_target_gone(input);
-        if self.is_complete(&input.status) {
+        let status = self.phase_status(input.status);
+        if self.is_complete(&status) {
             self.finish(termination::COMPLETED);
             return self.output(mission_phase::DONE, None);
         }
@@ -631,14 +654,14 @@ impl Planner {
             self.finish(termination::TIME_LIMIT);
             return self.output(mission_phase::DONE, None);
         }
-        let (phase, kinds) = self.phase_and_kinds(&input.status);
-        let set_changed = self.planned != Some((input.sets_version, input.status));
+        let (phase, kinds) = self.phase_and_kinds(&status);
+        let set_changed = self.planned != Some((input.sets_version, status));
         let trigger = if let Some(t) = report_trigger {
             Some(t)
-        } else if set_changed && input.status.generated {
+        } else if set_changed && status.generated {
             Some(Trigger::SetChanged)
         } else if self.target.is_none()
-            && input.status.generated
+            && status.generated
             && input.time_s - self.last_solve_s >= self.config.retry_interval_s
             && input.candidates.iter().any(|c| kinds.contains(&c.kind) && !self.blacklisted(c))
         {
@@ -655,12 +678,12 @@ impl Planner {
             };
             self.solve(input, &kinds, commit);
             self.retarget(matches!(t, Trigger::SetChanged | Trigger::Retry));
-            self.planned = Some((input.sets_version, input.status));
+            self.planned = Some((input.sets_version, status));
             self.last_solve_s = input.time_s;
             self.counters.n_replans += 1;
             self.counters.n_replans_by_trigger[t.index()] += 1;
         }
-        if self.target.is_some() || !input.status.generated {
+        if self.target.is_some() || !status.generated {
             self.idle_since_s = None;
         } else {
             let since = *self.idle_since_s.get_or_insert(input.time_s);

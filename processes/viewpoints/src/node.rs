@@ -345,7 +345,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             version += 1;
         }
         if changed || material {
-            let coverage_complete = sets.exploration_complete && sets.covered_after_exploration && sets.vc.is_empty();
+            // Not tied to the current exploration flag: a frontier that flickers after exploration
+            // completed does not reopen coverage (the sequential strategies never go back).
+            let coverage_complete = sets.covered_after_exploration && sets.vc.is_empty();
             let verification_complete = sets.vv.is_empty() && low_confidence.len() as u32 <= sets.n_unverifiable;
             // Over the current targets (the map and its targets change): covered ones, and the
             // uncovered ones within a cell of a target found uncoverable; the rest are coverable.

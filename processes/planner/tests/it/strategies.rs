@@ -488,3 +488,40 @@ fn a_target_that_leaves_the_sets_near_the_robot_counts_as_reached() {
     let out = step(&[], 3, Pose2::new(6.0, 0.0, 0.0));
     assert_eq!(out.counters.n_reached, [1, 0, 0]);
 }
+
+#[test]
+fn seq_does_not_go_back_to_exploring_when_a_frontier_reappears() {
+    let mut planner = Planner::new(&config(Strategy::Seq));
+    let cover = vp(10, Kind::Coverage, 3.0, 0.0);
+    let frontier = vp(1, Kind::Exploration, 1.0, 0.0);
+    let explored = SetStatus { generated: true, exploration_complete: true, ..SetStatus::default() };
+    let reopened = SetStatus { exploration_complete: false, ..explored };
+    let mut step = |c: &[Candidate], version: u64, status: SetStatus| {
+        planner.update(&PlannerInput {
+            time_s: version as f64,
+            robot: Pose2::default(),
+            candidates: c,
+            sets_version: version,
+            status,
+            nav: None,
+            cost: &EuclideanCost,
+        })
+    };
+    let out = step(std::slice::from_ref(&cover), 1, explored);
+    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (mission_phase::COVERING, Some(10)));
+    // A frontier flickers back: seq keeps covering and never targets it.
+    let out = step(&[frontier.clone(), cover.clone()], 2, reopened);
+    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (mission_phase::COVERING, Some(10)));
+    // int would take it into its tour.
+    let mut int = Planner::new(&config(Strategy::Int));
+    let out = int.update(&PlannerInput {
+        time_s: 0.0,
+        robot: Pose2::default(),
+        candidates: &[frontier, cover],
+        sets_version: 1,
+        status: reopened,
+        nav: None,
+        cost: &EuclideanCost,
+    });
+    assert_eq!(out.target.map(|t| t.candidate.id), Some(1));
+}
