@@ -18,10 +18,13 @@ pub fn write_atomic(path: &Path, content: &[u8]) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display()))
 }
 
-/// Percentiles in microseconds.
+/// Percentiles, mean and total in microseconds (the total is `count` times the mean: for a
+/// stage's compute time, its share of the run).
 #[derive(Debug, Clone, Copy, Serialize, PartialEq)]
 pub struct LatencyUs {
     pub count: u64,
+    pub mean_us: f64,
+    pub total_ms: f64,
     pub p50_us: f64,
     pub p99_us: f64,
     pub max_us: f64,
@@ -31,6 +34,8 @@ impl From<LatencySummary> for LatencyUs {
     fn from(s: LatencySummary) -> Self {
         LatencyUs {
             count: s.count,
+            mean_us: s.mean_ns as f64 * 1e-3,
+            total_ms: s.mean_ns as f64 * s.count as f64 * 1e-6,
             p50_us: s.p50_ns as f64 * 1e-3,
             p99_us: s.p99_ns as f64 * 1e-3,
             max_us: s.max_ns as f64 * 1e-3,

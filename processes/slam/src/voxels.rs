@@ -135,26 +135,35 @@ impl VoxelMap {
 
     /// Adds one map-frame point. Returns false when it was dropped.
     pub fn insert(&mut self, p: [f64; 3]) -> bool {
-        if !p.iter().all(|v| v.is_finite()) {
-            self.n_dropped += 1;
-            return false;
+        match self.key_of(p) {
+            Some(key) => self.add(key, 1) == 1,
+            None => false,
         }
-        let Some(key) = pack(self.voxel_of(p)) else {
+    }
+
+    /// The key of a point's voxel, or `None` (counted as dropped) for a point that has none.
+    fn key_of(&mut self, p: [f64; 3]) -> Option<u64> {
+        let key = if p.iter().all(|v| v.is_finite()) { pack(self.voxel_of(p)) } else { None };
+        if key.is_none() {
             self.n_dropped += 1;
-            return false;
-        };
+        }
+        key
+    }
+
+    /// Adds `n` points to the voxel `key`; returns how many were added (0 when the map is full).
+    fn add(&mut self, key: u64, n: u32) -> u32 {
         let full = self.counts.len() >= self.config.max_voxels;
         match self.counts.get_mut(&key) {
-            Some(n) => *n = n.saturating_add(1),
+            Some(count) => *count = count.saturating_add(n),
             None if full => {
-                self.n_dropped += 1;
-                return false;
+                self.n_dropped += u64::from(n);
+                return 0;
             }
             None => {
-                self.counts.insert(key, 1);
+                self.counts.insert(key, n);
             }
         }
-        true
+        n
     }
 
     /// Back-projects a depth image taken from `camera` (the mount frame: x forward, y left, z up,
@@ -164,6 +173,7 @@ impl VoxelMap {
         let t = camera.translation;
         let step = self.config.pixel_step.max(1);
         let mut n = 0;
+        let mut run: Option<(u64, u32)> = None;
         for v in (0..view.height).step_by(step) {
             let yo = (v as f64 - view.cy) / view.fy;
             for u in (0..view.width).step_by(step) {
@@ -182,8 +192,22 @@ impl VoxelMap {
                     t[1] + m[1][0] * d[0] + m[1][1] * d[1] + m[1][2] * d[2],
                     t[2] + m[2][0] * d[0] + m[2][1] * d[1] + m[2][2] * d[2],
                 ];
-                n += usize::from(self.insert(p));
+                // Neighbouring pixels mostly fall into one voxel: count them together, so that
+                // the hash map is visited once per run of them.
+                let Some(key) = self.key_of(p) else { continue };
+                match run {
+                    Some((k, ref mut count)) if k == key => *count += 1,
+                    _ => {
+                        if let Some((k, count)) = run {
+                            n += self.add(k, count) as usize;
+                        }
+                        run = Some((key, 1));
+                    }
+                }
             }
+        }
+        if let Some((k, count)) = run {
+            n += self.add(k, count) as usize;
         }
         n
     }

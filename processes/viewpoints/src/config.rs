@@ -60,6 +60,11 @@ pub struct ViewpointConfig {
     /// th_f: V_c is regenerated when the free area grew by more than this since the last
     /// generation.
     pub free_area_growth_m2: f64,
+    /// The generator process publishes only coverage viewpoints with at least this many targets
+    /// (not in the paper): after the first covers, regenerations find a few cells here and there
+    /// that the map added along walls already seen, and a trip across the building for each is
+    /// what made missions long. Their targets count as uncoverable. 1 keeps every viewpoint.
+    pub min_targets_per_viewpoint: usize,
 
     /// Run the exact set-cover solver after the greedy one and use its cover when it finishes.
     pub exact_solver: bool,
@@ -102,6 +107,7 @@ impl Default for ViewpointConfig {
             candidate_spacing_m: 0.5,
             n_repair_max: 120,
             free_area_growth_m2: 100.0,
+            min_targets_per_viewpoint: 8,
             exact_solver: true,
             exact_max_rows: 20_000,
             exact_max_sets: 4_000,

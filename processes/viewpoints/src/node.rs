@@ -25,6 +25,8 @@ const MIN_FREE_AREA_M2: f64 = 2.0;
 const ARRIVED_M: f64 = 0.7;
 /// ...and frontier candidates within this distance of a reached one are not offered again.
 const VISITED_RADIUS_M: f64 = 1.0;
+/// A V_e that goes while the robot is within this distance of it counts as visited.
+const CLOSED_NEAR_M: f64 = 2.0;
 /// A dropped target matches a published viewpoint within this distance.
 const DROPPED_MATCH_M: f64 = 0.3;
 /// An exploration viewpoint within this distance of where it got its id keeps the id.
@@ -277,8 +279,16 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 });
                 let known = field.seed.is_some() && v.free_area_m2() >= MIN_FREE_AREA_M2;
                 let complete = choice.is_none() && known;
-                material |= complete != sets.exploration_complete
-                    || new_ve.as_ref().map(|p| p.id) != sets.ve.as_ref().map(|p| p.id);
+                let new_id = new_ve.as_ref().map(|p| p.id);
+                // A frontier that closed while the robot was near it was explored, even if the
+                // robot did not get within ARRIVED_M: map noise must not bring it back.
+                if let Some(old) = &sets.ve
+                    && new_id != Some(old.id)
+                    && (old.pos[0] - robot.x).hypot(old.pos[1] - robot.y) <= CLOSED_NEAR_M
+                {
+                    visited.push(old.pos);
+                }
+                material |= complete != sets.exploration_complete || new_id != sets.ve.as_ref().map(|p| p.id);
                 sets.exploration_complete = complete;
                 sets.ve = new_ve;
                 triggers |= regen.on_grid_update(v.free_area_m2(), sets.exploration_complete).0;
@@ -288,9 +298,12 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 || triggers & vantage_viewpoints::trigger::EXPLORATION_COMPLETE != 0
             {
                 let result = coverage_viewpoints(v, &field, t, s, &cfg)?;
-                sets.vc = result
-                    .viewpoints
-                    .iter()
+                // A viewpoint for a handful of targets is not worth a trip (mostly cells the map
+                // refined along walls already seen): its targets count as uncoverable.
+                let (worth, petty): (Vec<_>, Vec<_>) =
+                    result.viewpoints.iter().partition(|vp| vp.targets.len() >= cfg.min_targets_per_viewpoint);
+                sets.vc = worth
+                    .into_iter()
                     .map(|vp| {
                         next_id += 1;
                         Published {
@@ -310,6 +323,13 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     .collect();
                 sets.uncoverable =
                     result.uncoverable.iter().filter_map(|k| t.targets.get(*k as usize)).map(|t| t.pos).collect();
+                sets.uncoverable.extend(
+                    petty
+                        .iter()
+                        .flat_map(|vp| vp.targets.iter())
+                        .filter_map(|k| t.targets.get(*k as usize))
+                        .map(|t| t.pos),
+                );
                 sets.covered_after_exploration |= sets.exploration_complete;
                 material = true;
             }

@@ -3,10 +3,12 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Percentiles of a latency distribution, nanoseconds.
+/// Percentiles and the mean of a latency distribution, nanoseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct LatencySummary {
     pub count: u64,
+    /// The mean: with `count`, the total time (a stage's share of a run).
+    pub mean_ns: u64,
     pub p50_ns: u64,
     pub p99_ns: u64,
     pub max_ns: u64,

@@ -71,7 +71,7 @@ fn stage_report_round_trips_through_bincode() {
         stage_id: 2,
         pid: 42,
         ticks: 10,
-        tick_compute: LatencySummary { count: 10, p50_ns: 5, p99_ns: 9, max_ns: 10 },
+        tick_compute: LatencySummary { count: 10, mean_ns: 6, p50_ns: 5, p99_ns: 9, max_ns: 10 },
         inputs: vec![InputReport { service: "a".into(), received: 3, ..Default::default() }],
         outputs: vec![OutputReport { service: "b".into(), published: 4, ..Default::default() }],
         extra: vec![("raycast_ns".into(), 1.5)],

@@ -31,6 +31,7 @@ impl Histogram {
         }
         LatencySummary {
             count: self.inner.len(),
+            mean_ns: self.inner.mean().round() as u64,
             p50_ns: self.inner.value_at_quantile(0.5),
             p99_ns: self.inner.value_at_quantile(0.99),
             max_ns: self.inner.max(),
