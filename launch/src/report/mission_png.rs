@@ -3,7 +3,7 @@
 //! Colours: free white, occupied black, unknown grey (the thresholds of `map.pgm`); the robot's
 //! path red (the SLAM estimate when there was one, else the ground truth); the objects of the
 //! final object map purple squares, pale while unverified; the viewpoints of the last viewpoint
-//! sets yellow dots; the tour targets the navigator reached blue dots; the current target a
+//! sets yellow dots; the tour targets the robot reached blue dots; the current target a
 //! yellow dot inside a green circle. Only the known part of the grid is drawn, with a margin.
 
 use crate::recorder::{GridSnapshot, Recording};
@@ -50,7 +50,7 @@ pub struct MissionPicture<'a> {
     pub objects: Vec<PictureObject>,
     /// The viewpoints of the last viewpoint sets.
     pub viewpoints_m: &'a [[f64; 2]],
-    /// The tour targets the navigator reached.
+    /// The tour targets the robot reached (see `recorder::VisitedViewpoint`).
     pub visited_m: Vec<[f64; 2]>,
     pub target_m: Option<[f64; 2]>,
 }

@@ -17,8 +17,10 @@
 //!
 //! Architecture invariant: pure computation on plain data. No IPC, no clock, no threads, no
 //! message types (the trigger bits mirror `vantage_msg::viewpoint_trigger` by value); every
-//! random draw comes from a generator seeded by the configuration. The only I/O is
-//! [`draw_png`], which the inspection command calls.
+//! random draw comes from a generator seeded by the configuration. The only I/O is writing a
+//! PNG ([`draw_png`] for the inspection command, `Image::write_png` for the launcher's
+//! `mission.png`). (The process's loop in `node.rs` is not part of the library; it runs the
+//! frontier search on a second thread.)
 
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 

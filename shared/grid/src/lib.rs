@@ -73,6 +73,18 @@ pub mod occupancy {
     }
 }
 
+/// The 8 steps to a cell's neighbours, `(d_col, d_row, length in cells)`, edges first.
+pub(crate) const STEPS8: [(isize, isize, f64); 8] = [
+    (1, 0, 1.0),
+    (-1, 0, 1.0),
+    (0, 1, 1.0),
+    (0, -1, 1.0),
+    (1, 1, std::f64::consts::SQRT_2),
+    (1, -1, std::f64::consts::SQRT_2),
+    (-1, 1, std::f64::consts::SQRT_2),
+    (-1, -1, std::f64::consts::SQRT_2),
+];
+
 /// Where a grid lies: `width x height` square cells of `resolution_m`, cell `(0, 0)` with its
 /// lower-left corner at `origin`, rows from the bottom (y grows with the row).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -147,18 +159,8 @@ impl GridGeometry {
     /// sqrt 2).
     pub fn neighbours8(&self, index: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
         let (c, r) = self.cell(index);
-        const STEPS: [(i64, i64, f64); 8] = [
-            (1, 0, 1.0),
-            (-1, 0, 1.0),
-            (0, 1, 1.0),
-            (0, -1, 1.0),
-            (1, 1, std::f64::consts::SQRT_2),
-            (1, -1, std::f64::consts::SQRT_2),
-            (-1, 1, std::f64::consts::SQRT_2),
-            (-1, -1, std::f64::consts::SQRT_2),
-        ];
-        STEPS.iter().filter_map(move |&(dc, dr, len)| {
-            let (nc, nr) = (c as i64 + dc, r as i64 + dr);
+        STEPS8.iter().filter_map(move |&(dc, dr, len)| {
+            let (nc, nr) = (c as i64 + dc as i64, r as i64 + dr as i64);
             self.contains(nc, nr).then(|| (self.index(nc as usize, nr as usize), len))
         })
     }

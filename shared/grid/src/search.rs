@@ -2,7 +2,7 @@
 //! A* between two cells. A step costs its length in metres times `1 + penalty` of the cell it
 //! enters, so a per-cell penalty keeps paths away from obstacles.
 
-use crate::GridGeometry;
+use crate::{GridGeometry, STEPS8};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -27,17 +27,6 @@ impl PartialOrd for Entry {
     }
 }
 
-/// The 8 steps in the order of [`GridGeometry::neighbours8`], with their lengths in cells.
-const STEPS: [(isize, isize, f64); 8] = [
-    (1, 0, 1.0),
-    (-1, 0, 1.0),
-    (0, 1, 1.0),
-    (0, -1, 1.0),
-    (1, 1, std::f64::consts::SQRT_2),
-    (1, -1, std::f64::consts::SQRT_2),
-    (-1, 1, std::f64::consts::SQRT_2),
-    (-1, -1, std::f64::consts::SQRT_2),
-];
 
 /// Calls `visit(neighbour, step_cost_m)` for every passable 8-neighbour of `index` that a step
 /// reaches without cutting the corner of a blocked cell. A step costs its length in metres times
@@ -52,7 +41,7 @@ fn expand(
 ) {
     let (w, h) = (geometry.width as isize, geometry.height as isize);
     let (c, r) = ((index % geometry.width) as isize, (index / geometry.width) as isize);
-    for (dc, dr, len) in STEPS {
+    for (dc, dr, len) in STEPS8 {
         let (nc, nr) = (c + dc, r + dr);
         if nc < 0 || nr < 0 || nc >= w || nr >= h {
             continue;
@@ -115,7 +104,7 @@ fn dijkstra_uniform(geometry: &GridGeometry, passable: &[bool], sources: &[usize
                 continue;
             }
             let (c, r) = ((index % geometry.width) as isize, (index / geometry.width) as isize);
-            for (dc, dr, _) in STEPS {
+            for (dc, dr, _) in STEPS8 {
                 let (nc, nr) = (c + dc, r + dr);
                 if nc < 0 || nr < 0 || nc >= w || nr >= h {
                     continue;
