@@ -270,6 +270,9 @@ pub struct PlannerConfig {
     /// counts as reached: the generator drops a frontier the robot came near and a verification
     /// viewpoint whose objects got verified on the way, often before the navigator arrives.
     pub reached_radius_m: f64,
+    /// A generator completion flag counts (for the phases and the mission's end) once it has
+    /// held this long.
+    pub phase_settle_s: f64,
     /// How travel costs are computed from the map (used by the planner process to build its
     /// [`crate::GridCost`]).
     pub paths: PathCostConfig,
@@ -287,6 +290,7 @@ impl Default for PlannerConfig {
             revisit_limit: 3,
             commit_to_target: true,
             reached_radius_m: 1.0,
+            phase_settle_s: 5.0,
             paths: PathCostConfig::default(),
         }
     }
@@ -394,9 +398,8 @@ pub struct Planner {
     /// Reached spots with their visit counts.
     visits: Vec<Spot>,
     idle_since_s: Option<f64>,
-    /// For the sequential strategies, the completion flags seen so far: a phase once over is
-    /// over.
-    latched: SetStatus,
+    /// Since when each completion flag (exploration, coverage, verification) has been set.
+    flag_since_s: [Option<f64>; 3],
     /// The `termination` code once the mission is over.
     finished: Option<u32>,
     counters: Counters,
@@ -417,7 +420,7 @@ impl Planner {
             blacklist: Vec::new(),
             visits: Vec::new(),
             idle_since_s: None,
-            latched: SetStatus::default(),
+            flag_since_s: [None; 3],
             finished: None,
             counters: Counters::default(),
         }
@@ -431,22 +434,27 @@ impl Planner {
         self.counters
     }
 
-    /// The flags the phases follow. The integrated strategies take the generator's flags as they
-    /// are (a frontier that reappears joins the tour again). The sequential ones never go back
-    /// to a phase they finished: the paper explores until exploration is complete and then
-    /// covers; a frontier that flickers at the edge of the map afterwards would otherwise send
-    /// the robot back and forth between the phases.
-    fn phase_status(&mut self, status: SetStatus) -> SetStatus {
-        if self.config.strategy.is_integrated() {
-            return status;
+    /// The flags the phases and the completion follow: a generator flag counts once it has held
+    /// for [`PlannerConfig::phase_settle_s`]. The generator can call exploration complete for a
+    /// moment (no frontier reachable while the robot stands in the inflation zone, say); taken
+    /// at once, that would send a sequential mission to coverage with part of the building
+    /// unexplored, or end a mission early. A flag that goes off counts as off at once: a
+    /// frontier that reappears is explored again.
+    fn phase_status(&mut self, status: SetStatus, time_s: f64) -> SetStatus {
+        let flags = [status.exploration_complete, status.coverage_complete, status.verification_complete];
+        let settle = self.config.phase_settle_s;
+        let mut held = [false; 3];
+        for (k, on) in flags.into_iter().enumerate() {
+            let since = &mut self.flag_since_s[k];
+            *since = if on { Some(since.unwrap_or(time_s)) } else { None };
+            held[k] = since.is_some_and(|t| time_s - t >= settle);
         }
-        let l = &mut self.latched;
-        l.generated |= status.generated;
-        l.exploration_complete |= status.exploration_complete;
-        // Coverage and verification count only once the phases before them are over.
-        l.coverage_complete |= l.exploration_complete && status.coverage_complete;
-        l.verification_complete |= l.coverage_complete && status.verification_complete;
-        *l
+        SetStatus {
+            generated: status.generated,
+            exploration_complete: held[0],
+            coverage_complete: held[1],
+            verification_complete: held[2],
+        }
     }
 
     /// The mission is complete when exploration, coverage and (for strategies that verify)
@@ -645,7 +653,7 @@ impl Planner {
         }
         let report_trigger = self.handle_report(input.nav);
         self.note_target_gone(input);
-        let status = self.phase_status(input.status);
+        let status = self.phase_status(input.status, input.time_s);
         if self.is_complete(&status) {
             self.finish(termination::COMPLETED);
             return self.output(mission_phase::DONE, None);

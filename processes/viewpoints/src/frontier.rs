@@ -273,11 +273,8 @@ pub fn exploration_viewpoint(
         return Err(ViewpointError::Mismatch("a frontier cluster lies outside the grid"));
     }
     let r = (cfg.robot_radius_m / g.resolution_m).ceil() as i64;
-    let mut reachable = Vec::new();
-    let mut unreachable = Vec::new();
-    for (k, cluster) in clusters.iter().enumerate() {
-        let cell = cluster.candidate;
-        let pos = g.index_center(cell);
+    // The path distance to where the robot's disk touches `cell`, or infinity.
+    let reach = |cell: usize| {
         let (cc, cr) = g.cell(cell);
         let mut best = f64::INFINITY;
         for dr in -r..=r {
@@ -286,8 +283,7 @@ pub fn exploration_viewpoint(
                 if !g.contains(nc, nr) {
                     continue;
                 }
-                let j = g.index(nc as usize, nr as usize);
-                let d = field.dist_m[j];
+                let d = field.dist_m[g.index(nc as usize, nr as usize)];
                 if !d.is_finite() {
                     continue;
                 }
@@ -297,10 +293,33 @@ pub fn exploration_viewpoint(
                 }
             }
         }
-        if best.is_finite() {
-            reachable.push(ExplorationCandidate { cluster: k, cell, pos, path_distance_m: best });
-        } else {
-            unreachable.push(k);
+        best
+    };
+    let mut reachable = Vec::new();
+    let mut unreachable = Vec::new();
+    for (k, cluster) in clusters.iter().enumerate() {
+        // The cell nearest the centroid (the paper's choice) when the robot can reach it; else
+        // the reachable cell of the cluster nearest the centroid: a long frontier can have its
+        // middle in a gap the robot does not fit through and its ends in the open.
+        let mut choice = Some((cluster.candidate, reach(cluster.candidate))).filter(|(_, d)| d.is_finite());
+        if choice.is_none() {
+            let mut by_centroid: Vec<(f64, usize)> = cluster
+                .cells
+                .iter()
+                .filter(|&&i| i < g.n_cells())
+                .map(|&i| {
+                    let p = g.index_center(i);
+                    ((p[0] - cluster.centroid[0]).hypot(p[1] - cluster.centroid[1]), i)
+                })
+                .collect();
+            by_centroid.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            choice = by_centroid.into_iter().map(|(_, i)| (i, reach(i))).find(|(_, d)| d.is_finite());
+        }
+        match choice {
+            Some((cell, d)) => {
+                reachable.push(ExplorationCandidate { cluster: k, cell, pos: g.index_center(cell), path_distance_m: d })
+            }
+            None => unreachable.push(k),
         }
     }
     reachable.sort_by(|a, b| a.path_distance_m.total_cmp(&b.path_distance_m).then(a.cluster.cmp(&b.cluster)));
@@ -507,5 +526,33 @@ mod tests {
         assert!(clusters.is_empty());
         let result = exploration_viewpoint(&view, &field, &clusters, &cfg).expect("same grid");
         assert!(result.complete && result.ve.is_none());
+    }
+
+    #[test]
+    fn a_frontier_whose_middle_is_out_of_reach_is_approached_at_its_reachable_part() {
+        // Free on the left, unknown from column 30 on. A wall at column 27 from row 15 to 44
+        // leaves only a one-cell channel in front of the middle of the frontier.
+        let cfg = ViewpointConfig::default();
+        let g = GridGeometry::new(0.05, [0.0, 0.0], 60, 60);
+        let mut grid = Grid::new(g, UNKNOWN);
+        for r in 0..60 {
+            for c in 0..30 {
+                grid.cells[g.index(c, r)] = if c == 27 && (15..45).contains(&r) { OCCUPIED } else { FREE };
+            }
+        }
+        let view = MapView::new(&grid, &cfg).expect("view");
+        let field = view.distance_field(g.cell_center(10, 30));
+        let clusters = frontiers(&grid, &cfg);
+        assert_eq!(clusters.len(), 1);
+        let (_, row) = g.cell(clusters[0].candidate);
+        assert!((15..45).contains(&row), "the centroid's cell is behind the wall: row {row}");
+        let result = exploration_viewpoint(&view, &field, &clusters, &cfg).expect("same grid");
+        let ve = result.ve.expect("the ends of the frontier are reachable");
+        let (col, row) = g.cell(ve.cell);
+        assert_eq!(col, 29);
+        // The robot's disk reaches a frontier cell from up to its radius (5 cells) away, so
+        // the cells just inside the wall's ends are the nearest reachable ones.
+        assert!(!(17..43).contains(&row) && ve.cell != clusters[0].candidate, "row {row}");
+        assert!(!result.complete);
     }
 }

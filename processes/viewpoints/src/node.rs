@@ -370,12 +370,17 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             let coverage_complete = sets.covered_after_exploration && sets.vc.is_empty();
             let verification_complete = sets.vv.is_empty() && low_confidence.len() as u32 <= sets.n_unverifiable;
             // Over the current targets (the map and its targets change): covered ones, and the
-            // uncovered ones within a cell of a target found uncoverable; the rest are coverable.
+            // uncovered ones in or next to the cell of a target found uncoverable; the rest are
+            // coverable.
             let (covered, uncoverable, total) = match (&targets, &state, &view) {
                 (Some(t), Some(s), Some(v)) => {
-                    let reach = 1.5 * v.geometry.resolution_m;
+                    let res = v.geometry.resolution_m;
+                    let cell = |p: [f64; 2]| ((p[0] / res).floor() as i64, (p[1] / res).floor() as i64);
+                    let marked: std::collections::HashSet<(i64, i64)> =
+                        sets.uncoverable.iter().map(|u| cell(*u)).collect();
                     let near_uncoverable = |p: [f64; 2]| {
-                        sets.uncoverable.iter().any(|u| (u[0] - p[0]).abs() <= reach && (u[1] - p[1]).abs() <= reach)
+                        let (c, r) = cell(p);
+                        (-1..=1).any(|dr| (-1..=1).any(|dc| marked.contains(&(c + dc, r + dr))))
                     };
                     let mut covered = 0u32;
                     let mut uncoverable = 0u32;

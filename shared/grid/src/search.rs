@@ -27,7 +27,6 @@ impl PartialOrd for Entry {
     }
 }
 
-
 /// Calls `visit(neighbour, step_cost_m)` for every passable 8-neighbour of `index` that a step
 /// reaches without cutting the corner of a blocked cell. A step costs its length in metres times
 /// `1 + penalty` of the cell it enters.

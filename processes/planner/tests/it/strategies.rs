@@ -490,10 +490,10 @@ fn a_target_that_leaves_the_sets_near_the_robot_counts_as_reached() {
 }
 
 #[test]
-fn seq_does_not_go_back_to_exploring_when_a_frontier_reappears() {
+fn a_moment_of_exploration_complete_changes_nothing_and_a_reopened_frontier_is_explored_again() {
     let mut planner = Planner::new(&config(Strategy::Seq));
     let cover = vp(10, Kind::Coverage, 3.0, 0.0);
-    let frontier = vp(1, Kind::Exploration, 1.0, 0.0);
+    let frontier = vp(1, Kind::Exploration, -4.0, 0.0);
     let explored = SetStatus { generated: true, exploration_complete: true, ..SetStatus::default() };
     let reopened = SetStatus { exploration_complete: false, ..explored };
     let mut step = |c: &[Candidate], version: u64, status: SetStatus| {
@@ -507,21 +507,18 @@ fn seq_does_not_go_back_to_exploring_when_a_frontier_reappears() {
             cost: &EuclideanCost,
         })
     };
-    let out = step(std::slice::from_ref(&cover), 1, explored);
-    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (mission_phase::COVERING, Some(10)));
-    // A frontier flickers back: seq keeps covering and never targets it.
+    // A moment of "exploration complete" does not end the exploring phase...
+    let out = step(&[frontier.clone(), cover.clone()], 1, explored);
+    assert_eq!(out.phase, mission_phase::EXPLORING);
     let out = step(&[frontier.clone(), cover.clone()], 2, reopened);
+    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (mission_phase::EXPLORING, Some(1)));
+    // ...once it has held for phase_settle_s (5 s), covering begins...
+    for version in 3..9 {
+        step(std::slice::from_ref(&cover), version, explored);
+    }
+    let out = step(std::slice::from_ref(&cover), 9, explored);
     assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (mission_phase::COVERING, Some(10)));
-    // int would take it into its tour.
-    let mut int = Planner::new(&config(Strategy::Int));
-    let out = int.update(&PlannerInput {
-        time_s: 0.0,
-        robot: Pose2::default(),
-        candidates: &[frontier, cover],
-        sets_version: 1,
-        status: reopened,
-        nav: None,
-        cost: &EuclideanCost,
-    });
-    assert_eq!(out.target.map(|t| t.candidate.id), Some(1));
+    // ...and a frontier that opens again is explored again.
+    let out = step(&[frontier, cover], 10, reopened);
+    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (mission_phase::EXPLORING, Some(1)));
 }
