@@ -122,6 +122,25 @@ impl LaunchFile {
         Ok(())
     }
 
+    /// Applies a `--set PROCESS.KEY=VALUE` override: VALUE is read as a TOML value (`25.0`,
+    /// `true`, `"text"`, `[1, 2]`), or taken as a string when it is not one.
+    pub fn set_from_arg(&mut self, arg: &str) -> anyhow::Result<()> {
+        let (path, value) =
+            arg.split_once('=').ok_or_else(|| anyhow::anyhow!("--set {arg:?}: expected PROCESS.KEY=VALUE"))?;
+        let (process, key) = path
+            .trim()
+            .split_once('.')
+            .filter(|(p, k)| !p.is_empty() && !k.is_empty())
+            .ok_or_else(|| anyhow::anyhow!("--set {arg:?}: expected PROCESS.KEY before '='"))?;
+        let value = value.trim();
+        let parsed = format!("v = {value}")
+            .parse::<toml::Table>()
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        self.set_config(process, key, parsed)
+    }
+
     /// Sets one key of one process's configuration (`--strategy` sets the planner's).
     pub fn set_config(&mut self, process: &str, key: &str, value: toml::Value) -> anyhow::Result<()> {
         let origin = self.origin.clone();
@@ -184,6 +203,22 @@ mod tests {
         let names: Vec<&str> = file.processes.iter().map(|p| p.name.as_str()).collect();
         assert_eq!(names, ["sim", "lrf", "rgbd", "driver"]);
         assert_eq!(file.stage_ids(), [0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn set_overrides_take_toml_values_and_name_what_is_wrong() {
+        let mut file = LaunchFile::load("mission").expect("mission");
+        file.set_from_arg("viewpoints.free_area_growth_m2=50.0").expect("a float");
+        file.set_from_arg("planner.strategy=seq").expect("a bare word is a string");
+        file.set_from_arg("navigator.unknown_is_passable = true").expect("a bool");
+        let config = |name: &str| &file.processes.iter().find(|p| p.name == name).expect("process").config;
+        assert_eq!(config("viewpoints")["free_area_growth_m2"], toml::Value::Float(50.0));
+        assert_eq!(config("planner")["strategy"], toml::Value::String("seq".into()));
+        assert_eq!(config("navigator")["unknown_is_passable"], toml::Value::Boolean(true));
+        let err = |arg: &str| file.clone().set_from_arg(arg).expect_err(arg).to_string();
+        assert!(err("viewpoints").contains("expected PROCESS.KEY=VALUE"));
+        assert!(err(".x=1").contains("expected PROCESS.KEY before '='"));
+        assert!(err("mapper.x=1").contains("no process named \"mapper\""));
     }
 
     #[test]

@@ -93,6 +93,10 @@ pub enum Cmd {
         /// Output folder [default: runs/table-sSEED].
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Set one key of one process's configuration in every mission, e.g.
+        /// `viewpoints.free_area_growth_m2=50` (may be repeated).
+        #[arg(long = "set", value_name = "PROCESS.KEY=VALUE")]
+        sets: Vec<String>,
     },
     /// Solve a TSPLIB instance (EUC_2D, closed tour) with the planner's solver; print its length.
     Tsp {
@@ -135,6 +139,10 @@ pub struct RunArgs {
     /// Replace one process of the pipeline: NAME=COMMAND (may be repeated).
     #[arg(long = "swap", value_name = "NAME=COMMAND")]
     pub swaps: Vec<String>,
+    /// Set one key of one process's configuration, e.g. `viewpoints.free_area_growth_m2=50`
+    /// (may be repeated; the value is TOML).
+    #[arg(long = "set", value_name = "PROCESS.KEY=VALUE")]
+    pub sets: Vec<String>,
     /// Seconds the processes may take to become ready.
     #[arg(long, default_value_t = 60.0)]
     pub ready_timeout: f64,
@@ -164,8 +172,8 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
             viewpoints_command(&map, objects.as_deref(), pose, &out, scale)
         }
         Cmd::Tsp { file, opt_tour, starts } => tsp_command(&file, opt_tour.as_deref(), starts),
-        Cmd::Table { envs, strategies, seed, max_sim_time, out } => {
-            table_command(&envs, &strategies, seed, max_sim_time, out)
+        Cmd::Table { envs, strategies, seed, max_sim_time, out, sets } => {
+            table_command(&envs, &strategies, seed, max_sim_time, out, &sets)
         }
         Cmd::CheckEnv { file } => match Environment::load(&file) {
             Ok(env) => {
@@ -313,6 +321,7 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         out,
         realtime: (args.clock == ClockArg::Realtime).then_some(args.rtf),
         swaps: args.swaps,
+        sets: args.sets,
         ready_timeout_s: args.ready_timeout,
         progress_every_s: args.progress,
     };
@@ -346,6 +355,7 @@ fn table_command(
     seed: u64,
     max_sim_time: f64,
     out: Option<PathBuf>,
+    sets: &[String],
 ) -> anyhow::Result<i32> {
     use anyhow::Context;
     if max_sim_time.is_nan() || max_sim_time <= 0.0 {
@@ -372,6 +382,7 @@ fn table_command(
                 out: run_out.clone(),
                 realtime: None,
                 swaps: Vec::new(),
+                sets: sets.to_vec(),
                 ready_timeout_s: 60.0,
                 progress_every_s: 0.0,
             };
@@ -390,15 +401,20 @@ fn table_command(
             let interrupted = outcome.report.termination == "interrupted";
             rows.push(row);
             // Written after every mission, so that an interrupted table keeps what it has.
-            let json = serde_json::json!({ "seed": seed, "rows": rows, "comparisons": table::comparisons(&rows) });
+            let json = serde_json::json!({
+                "seed": seed,
+                "sets": sets,
+                "rows": rows,
+                "comparisons": table::comparisons(&rows),
+            });
             report::write_atomic(&out.join("table.json"), (serde_json::to_string_pretty(&json)? + "\n").as_bytes())?;
-            report::write_atomic(&out.join("table.md"), table::markdown(&rows, seed).as_bytes())?;
+            report::write_atomic(&out.join("table.md"), table::markdown(&rows, seed, sets).as_bytes())?;
             if interrupted {
                 break 'runs;
             }
         }
     }
-    print!("{}", table::markdown(&rows, seed));
+    print!("{}", table::markdown(&rows, seed, sets));
     eprintln!("[vantage] table.md and table.json in {}", out.display());
     Ok(if failed { 1 } else { 0 })
 }

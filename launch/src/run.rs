@@ -44,6 +44,8 @@ pub struct RunOptions {
     /// `None` for lockstep, `Some(rtf)` for real time.
     pub realtime: Option<f64>,
     pub swaps: Vec<String>,
+    /// `PROCESS.KEY=VALUE` configuration overrides, applied after `strategy`.
+    pub sets: Vec<String>,
     /// How long processes may take to become ready.
     pub ready_timeout_s: f64,
     /// Print a progress line every this many wall seconds (0: never).
@@ -131,6 +133,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     }
     if let Some(strategy) = &opts.strategy {
         launch.set_config("planner", "strategy", toml::Value::String(strategy.clone()))?;
+    }
+    for set in &opts.sets {
+        launch.set_from_arg(set)?;
     }
     std::fs::create_dir_all(opts.out.join("logs"))
         .with_context(|| format!("cannot create output folder {}", opts.out.display()))?;

@@ -133,9 +133,12 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 
 /// The table as Markdown: every mission with the paper's figures beside it, then the
 /// comparisons.
-pub fn markdown(rows: &[TableRow], seed: u64) -> String {
+pub fn markdown(rows: &[TableRow], seed: u64, sets: &[String]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Table 3: lockstep missions, seed {seed}\n");
+    if !sets.is_empty() {
+        let _ = writeln!(s, "Configuration overrides: `{}`\n", sets.join("`, `"));
+    }
     let _ = writeln!(
         s,
         "| env | strategy | completed | termination | time (min) | paper | distance (m) | paper | collisions | 2D coverage | 3D coverage | verified / low-conf. | speed-up |"
@@ -237,7 +240,8 @@ mod tests {
         assert_eq!(c.len(), 2);
         assert_eq!((c[0].faster, c[0].shorter), (Some(true), Some(false)));
         assert_eq!((c[1].faster, c[1].shorter), (None, None));
-        let md = markdown(&rows, 1);
+        let md = markdown(&rows, 1, &["viewpoints.free_area_growth_m2=50".to_string()]);
+        assert!(md.contains("Configuration overrides: `viewpoints.free_area_growth_m2=50`"), "{md}");
         assert!(
             md.contains(
                 "| A | int | yes | completed | 10.0 | 13.0 | 100.0 | 64.2 | 0 | 0.990 | 0.700 | 10 / 10 | 20.0x |"
