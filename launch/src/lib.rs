@@ -302,15 +302,9 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         args.pipeline.clone().unwrap_or_else(|| if args.strategy.is_some() { "mission" } else { "drive" }.into());
     let pipeline_name = match &args.strategy {
         Some(strategy) => strategy.clone(),
-        None => std::path::Path::new(&pipeline)
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| pipeline.clone()),
+        None => name_of(&pipeline),
     };
-    let env_name = std::path::Path::new(&args.env)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| args.env.clone());
+    let env_name = name_of(&args.env);
     let out = args.out.unwrap_or_else(|| PathBuf::from(format!("runs/{env_name}-{pipeline_name}-s{}", args.seed)));
     let opts = run::RunOptions {
         env: args.env,
@@ -349,6 +343,15 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
     })
 }
 
+/// The short name of a built-in name or a file (`A` -> `A`, `envs/two_rooms.toml` ->
+/// `two_rooms`), for output folders.
+fn name_of(name_or_path: &str) -> String {
+    std::path::Path::new(name_or_path)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| name_or_path.to_string())
+}
+
 fn table_command(
     envs: &[String],
     strategies: &[String],
@@ -367,10 +370,7 @@ fn table_command(
     let mut failed = false;
     'runs: for env in envs {
         for strategy in strategies {
-            let env_name = std::path::Path::new(env)
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| env.clone());
+            let env_name = name_of(env);
             let run_out = out.join(format!("{env_name}-{strategy}"));
             eprintln!("[vantage] table: {env_name} {strategy} -> {}", run_out.display());
             let opts = run::RunOptions {

@@ -100,6 +100,26 @@ fn run(config: &PlannerConfig, script: &mut Script, cost: &dyn CostModel, nav_ru
     run
 }
 
+/// One planner tick over straight-line costs, without a navigator report.
+fn update_at(
+    planner: &mut Planner,
+    time_s: f64,
+    robot: Pose2,
+    candidates: &[Candidate],
+    version: u64,
+    status: SetStatus,
+) -> PlannerOutput {
+    planner.update(&PlannerInput {
+        time_s,
+        robot,
+        candidates,
+        sets_version: version,
+        status,
+        nav: None,
+        cost: &EuclideanCost,
+    })
+}
+
 fn always_arrive(_: &Candidate) -> NavOutcome {
     NavOutcome::Arrived
 }
@@ -418,15 +438,7 @@ fn a_set_change_keeps_the_committed_target_and_reorders_the_rest() {
     let status = SetStatus { generated: true, ..SetStatus::default() };
     let mut c = vec![vp(1, Kind::Exploration, 5.0, 0.0), vp(2, Kind::Coverage, 9.0, 0.0)];
     let mut step = |c: &[Candidate], version: u64, time_s: f64| {
-        planner.update(&PlannerInput {
-            time_s,
-            robot: Pose2::default(),
-            candidates: c,
-            sets_version: version,
-            status,
-            nav: None,
-            cost: &EuclideanCost,
-        })
+        update_at(&mut planner, time_s, Pose2::default(), c, version, status)
     };
     let first = step(&c, 1, 0.0).target.expect("a target");
     assert_eq!(first.candidate.id, 1);
@@ -466,15 +478,7 @@ fn a_target_that_leaves_the_sets_near_the_robot_counts_as_reached() {
     let mut planner = Planner::new(&config(Strategy::Int));
     let status = SetStatus { generated: true, ..SetStatus::default() };
     let mut step = |c: &[Candidate], version: u64, robot: Pose2| {
-        planner.update(&PlannerInput {
-            time_s: version as f64,
-            robot,
-            candidates: c,
-            sets_version: version,
-            status,
-            nav: None,
-            cost: &EuclideanCost,
-        })
+        update_at(&mut planner, version as f64, robot, c, version, status)
     };
     let c = vec![vp(1, Kind::Exploration, 5.0, 0.0), vp(2, Kind::Verification, 9.0, 0.0)];
     let first = step(&c, 1, Pose2::default()).target.expect("a target");
@@ -497,15 +501,7 @@ fn a_moment_of_exploration_complete_changes_nothing_and_a_reopened_frontier_is_e
     let explored = SetStatus { generated: true, exploration_complete: true, ..SetStatus::default() };
     let reopened = SetStatus { exploration_complete: false, ..explored };
     let mut step = |c: &[Candidate], version: u64, status: SetStatus| {
-        planner.update(&PlannerInput {
-            time_s: version as f64,
-            robot: Pose2::default(),
-            candidates: c,
-            sets_version: version,
-            status,
-            nav: None,
-            cost: &EuclideanCost,
-        })
+        update_at(&mut planner, version as f64, Pose2::default(), c, version, status)
     };
     // A moment of "exploration complete" does not end the exploring phase...
     let out = step(&[frontier.clone(), cover.clone()], 1, explored);
