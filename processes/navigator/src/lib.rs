@@ -173,7 +173,17 @@ impl Navigator {
 
     /// Sets the target. A goal with the sequence number of the current one is ignored.
     pub fn set_goal(&mut self, goal: Goal) {
-        if self.goal.as_ref().is_some_and(|g| g.seq == goal.seq) {
+        if let Some(current) = self.goal.as_mut()
+            && current.seq == goal.seq
+        {
+            // The same target with other headings (the planner drops those no longer needed):
+            // turning goes on through the new ones, nearest first.
+            if current.headings != goal.headings {
+                current.headings = goal.headings;
+                if let Phase::Turning(turning) = &mut self.phase {
+                    turning.retarget(&current.headings);
+                }
+            }
             return;
         }
         self.goal = Some(goal);
@@ -372,6 +382,24 @@ fn turning_phase(goal: &Goal) -> Phase {
 }
 
 impl Turning {
+    /// Takes new headings to turn through. The heading being turned to stays when it is among
+    /// them (within a thousandth of a radian), so that its hold goes on.
+    fn retarget(&mut self, headings: &[f64]) {
+        let mut todo: Vec<f64> = headings.iter().copied().filter(|h| h.is_finite()).collect();
+        if let Some((current, _)) = self.current {
+            match todo.iter().position(|h| normalize_angle(h - current).abs() < 1e-3) {
+                Some(i) => {
+                    todo.remove(i);
+                }
+                None => {
+                    self.current = None;
+                    self.hold_since = None;
+                }
+            }
+        }
+        self.todo = todo;
+    }
+
     /// The turn towards the current heading, or `None` when every heading is done.
     fn step(&mut self, cfg: &NavigatorConfig, pose: &Pose2, time_s: f64) -> Option<Desired> {
         let tol = cfg.heading_tolerance_deg.to_radians();

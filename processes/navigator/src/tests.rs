@@ -143,6 +143,32 @@ fn reaches_a_goal_behind_a_block_and_turns_to_its_headings() {
 }
 
 #[test]
+fn headings_dropped_while_turning_are_not_turned_to() {
+    let grid = room(4.0, 4.0, &[]);
+    let cfg = NavigatorConfig::default();
+    let mut nav = Navigator::new(&cfg);
+    nav.set_map(&grid, 1);
+    // At the goal facing east: 0.5 rad first (nearest), then 3.0; 3.0 is dropped once the
+    // robot turns, and the same goal with a new heading list takes -1.0 instead.
+    let goal = |headings: Vec<f64>| Goal { seq: 4, position: [2.0, 2.0], headings };
+    nav.set_goal(goal(vec![0.5, 3.0]));
+    let mut updated = false;
+    let mut yaws = Vec::new();
+    let (pose, out, _) = run(&mut nav, Pose2::new(2.0, 2.0, 0.0), 30.0, |nav, t, pose| {
+        yaws.push(pose.yaw);
+        if !updated && t > 0.5 {
+            updated = true;
+            nav.set_goal(goal(vec![0.5, -1.0]));
+        }
+    });
+    assert_eq!(out.state, nav_state::ARRIVED, "{pose:?}");
+    let tol = cfg.heading_tolerance_deg.to_radians();
+    assert!(yaws.iter().any(|y| normalize_angle(y - 0.5).abs() <= tol), "0.5 kept");
+    assert!(yaws.iter().any(|y| normalize_angle(y + 1.0).abs() <= tol), "-1.0 taken");
+    assert!(yaws.iter().all(|y| normalize_angle(y - 3.0).abs() > 1.0), "3.0 dropped: {yaws:?}");
+}
+
+#[test]
 fn a_goal_in_a_closed_room_is_unreachable() {
     // A closed 1.5 m x 1.5 m room in the east of the room.
     let walls = [

@@ -549,6 +549,18 @@ impl Planner {
         self.record_visit(&reached);
     }
 
+    /// The target keeps its `seq` but takes the generator's current headings: a coverage
+    /// viewpoint drops the headings whose targets the camera saw on the way.
+    fn refresh_target(&mut self, input: &PlannerInput<'_>) {
+        let Some(target) = self.target.as_mut() else { return };
+        let c = &mut target.candidate;
+        if let Some(now) = input.candidates.iter().find(|x| x.kind == c.kind && x.id == c.id)
+            && now.headings_rad != c.headings_rad
+        {
+            c.headings_rad.clone_from(&now.headings_rad);
+        }
+    }
+
     /// Solves the open tour from the robot over the eligible candidates that the cost model can
     /// reach. Unreachable candidates are left out of this tour (not blacklisted: the map grows);
     /// when none is reachable, the tour is the nearest one alone (the navigator decides).
@@ -653,6 +665,7 @@ impl Planner {
         }
         let report_trigger = self.handle_report(input.nav);
         self.note_target_gone(input);
+        self.refresh_target(input);
         let status = self.phase_status(input.status, input.time_s);
         if self.is_complete(&status) {
             self.finish(termination::COMPLETED);

@@ -60,6 +60,11 @@ pub struct ViewpointConfig {
     /// th_f: V_c is regenerated when the free area grew by more than this since the last
     /// generation.
     pub free_area_growth_m2: f64,
+    /// V_c is also regenerated when exploration becomes complete: the first time, and again
+    /// only when the free area grew by more than this since the last generation (not in the
+    /// paper). A frontier that flickers open and shut along a wall would otherwise reshuffle
+    /// V_c each time it shuts. 0 regenerates on every completion.
+    pub recompletion_growth_m2: f64,
     /// The generator process publishes only coverage viewpoints with at least this many targets
     /// (not in the paper): after the first covers, regenerations find a few cells here and there
     /// that the map added along walls already seen, and a trip across the building for each is
@@ -107,6 +112,7 @@ impl Default for ViewpointConfig {
             candidate_spacing_m: 0.5,
             n_repair_max: 120,
             free_area_growth_m2: 100.0,
+            recompletion_growth_m2: 5.0,
             min_targets_per_viewpoint: 8,
             exact_solver: true,
             exact_max_rows: 20_000,
@@ -147,6 +153,7 @@ impl ViewpointConfig {
             ("verify_min_distance_m", self.verify_min_distance_m),
             ("object_los_slack_m", self.object_los_slack_m),
             ("min_unknown_region_m2", self.min_unknown_region_m2),
+            ("recompletion_growth_m2", self.recompletion_growth_m2),
         ];
         for (name, v) in non_negative {
             if !(v >= 0.0 && v.is_finite()) {

@@ -11,8 +11,9 @@ use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, nav_state, 
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
-    CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MapView, Regenerator, ViewpointConfig,
-    coverage_viewpoints, crop_to_known, exploration_viewpoint, frontiers, verification_viewpoints,
+    CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MAX_HEADINGS, MapView, Regenerator,
+    ViewpointConfig, coverage_viewpoints, crop_to_known, exploration_viewpoint, frontiers, sector_headings,
+    verification_viewpoints,
 };
 
 /// Cells of unknown margin kept around the known part of the map.
@@ -281,12 +282,20 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 let complete = choice.is_none() && known;
                 let new_id = new_ve.as_ref().map(|p| p.id);
                 // A frontier that closed while the robot was near it was explored, even if the
-                // robot did not get within ARRIVED_M: map noise must not bring it back.
+                // robot did not get within ARRIVED_M; so was one that closed from afar (the laser
+                // saw into it: no frontier cell is left within SAME_VE_M). Either way, map noise
+                // along a wall must not bring it back and send the robot across the building.
                 if let Some(old) = &sets.ve
                     && new_id != Some(old.id)
-                    && (old.pos[0] - robot.x).hypot(old.pos[1] - robot.y) <= CLOSED_NEAR_M
                 {
-                    visited.push(old.pos);
+                    let near_robot = (old.pos[0] - robot.x).hypot(old.pos[1] - robot.y) <= CLOSED_NEAR_M;
+                    let closed = !clusters.iter().flat_map(|c| &c.cells).any(|&cell| {
+                        let p = v.geometry.index_center(cell);
+                        (p[0] - old.pos[0]).hypot(p[1] - old.pos[1]) < SAME_VE_M
+                    });
+                    if near_robot || closed {
+                        visited.push(old.pos);
+                    }
                 }
                 material |= complete != sets.exploration_complete || new_id != sets.ve.as_ref().map(|p| p.id);
                 sets.exploration_complete = complete;
@@ -331,6 +340,17 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         .map(|t| t.pos),
                 );
                 sets.covered_after_exploration |= sets.exploration_complete;
+                eprintln!(
+                    "viewpoints: t = {:.1} s  V_c generation ({}): {:.1} m² free, {} viewpoints, {} targets covered, {} coverable, {} uncoverable, {} left to small viewpoints",
+                    tick.time_s(),
+                    if sets.exploration_complete { "exploration complete" } else { "free area growth" },
+                    v.free_area_m2(),
+                    sets.vc.len(),
+                    result.n_covered,
+                    result.n_coverable,
+                    result.uncoverable.len(),
+                    petty.iter().map(|vp| vp.targets.len()).sum::<usize>(),
+                );
                 material = true;
             }
             if triggers & vantage_viewpoints::trigger::NEW_LOW_CONFIDENCE_OBJECT != 0 {
@@ -353,10 +373,25 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 sets.n_unverifiable = result.unverifiable.len() as u32;
                 material = true;
             }
-            // Coverage viewpoints whose targets the camera meanwhile saw are no longer needed.
+            // Coverage viewpoints whose targets the camera meanwhile saw are no longer needed;
+            // the others keep only the headings their uncovered targets need (the robot does not
+            // turn to a wall it saw on the way). Fewer headings are no re-plan.
             let before = sets.vc.len();
             sets.vc.retain(|vp| vp.targets.iter().any(|p| !s.is_covered(*p)));
             material |= sets.vc.len() != before;
+            for vp in &mut sets.vc {
+                let bearings: Vec<f64> = vp
+                    .targets
+                    .iter()
+                    .filter(|p| !s.is_covered(**p))
+                    .map(|p| (p[1] - vp.pos[1]).atan2(p[0] - vp.pos[0]))
+                    .collect();
+                let headings = sector_headings(&bearings, cfg.sector_width_rad(), MAX_HEADINGS);
+                if headings != vp.headings {
+                    vp.headings = headings;
+                    changed = true;
+                }
+            }
         }
         for (i, bit) in [1u32, 2, 4, 8].iter().enumerate() {
             triggers_fired[i] += u64::from(triggers & bit != 0);

@@ -63,6 +63,9 @@ impl std::ops::BitOr for Triggers {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Regenerator {
     free_area_growth_m2: f64,
+    recompletion_growth_m2: f64,
+    /// Exploration was complete at least once.
+    completed_once: bool,
     area_at_last_coverage_m2: f64,
     exploration_complete: bool,
     seen_objects: BTreeSet<u32>,
@@ -72,12 +75,14 @@ pub struct Regenerator {
 impl Regenerator {
     /// With th_f from the configuration.
     pub fn from_config(cfg: &crate::ViewpointConfig) -> Regenerator {
-        Regenerator::new(cfg.free_area_growth_m2)
+        Regenerator::new(cfg.free_area_growth_m2, cfg.recompletion_growth_m2)
     }
 
-    pub fn new(free_area_growth_m2: f64) -> Regenerator {
+    pub fn new(free_area_growth_m2: f64, recompletion_growth_m2: f64) -> Regenerator {
         Regenerator {
             free_area_growth_m2,
+            recompletion_growth_m2,
+            completed_once: false,
             area_at_last_coverage_m2: 0.0,
             exploration_complete: false,
             seen_objects: BTreeSet::new(),
@@ -86,16 +91,22 @@ impl Regenerator {
     }
 
     /// A new grid: V_e always; V_c when the free area grew by more than th_f since the last V_c
-    /// generation or exploration has just become complete. A fired V_c trigger records the
-    /// area as the new baseline.
+    /// generation or exploration has just become complete: the first time, and afterwards only
+    /// when the free area grew by more than `recompletion_growth_m2` since the last generation.
+    /// A fired V_c trigger records the area as the new baseline.
     pub fn on_grid_update(&mut self, free_area_m2: f64, exploration_complete: bool) -> Triggers {
         let mut bits = trigger::GRID_UPDATE;
-        if free_area_m2 - self.area_at_last_coverage_m2 > self.free_area_growth_m2 {
+        let growth = free_area_m2 - self.area_at_last_coverage_m2;
+        if growth > self.free_area_growth_m2 {
             bits |= trigger::FREE_AREA_GROWTH;
         }
-        if exploration_complete && !self.exploration_complete {
+        if exploration_complete
+            && !self.exploration_complete
+            && (!self.completed_once || growth > self.recompletion_growth_m2)
+        {
             bits |= trigger::EXPLORATION_COMPLETE;
         }
+        self.completed_once |= exploration_complete;
         self.exploration_complete = exploration_complete;
         let fired = Triggers(bits);
         if fired.coverage() {
@@ -137,8 +148,8 @@ mod tests {
     }
 
     #[test]
-    fn coverage_regenerates_after_more_than_th_f_of_growth_and_once_on_completion() {
-        let mut r = Regenerator::new(100.0);
+    fn coverage_regenerates_after_more_than_th_f_of_growth_and_on_completion() {
+        let mut r = Regenerator::new(100.0, 5.0);
         let t = r.on_grid_update(40.0, false);
         assert_eq!(t, Triggers(trigger::GRID_UPDATE));
         assert!(t.exploration() && !t.coverage());
@@ -153,13 +164,15 @@ mod tests {
         assert_eq!(r.area_at_last_coverage_m2(), 205.0);
         assert!(!r.on_grid_update(206.0, true).coverage(), "once per completion");
         r.on_grid_update(206.0, false);
-        assert!(r.on_grid_update(210.0, true).contains(trigger::EXPLORATION_COMPLETE), "completed again");
+        assert!(!r.on_grid_update(209.0, true).coverage(), "a frontier that flickered shut again: 4 m² of growth");
+        r.on_grid_update(209.0, false);
+        assert!(r.on_grid_update(211.0, true).contains(trigger::EXPLORATION_COMPLETE), "completed again after 6 m²");
         assert_eq!(r.n_coverage_generations(), 4);
     }
 
     #[test]
     fn verification_regenerates_on_every_new_low_confidence_object() {
-        let mut r = Regenerator::new(100.0);
+        let mut r = Regenerator::new(100.0, 5.0);
         assert!(r.on_objects(&[]).is_empty());
         assert!(r.on_objects(&[3, 5]).verification());
         assert!(r.on_objects(&[5, 3]).is_empty());

@@ -456,6 +456,22 @@ fn a_set_change_keeps_the_committed_target_and_reorders_the_rest() {
 }
 
 #[test]
+fn the_target_takes_the_generators_fewer_headings_without_a_replan() {
+    let mut planner = Planner::new(&config(Strategy::Int));
+    let status = SetStatus { generated: true, ..SetStatus::default() };
+    let mut c = vec![vp(2, Kind::Coverage, 3.0, 0.0), vp(3, Kind::Coverage, 9.0, 0.0)];
+    c[0].headings_rad = vec![0.5, 2.0, -1.0];
+    let first = update_at(&mut planner, 0.0, Pose2::default(), &c, 1, status).target.expect("a target");
+    assert_eq!((first.candidate.id, first.candidate.headings_rad.len()), (2, 3));
+    // The camera saw two headings' targets on the way: same version, same target, one heading.
+    c[0].headings_rad = vec![2.0];
+    let out = update_at(&mut planner, 1.0, Pose2::default(), &c, 1, status);
+    let t = out.target.expect("a target");
+    assert_eq!((t.seq, t.candidate.id, out.replanned), (first.seq, 2, None));
+    assert_eq!(t.candidate.headings_rad, vec![2.0]);
+}
+
+#[test]
 fn with_nothing_reachable_the_nearest_viewpoint_goes_to_the_navigator_which_settles_it() {
     // Only the enclosed box's viewpoints are left: the travel costs cannot reach either, so the
     // planner hands the nearer one to the navigator; reported unreachable, it is dropped and the
