@@ -28,6 +28,8 @@ pub struct SlamSection {
     /// map knows (free or occupied).
     pub free_iou: Option<f64>,
     pub explored_area_m2: Option<f64>,
+    /// See [`explored_share`].
+    pub explored_share: Option<f64>,
 }
 
 fn rmse(errors: &[f64]) -> Option<f64> {
@@ -36,6 +38,20 @@ fn rmse(errors: &[f64]) -> Option<f64> {
 
 /// Free-space IoU of a map against the ground truth, over the map's known cells.
 pub fn free_iou(grid: &GridSnapshot, truth: &GroundTruthGrid) -> Option<f64> {
+    let (inter, union) = free_overlap(grid, truth);
+    (union > 0).then(|| inter as f64 / union as f64)
+}
+
+/// The share of the building's reachable free area that the map holds as free: below 1 when
+/// exploration stopped early (the IoU, over known cells only, does not show that).
+pub fn explored_share(grid: &GridSnapshot, truth: &GroundTruthGrid) -> Option<f64> {
+    let (inter, _) = free_overlap(grid, truth);
+    let truth_m2 = truth.free_area_m2();
+    (truth_m2 > 0.0).then(|| inter as f64 * grid.resolution_m * grid.resolution_m / truth_m2)
+}
+
+/// Known cells free in both the map and the ground truth, and free in either.
+fn free_overlap(grid: &GridSnapshot, truth: &GroundTruthGrid) -> (usize, usize) {
     let (mut inter, mut union) = (0usize, 0usize);
     for row in 0..grid.height {
         for col in 0..grid.width {
@@ -53,7 +69,7 @@ pub fn free_iou(grid: &GridSnapshot, truth: &GroundTruthGrid) -> Option<f64> {
             union += usize::from(map_free || true_free);
         }
     }
-    (union > 0).then(|| inter as f64 / union as f64)
+    (inter, union)
 }
 
 /// The SLAM section, when the run had pose estimates or a grid.
@@ -87,6 +103,7 @@ pub fn slam_section(
         odometry_final_error_m: odo.last().copied(),
         free_iou: grid.and_then(|g| free_iou(g, truth)),
         explored_area_m2: grid.map(|g| g.free_area_m2),
+        explored_share: grid.and_then(|g| explored_share(g, truth)),
     })
 }
 
@@ -154,7 +171,7 @@ mod tests {
     }
 
     #[test]
-    fn a_perfect_map_has_free_iou_one_and_unknown_cells_do_not_count() {
+    fn a_perfect_map_has_free_iou_one_over_its_known_cells_and_the_explored_share_misses_the_rest() {
         let env = vantage_world::Environment::builtin("A").expect("A");
         let truth = GroundTruthGrid::rasterize(&env, 0.05, 0.3);
         let mut cells: Vec<i8> = truth.reachable.iter().map(|r| if *r { 0 } else { 100 }).collect();
@@ -170,5 +187,10 @@ mod tests {
             version: 1,
         };
         assert!((free_iou(&grid, &truth).expect("iou") - 1.0).abs() < 1e-12);
+        // ...while the explored share misses the forgotten block.
+        let forgotten = truth.reachable.iter().take(truth.width * 50).filter(|r| **r).count() as f64;
+        let share = 1.0 - forgotten * truth.resolution_m * truth.resolution_m / truth.free_area_m2();
+        assert!(share < 0.99, "{share}");
+        assert!((explored_share(&grid, &truth).expect("share") - share).abs() < 1e-9);
     }
 }

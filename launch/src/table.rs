@@ -51,6 +51,9 @@ pub struct TableRow {
     pub coverage_2d: Option<f64>,
     /// `coverage_3d.share_seen`.
     pub coverage_3d: Option<f64>,
+    /// `slam.explored_share`: how much of the building's free space the final map holds. A
+    /// mission that declared exploration complete too early shows here.
+    pub explored: Option<f64>,
     /// Low-confidence and verified objects (`objects`).
     pub low_confidence: Option<u64>,
     pub verified: Option<u64>,
@@ -81,6 +84,7 @@ impl TableRow {
             collisions: report.collisions,
             coverage_2d: section("coverage_2d", "share_covered").and_then(|v| v.as_f64()),
             coverage_3d: section("coverage_3d", "share_seen").and_then(|v| v.as_f64()),
+            explored: section("slam", "explored_share").and_then(|v| v.as_f64()),
             low_confidence: section("objects", "low_confidence").and_then(|v| v.as_u64()),
             verified: section("objects", "verified").and_then(|v| v.as_u64()),
             speedup: report.speedup,
@@ -141,9 +145,9 @@ pub fn markdown(rows: &[TableRow], seed: u64, sets: &[String]) -> String {
     }
     let _ = writeln!(
         s,
-        "| env | strategy | completed | termination | time (min) | paper | distance (m) | paper | collisions | 2D coverage | 3D coverage | verified / low-conf. | speed-up |"
+        "| env | strategy | completed | termination | time (min) | paper | distance (m) | paper | collisions | 2D coverage | 3D coverage | explored | verified / low-conf. | speed-up |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(s, "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in rows {
         let objects = match (r.verified, r.low_confidence) {
             (Some(v), Some(l)) => format!("{v} / {l}"),
@@ -151,7 +155,7 @@ pub fn markdown(rows: &[TableRow], seed: u64, sets: &[String]) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.1} | {} | {:.1} | {} | {} | {} | {} | {} | {:.1}x |",
+            "| {} | {} | {} | {} | {:.1} | {} | {:.1} | {} | {} | {} | {} | {} | {} | {:.1}x |",
             r.env,
             r.strategy,
             if r.completed { "yes" } else { "no" },
@@ -163,6 +167,7 @@ pub fn markdown(rows: &[TableRow], seed: u64, sets: &[String]) -> String {
             r.collisions,
             opt(r.coverage_2d, 3),
             opt(r.coverage_3d, 3),
+            opt(r.explored, 3),
             objects,
             r.speedup
         );
@@ -208,6 +213,7 @@ mod tests {
             collisions: 0,
             coverage_2d: Some(0.99),
             coverage_3d: Some(0.7),
+            explored: Some(0.98),
             low_confidence: Some(10),
             verified: Some(10),
             speedup: 20.0,
@@ -244,7 +250,7 @@ mod tests {
         assert!(md.contains("Configuration overrides: `viewpoints.free_area_growth_m2=50`"), "{md}");
         assert!(
             md.contains(
-                "| A | int | yes | completed | 10.0 | 13.0 | 100.0 | 64.2 | 0 | 0.990 | 0.700 | 10 / 10 | 20.0x |"
+                "| A | int | yes | completed | 10.0 | 13.0 | 100.0 | 64.2 | 0 | 0.990 | 0.700 | 0.980 | 10 / 10 | 20.0x |"
             ),
             "{md}"
         );

@@ -254,7 +254,8 @@ pub struct PlannerConfig {
     /// Without a target, the planner re-solves at most this often even when nothing changed
     /// (the robot or the map may have moved).
     pub retry_interval_s: f64,
-    /// A dropped target blacklists every viewpoint of its kind within this distance.
+    /// A dropped target blacklists every viewpoint of its kind within this distance (a dropped
+    /// frontier only by its id: the generator offers it again under a new id once the map grew).
     pub blacklist_radius_m: f64,
     /// After a re-solve, a first viewpoint of the same kind within this distance of the current
     /// target (or with its id) is the same target: its `seq` is kept.
@@ -524,7 +525,11 @@ impl Planner {
             }
             NavOutcome::Unreachable | NavOutcome::Stuck => {
                 self.counters.n_dropped += 1;
-                self.blacklist.push(Spot { kind: reached.kind, position: reached.position, count: 0 });
+                // A frontier is the generator's to offer again (under a new id) once the map
+                // has grown; other viewpoints are blacklisted where they were.
+                if reached.kind != Kind::Exploration {
+                    self.blacklist.push(Spot { kind: reached.kind, position: reached.position, count: 0 });
+                }
                 Some(Trigger::TargetDropped)
             }
         }

@@ -12,8 +12,8 @@ use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
     CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MAX_HEADINGS, MapView, Regenerator,
-    ViewpointConfig, coverage_viewpoints, crop_to_known, exploration_viewpoint, frontiers, sector_headings,
-    verification_viewpoints,
+    ViewpointConfig, coverage_viewpoints, crop_to_known, exploration_viewpoint, frontier_cells, frontiers,
+    sector_headings, verification_viewpoints,
 };
 
 /// Cells of unknown margin kept around the known part of the map.
@@ -28,6 +28,8 @@ const ARRIVED_M: f64 = 0.7;
 const VISITED_RADIUS_M: f64 = 1.0;
 /// A V_e that goes while the robot is within this distance of it counts as visited.
 const CLOSED_NEAR_M: f64 = 2.0;
+/// A frontier the navigator could not reach is offered again once the free area grew by this.
+const RETRY_GROWTH_M2: f64 = 2.0;
 /// A dropped target matches a published viewpoint within this distance.
 const DROPPED_MATCH_M: f64 = 0.3;
 /// An exploration viewpoint within this distance of where it got its id keeps the id.
@@ -82,6 +84,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut next_id = 1u32;
     let mut ve_anchor: Option<(u32, [f64; 2])> = None;
     let mut visited: Vec<[f64; 2]> = Vec::new();
+    // Frontiers the navigator could not reach, with the free area then.
+    let mut set_aside: Vec<([f64; 2], f64)> = Vec::new();
     // The planner's current target (seq, kind, position) and the targets the navigator gave up on.
     let mut target: Option<(u64, u8, [f64; 2])> = None;
     let mut handled_seq = 0u64;
@@ -191,7 +195,25 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 let near = |p: [f64; 2]| (p[0] - pos[0]).hypot(p[1] - pos[1]) <= DROPPED_MATCH_M;
                 match kind {
                     viewpoint_kind::EXPLORATION => {
-                        visited.push(pos);
+                        // Reached: explored. Out of the navigator's reach: set aside until the map
+                        // has grown (the navigator keeps more clearance than the distance field
+                        // here, and a frontier seen through a narrow fan of rays is often behind
+                        // a throat that widens once the robot sees more), then offered again
+                        // under a new id.
+                        let area = view.as_ref().map_or(0.0, |v| v.free_area_m2());
+                        eprintln!(
+                            "viewpoints: t = {:.1} s  V_e at ({:.2}, {:.2}) {} by the navigator",
+                            tick.time_s(),
+                            pos[0],
+                            pos[1],
+                            if n.state == nav_state::ARRIVED { "reached" } else { "set aside" }
+                        );
+                        if n.state == nav_state::ARRIVED {
+                            visited.push(pos);
+                        } else {
+                            set_aside.push((pos, area));
+                            ve_anchor = None;
+                        }
                         grid_updated |= grid.is_some();
                     }
                     viewpoint_kind::COVERAGE => {
@@ -248,8 +270,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 // A frontier the robot already stood at that is still there (a gap along a wall the
                 // laser cannot close) is not offered again: V_e is the nearest reachable candidate
                 // away from every visited spot, and exploration is complete when none is left.
-                let fresh =
-                    |pos: [f64; 2]| visited.iter().all(|p| (p[0] - pos[0]).hypot(p[1] - pos[1]) > VISITED_RADIUS_M);
+                let area = v.free_area_m2();
+                set_aside.retain(|(_, at)| area - at <= RETRY_GROWTH_M2);
+                let fresh = |pos: [f64; 2]| {
+                    visited.iter().chain(set_aside.iter().map(|(p, _)| p)).all(|p| (p[0] - pos[0]).hypot(p[1] - pos[1]) > VISITED_RADIUS_M)
+                };
                 // Stick to the current frontier while it lasts, so that V_e does not flip between
                 // two frontiers at similar distances as the robot moves.
                 let near_current = |pos: [f64; 2]| {
@@ -280,20 +305,41 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 });
                 let known = field.seed.is_some() && v.free_area_m2() >= MIN_FREE_AREA_M2;
                 let complete = choice.is_none() && known;
+                if complete != sets.exploration_complete {
+                    eprintln!(
+                        "viewpoints: t = {:.1} s  exploration {}: {} frontier clusters, {} out of reach, {} at visited spots",
+                        tick.time_s(),
+                        if complete { "complete" } else { "reopened" },
+                        clusters.len(),
+                        ex.unreachable.len(),
+                        ex.reachable.iter().filter(|c| !fresh(c.pos)).count()
+                    );
+                }
                 let new_id = new_ve.as_ref().map(|p| p.id);
                 // A frontier that closed while the robot was near it was explored, even if the
                 // robot did not get within ARRIVED_M; so was one that closed from afar (the laser
-                // saw into it: no frontier cell is left within SAME_VE_M). Either way, map noise
-                // along a wall must not bring it back and send the robot across the building.
+                // saw into it: no frontier cell at all, of a cluster of any size, is left within
+                // SAME_VE_M; a cluster that only fell under th_n cells is not closed). Either way,
+                // map noise along a wall must not bring it back and send the robot across the
+                // building.
                 if let Some(old) = &sets.ve
                     && new_id != Some(old.id)
                 {
                     let near_robot = (old.pos[0] - robot.x).hypot(old.pos[1] - robot.y) <= CLOSED_NEAR_M;
-                    let closed = !clusters.iter().flat_map(|c| &c.cells).any(|&cell| {
-                        let p = v.geometry.index_center(cell);
-                        (p[0] - old.pos[0]).hypot(p[1] - old.pos[1]) < SAME_VE_M
-                    });
-                    if near_robot || closed {
+                    if near_robot
+                        || !frontier_cells(g, &cfg).iter().any(|&cell| {
+                            let p = v.geometry.index_center(cell);
+                            (p[0] - old.pos[0]).hypot(p[1] - old.pos[1]) < SAME_VE_M
+                        })
+                    {
+                        eprintln!(
+                            "viewpoints: t = {:.1} s  V_e {} at ({:.2}, {:.2}) explored ({})",
+                            tick.time_s(),
+                            old.id,
+                            old.pos[0],
+                            old.pos[1],
+                            if near_robot { "closed near the robot" } else { "closed" }
+                        );
                         visited.push(old.pos);
                     }
                 }
