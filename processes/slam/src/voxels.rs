@@ -1,6 +1,8 @@
 //! The 3D map: depth images back-projected at the estimated camera pose into a sparse set of
-//! voxels (a hash map from voxel key to the number of points that fell into it), bounded in
-//! memory, exported as a binary little-endian PLY of voxel centres.
+//! voxels (the number of points that fell into each), bounded in memory, exported as a binary
+//! little-endian PLY of voxel centres. The counts live in dense bricks of 4 x 4 x 4 voxels found
+//! through a hash map of brick keys: the points of one image fall into few bricks, so they
+//! mostly hit cached memory (a hash map of single voxels missed the cache on nearly every point).
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
@@ -92,17 +94,64 @@ fn unpack(key: u64) -> [i64; 3] {
     [0, 1, 2].map(|axis| ((key >> (KEY_BITS * axis)) & KEY_MASK) as i64 - KEY_HALF)
 }
 
+/// Bits per axis of a voxel's place in its brick: bricks of 4 x 4 x 4 voxels.
+const BRICK_BITS: u32 = 2;
+const BRICK_VOXELS: usize = 1 << (3 * BRICK_BITS);
+/// The bits of a packed voxel key that are its place in its brick.
+const IN_BRICK_MASK: u64 = {
+    let axis = (1u64 << BRICK_BITS) - 1;
+    axis | (axis << KEY_BITS) | (axis << (2 * KEY_BITS))
+};
+
+/// A voxel key split into its brick's key (the voxel key with the in-brick bits cleared) and
+/// its slot in the brick.
+fn split(key: u64) -> (u64, usize) {
+    let axis = (1u64 << BRICK_BITS) - 1;
+    let slot = (key & axis)
+        | (((key >> KEY_BITS) & axis) << BRICK_BITS)
+        | (((key >> (2 * KEY_BITS)) & axis) << (2 * BRICK_BITS));
+    (key & !IN_BRICK_MASK, slot as usize)
+}
+
+/// The voxel key of a slot in a brick (the inverse of [`split`]).
+fn join(brick: u64, slot: usize) -> u64 {
+    let axis = (1u64 << BRICK_BITS) - 1;
+    let s = slot as u64;
+    brick | (s & axis) | (((s >> BRICK_BITS) & axis) << KEY_BITS) | (((s >> (2 * BRICK_BITS)) & axis) << (2 * KEY_BITS))
+}
+
+/// `v.floor() as i64` without a call into libm (the default x86-64 target has no rounding
+/// instruction): the same value for every input, NaN and the saturating ends included.
+fn floor_to_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v { t.saturating_sub(1) } else { t }
+}
+
 /// The sparse voxel map.
 #[derive(Debug, Clone)]
 pub struct VoxelMap {
     config: VoxelConfig,
-    counts: HashMap<u64, u32, BuildHasherDefault<VoxelHasher>>,
+    /// Brick key to the brick's index in `counts`.
+    bricks: HashMap<u64, u32, BuildHasherDefault<VoxelHasher>>,
+    /// Points per voxel, brick by brick (0: the voxel has none).
+    counts: Vec<[u32; BRICK_VOXELS]>,
+    /// Voxels with at least one point.
+    n_voxels: usize,
     n_dropped: u64,
+    /// The brick of the last voxel added (key, index), where the next point most likely falls.
+    last_brick: Option<(u64, u32)>,
 }
 
 impl VoxelMap {
     pub fn new(config: &VoxelConfig) -> VoxelMap {
-        VoxelMap { config: *config, counts: HashMap::default(), n_dropped: 0 }
+        VoxelMap {
+            config: *config,
+            bricks: HashMap::default(),
+            counts: Vec::new(),
+            n_voxels: 0,
+            n_dropped: 0,
+            last_brick: None,
+        }
     }
 
     pub fn config(&self) -> &VoxelConfig {
@@ -111,11 +160,11 @@ impl VoxelMap {
 
     /// The number of voxels with at least one point.
     pub fn len(&self) -> usize {
-        self.counts.len()
+        self.n_voxels
     }
 
     pub fn is_empty(&self) -> bool {
-        self.counts.is_empty()
+        self.n_voxels == 0
     }
 
     /// Points dropped because the map was full or they lay beyond the key range.
@@ -125,12 +174,17 @@ impl VoxelMap {
 
     /// The voxel index of a map-frame point.
     pub fn voxel_of(&self, p: [f64; 3]) -> [i64; 3] {
-        p.map(|v| (v / self.config.size_m).floor() as i64)
+        p.map(|v| floor_to_i64(v / self.config.size_m))
     }
 
     /// The number of points in the voxel containing `p`.
     pub fn count_at(&self, p: [f64; 3]) -> u32 {
-        pack(self.voxel_of(p)).and_then(|k| self.counts.get(&k).copied()).unwrap_or(0)
+        pack(self.voxel_of(p))
+            .and_then(|k| {
+                let (brick, slot) = split(k);
+                self.bricks.get(&brick).map(|b| self.counts[*b as usize][slot])
+            })
+            .unwrap_or(0)
     }
 
     /// Adds one map-frame point. Returns false when it was dropped.
@@ -152,16 +206,35 @@ impl VoxelMap {
 
     /// Adds `n` points to the voxel `key`; returns how many were added (0 when the map is full).
     fn add(&mut self, key: u64, n: u32) -> u32 {
-        let full = self.counts.len() >= self.config.max_voxels;
-        match self.counts.get_mut(&key) {
-            Some(count) => *count = count.saturating_add(n),
+        let full = self.n_voxels >= self.config.max_voxels;
+        let (brick, slot) = split(key);
+        let index = match self.last_brick {
+            Some((k, i)) if k == brick => Some(i),
+            _ => self.bricks.get(&brick).copied(),
+        };
+        let index = match index {
+            Some(i) => i,
             None if full => {
                 self.n_dropped += u64::from(n);
                 return 0;
             }
             None => {
-                self.counts.insert(key, n);
+                let i = self.counts.len() as u32;
+                self.counts.push([0; BRICK_VOXELS]);
+                self.bricks.insert(brick, i);
+                i
             }
+        };
+        self.last_brick = Some((brick, index));
+        let count = &mut self.counts[index as usize][slot];
+        if *count > 0 {
+            *count = count.saturating_add(n);
+        } else if full {
+            self.n_dropped += u64::from(n);
+            return 0;
+        } else {
+            *count = n;
+            self.n_voxels += 1;
         }
         n
     }
@@ -174,6 +247,8 @@ impl VoxelMap {
         let step = self.config.pixel_step.max(1);
         let mut n = 0;
         let mut run: Option<(u64, u32)> = None;
+        // The horizontal ray slope of each column, the same for every row.
+        let slope_x: Vec<f64> = (0..view.width).map(|u| (u as f64 - view.cx) / view.fx).collect();
         for v in (0..view.height).step_by(step) {
             let yo = (v as f64 - view.cy) / view.fy;
             for u in (0..view.width).step_by(step) {
@@ -184,7 +259,7 @@ impl VoxelMap {
                 if !(z > 0.0 && z >= view.range_min_m && z <= view.range_max_m) {
                     continue;
                 }
-                let xo = (u as f64 - view.cx) / view.fx;
+                let xo = slope_x[u];
                 // Optical (x right, y down, z forward) to mount (x forward, y left, z up).
                 let d = [z, -xo * z, -yo * z];
                 let p = [
@@ -215,7 +290,14 @@ impl VoxelMap {
     /// The centres of the voxels with at least `min_points` points, sorted by key so that the
     /// output does not depend on the hash map's order.
     pub fn centres(&self, min_points: u32) -> Vec<[f32; 3]> {
-        let mut keys: Vec<u64> = self.counts.iter().filter(|(_, n)| **n >= min_points).map(|(k, _)| *k).collect();
+        let mut keys: Vec<u64> = Vec::new();
+        for (brick, index) in &self.bricks {
+            for (slot, n) in self.counts[*index as usize].iter().enumerate() {
+                if *n > 0 && *n >= min_points {
+                    keys.push(join(*brick, slot));
+                }
+            }
+        }
         keys.sort_unstable();
         let s = self.config.size_m;
         keys.into_iter().map(|k| unpack(k).map(|i| ((i as f64 + 0.5) * s) as f32)).collect()
