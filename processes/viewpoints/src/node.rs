@@ -318,16 +318,15 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 let new_id = new_ve.as_ref().map(|p| p.id);
                 // A frontier that closed while the robot was near it was explored, even if the
                 // robot did not get within ARRIVED_M; so was one that closed from afar (the laser
-                // saw into it: no frontier cell at all, of a cluster of any size, is left within
-                // SAME_VE_M; a cluster that only fell under th_n cells is not closed). Either way,
-                // map noise along a wall must not bring it back and send the robot across the
-                // building.
+                // saw into it: no cell of a cluster is left within SAME_VE_M; the fragments under
+                // th_n cells that flicker along a wall do not count). Either way, map noise along
+                // a wall must not bring it back and send the robot across the building.
                 if let Some(old) = &sets.ve
                     && new_id != Some(old.id)
                 {
                     let near_robot = (old.pos[0] - robot.x).hypot(old.pos[1] - robot.y) <= CLOSED_NEAR_M;
                     if near_robot
-                        || !frontier_cells(g, &cfg).iter().any(|&cell| {
+                        || !clusters.iter().flat_map(|c| &c.cells).any(|&cell| {
                             let p = v.geometry.index_center(cell);
                             (p[0] - old.pos[0]).hypot(p[1] - old.pos[1]) < SAME_VE_M
                         })
