@@ -77,58 +77,84 @@ pub const DIAGONAL_UNITS: u32 = 239;
 
 fn dijkstra_uniform(geometry: &GridGeometry, passable: &[bool], sources: &[usize]) -> Vec<f32> {
     const UNREACHED: u32 = u32::MAX;
+    let (w, h) = (geometry.width, geometry.height);
     let n_cells = geometry.n_cells();
-    let mut dist = vec![UNREACHED; n_cells];
+    // The search runs on a copy padded with one blocked cell on every side, so that the
+    // neighbours of a cell are fixed offsets and need no bounds checks.
+    let pw = w + 2;
+    let padded = |index: usize| (index / w + 1) * pw + index % w + 1;
+    let mut open = vec![false; pw * (h + 2)];
+    for r in 0..h {
+        open[(r + 1) * pw + 1..(r + 1) * pw + 1 + w].copy_from_slice(&passable[r * w..(r + 1) * w]);
+    }
+    let mut dist = vec![UNREACHED; open.len()];
     // Bucket `d % N` holds the cells at distance `d`; no step is longer than N - 1 units, so the
     // buckets in use never wrap onto each other.
     const N: usize = DIAGONAL_UNITS as usize + 1;
     let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); N];
     let mut pending = 0usize;
     for &s in sources {
-        if s < n_cells && passable[s] && dist[s] != 0 {
-            dist[s] = 0;
-            buckets[0].push(s as u32);
-            pending += 1;
+        if s < n_cells && passable[s] {
+            let p = padded(s);
+            if dist[p] != 0 {
+                dist[p] = 0;
+                buckets[0].push(p as u32);
+                pending += 1;
+            }
         }
     }
-    let (w, h) = (geometry.width as isize, geometry.height as isize);
+    let wrap = |slot: usize| if slot >= N { slot - N } else { slot };
     let mut d = 0u32;
+    let mut slot = 0usize;
     let mut current = Vec::new();
     while pending > 0 {
-        std::mem::swap(&mut current, &mut buckets[d as usize % N]);
+        std::mem::swap(&mut current, &mut buckets[slot]);
+        pending -= current.len();
+        let (straight_slot, diagonal_slot) =
+            (wrap(slot + STRAIGHT_UNITS as usize), wrap(slot + DIAGONAL_UNITS as usize));
+        let (straight_d, diagonal_d) = (d + STRAIGHT_UNITS, d + DIAGONAL_UNITS);
         for &i in &current {
-            pending -= 1;
-            let index = i as usize;
-            if dist[index] != d {
+            let p = i as usize;
+            if dist[p] != d {
                 continue;
             }
-            let (c, r) = ((index % geometry.width) as isize, (index / geometry.width) as isize);
-            for (dc, dr, _) in STEPS8 {
-                let (nc, nr) = (c + dc, r + dr);
-                if nc < 0 || nr < 0 || nc >= w || nr >= h {
-                    continue;
+            let (north, south, west, east) = (p + pw, p - pw, p - 1, p + 1);
+            let (open_n, open_s, open_w, open_e) = (open[north], open[south], open[west], open[east]);
+            for (nb, ok) in [(east, open_e), (west, open_w), (north, open_n), (south, open_s)] {
+                if ok && straight_d < dist[nb] {
+                    dist[nb] = straight_d;
+                    buckets[straight_slot].push(nb as u32);
+                    pending += 1;
                 }
-                let nb = (nr * w + nc) as usize;
-                let diagonal = dc != 0 && dr != 0;
-                if !passable[nb] || (diagonal && !(passable[(r * w + nc) as usize] && passable[(nr * w + c) as usize]))
-                {
-                    continue;
-                }
-                let nd = d + if diagonal { DIAGONAL_UNITS } else { STRAIGHT_UNITS };
-                if nd < dist[nb] {
-                    dist[nb] = nd;
-                    buckets[nd as usize % N].push(nb as u32);
+            }
+            // A diagonal step needs both cells it passes by.
+            for (nb, ok) in [
+                (north + 1, open_n && open_e),
+                (north - 1, open_n && open_w),
+                (south + 1, open_s && open_e),
+                (south - 1, open_s && open_w),
+            ] {
+                if ok && open[nb] && diagonal_d < dist[nb] {
+                    dist[nb] = diagonal_d;
+                    buckets[diagonal_slot].push(nb as u32);
                     pending += 1;
                 }
             }
         }
         current.clear();
         d += 1;
+        slot = wrap(slot + 1);
     }
     let metres_per_unit = geometry.resolution_m / f64::from(STRAIGHT_UNITS);
-    dist.into_iter()
-        .map(|u| if u == UNREACHED { f32::INFINITY } else { (f64::from(u) * metres_per_unit) as f32 })
-        .collect()
+    let mut out = Vec::with_capacity(n_cells);
+    for r in 0..h {
+        out.extend(
+            dist[(r + 1) * pw + 1..(r + 1) * pw + 1 + w]
+                .iter()
+                .map(|&u| if u == UNREACHED { f32::INFINITY } else { (f64::from(u) * metres_per_unit) as f32 }),
+        );
+    }
+    out
 }
 
 fn dijkstra_heap(geometry: &GridGeometry, passable: &[bool], sources: &[usize], penalty: Option<&[f32]>) -> Vec<f32> {
