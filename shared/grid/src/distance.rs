@@ -6,36 +6,50 @@ use crate::GridGeometry;
 /// The 1D squared-distance transform of `f` over the candidate positions `sites` (ascending;
 /// the positions where `f` is finite): `out[q] = min over p in sites of (q - p)^2 + f[p]`.
 /// `v` and `z` are scratch space of at least `sites.len()` and `sites.len() + 1` entries.
-fn edt_1d(f: &[f64], sites: &[usize], out: &mut [f64], v: &mut [usize], z: &mut [f64]) {
+///
+/// Everything is an integer and the intersections of the parabolas are kept as fractions
+/// `(numerator, denominator)` with a positive denominator, compared by cross-multiplying: the
+/// same envelope as floating-point division gives (distinct fractions with denominators up to
+/// twice the row length lie far further apart than the rounding), without a division's latency
+/// in the loop.
+fn edt_1d(f: &[i64], sites: &[usize], out: &mut [i64], v: &mut [usize], z: &mut [(i64, i64)]) {
     let Some(&first) = sites.first() else {
-        out.fill(f64::INFINITY);
+        out.fill(i64::MAX);
         return;
     };
-    let intersect =
-        |q: usize, p: usize| ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
+    // Where the parabolas of `q` and `p < q` intersect, as a fraction.
+    let intersect = |q: usize, p: usize| {
+        let (qi, pi) = (q as i64, p as i64);
+        ((f[q] + qi * qi) - (f[p] + pi * pi), 2 * (qi - pi))
+    };
+    // Fractions with positive denominators: a / b <= c / d.
+    let le = |(a, b): (i64, i64), (c, d): (i64, i64)| a * d <= c * b;
+    // An intersection beyond every position, the upper end of the last parabola's interval.
+    const END: (i64, i64) = (i64::MAX, 1);
     let mut k = 0usize;
     v[0] = first;
-    z[0] = f64::NEG_INFINITY;
-    z[1] = f64::INFINITY;
+    z[1] = END;
     for &q in &sites[1..] {
         let mut s = intersect(q, v[k]);
-        // z[0] is minus infinity, so this stops at k = 0 at the latest.
-        while s <= z[k] {
+        // The first parabola's interval starts at minus infinity: the loop stops at k = 0.
+        while k > 0 && le(s, z[k]) {
             k -= 1;
             s = intersect(q, v[k]);
         }
         k += 1;
         v[k] = q;
         z[k] = s;
-        z[k + 1] = f64::INFINITY;
+        z[k + 1] = END;
     }
     k = 0;
     for (q, o) in out.iter_mut().enumerate() {
-        while z[k + 1] < q as f64 {
+        let qi = q as i64;
+        // z[k + 1] < q; the end sentinel never is (its denominator is 1).
+        while z[k + 1] != END && z[k + 1].0 < qi * z[k + 1].1 {
             k += 1;
         }
         let p = v[k];
-        let d = q as f64 - p as f64;
+        let d = qi - p as i64;
         *o = d * d + f[p];
     }
 }
@@ -82,13 +96,13 @@ pub fn distance_transform(geometry: &GridGeometry, is_site: &[bool]) -> Vec<f32>
         }
     }
     // Along each row.
-    let (mut f, mut out, mut sites) = (vec![0.0f64; w], vec![0.0f64; w], Vec::with_capacity(w));
-    let (mut v, mut z) = (vec![0usize; w], vec![0.0f64; w + 1]);
+    let (mut f, mut out, mut sites) = (vec![0i64; w], vec![0i64; w], Vec::with_capacity(w));
+    let (mut v, mut z) = (vec![0usize; w], vec![(0i64, 1i64); w + 1]);
     for r in 0..h {
         sites.clear();
         for (c, &d) in gap[r * w..(r + 1) * w].iter().enumerate() {
             if d != NONE {
-                f[c] = f64::from(d) * f64::from(d);
+                f[c] = i64::from(d) * i64::from(d);
                 sites.push(c);
             }
         }
@@ -97,7 +111,7 @@ pub fn distance_transform(geometry: &GridGeometry, is_site: &[bool]) -> Vec<f32>
         }
         edt_1d(&f, &sites, &mut out, &mut v, &mut z);
         for (dst, d2) in result[r * w..(r + 1) * w].iter_mut().zip(&out) {
-            *dst = (d2.sqrt() * geometry.resolution_m) as f32;
+            *dst = ((*d2 as f64).sqrt() * geometry.resolution_m) as f32;
         }
     }
     result
@@ -149,6 +163,63 @@ mod tests {
         sites[g.index(5, 5)] = true;
         let inflated = inflate(&g, &sites, 0.2);
         assert!(inflated[g.index(7, 5)] && !inflated[g.index(8, 5)] && !inflated[g.index(7, 7)]);
+    }
+
+    /// The lower envelope with floating-point intersections, as the transform computed it
+    /// before the integer one: the reference that the integer envelope must match exactly.
+    fn edt_1d_float(f: &[f64], sites: &[usize], out: &mut [f64], v: &mut [usize], z: &mut [f64]) {
+        let Some(&first) = sites.first() else {
+            out.fill(f64::INFINITY);
+            return;
+        };
+        let intersect =
+            |q: usize, p: usize| ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
+        let mut k = 0usize;
+        v[0] = first;
+        z[0] = f64::NEG_INFINITY;
+        z[1] = f64::INFINITY;
+        for &q in &sites[1..] {
+            let mut s = intersect(q, v[k]);
+            // z[0] is minus infinity, so this stops at k = 0 at the latest.
+            while s <= z[k] {
+                k -= 1;
+                s = intersect(q, v[k]);
+            }
+            k += 1;
+            v[k] = q;
+            z[k] = s;
+            z[k + 1] = f64::INFINITY;
+        }
+        k = 0;
+        for (q, o) in out.iter_mut().enumerate() {
+            while z[k + 1] < q as f64 {
+                k += 1;
+            }
+            let p = v[k];
+            let d = q as f64 - p as f64;
+            *o = d * d + f[p];
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn the_integer_envelope_matches_the_floating_point_one_exactly(
+            f in proptest::collection::vec(proptest::option::of(0u32..400), 1..300)
+        ) {
+            let sites: Vec<usize> = (0..f.len()).filter(|c| f[*c].is_some()).collect();
+            let fi: Vec<i64> = f.iter().map(|d| d.map_or(0, |d| i64::from(d) * i64::from(d))).collect();
+            let ff: Vec<f64> = fi.iter().map(|d| *d as f64).collect();
+            let n = f.len();
+            let (mut out_i, mut v, mut z) = (vec![0i64; n], vec![0usize; n], vec![(0i64, 1i64); n + 1]);
+            let (mut out_f, mut zf) = (vec![0f64; n], vec![0f64; n + 1]);
+            edt_1d(&fi, &sites, &mut out_i, &mut v, &mut z);
+            edt_1d_float(&ff, &sites, &mut out_f, &mut v, &mut zf);
+            if !sites.is_empty() {
+                for (a, b) in out_i.iter().zip(&out_f) {
+                    prop_assert_eq!(*a as f64, *b);
+                }
+            }
+        }
     }
 
     proptest! {
