@@ -12,8 +12,8 @@ use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
     CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MAX_HEADINGS, MapView, Regenerator,
-    ViewpointConfig, coverage_viewpoints, crop_to_known, exploration_viewpoint, frontier_cells, frontiers,
-    sector_headings, verification_viewpoints,
+    ViewpointConfig, coverage_viewpoints, crop_to_known, exploration_viewpoint, frontiers, sector_headings,
+    verification_viewpoints,
 };
 
 /// Cells of unknown margin kept around the known part of the map.
