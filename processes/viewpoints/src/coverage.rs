@@ -97,24 +97,41 @@ impl CoverageTargets {
     pub fn extract(view: &MapView) -> CoverageTargets {
         let g = view.geometry;
         let (w, h) = (g.width as i64, g.height as i64);
+        // The unit vectors towards the cells within sqrt(5) cells, in the order the normal sums
+        // them (rows, then columns).
+        let mut offsets = Vec::with_capacity(20);
+        for dr in -2i64..=2 {
+            for dc in -2i64..=2 {
+                if (dc == 0 && dr == 0) || dc * dc + dr * dr > 5 {
+                    continue;
+                }
+                let len = (dc as f64).hypot(dr as f64);
+                offsets.push((dc, dr, dc as f64 / len, dr as f64 / len));
+            }
+        }
         let mut targets = Vec::new();
         for i in 0..g.n_cells() {
-            if !view.free[i] || !g.neighbours4(i).any(|j| view.occupied[j]) {
+            if !view.free[i] {
                 continue;
             }
             let (c, r) = g.cell(i);
+            let (ci, ri) = (c as i64, r as i64);
+            let next_to_occupied = (c > 0 && view.occupied[i - 1])
+                || (ci + 1 < w && view.occupied[i + 1])
+                || (r > 0 && view.occupied[i - g.width])
+                || (ri + 1 < h && view.occupied[i + g.width]);
+            if !next_to_occupied {
+                continue;
+            }
             let (mut nx, mut ny) = (0.0f64, 0.0f64);
-            for dr in -2i64..=2 {
-                for dc in -2i64..=2 {
-                    let (oc, or) = (c as i64 + dc, r as i64 + dr);
-                    if (dc == 0 && dr == 0) || oc < 0 || or < 0 || oc >= w || or >= h || dc * dc + dr * dr > 5 {
-                        continue;
-                    }
-                    if view.occupied[(or * w + oc) as usize] {
-                        let len = (dc as f64).hypot(dr as f64);
-                        nx -= dc as f64 / len;
-                        ny -= dr as f64 / len;
-                    }
+            for &(dc, dr, ux, uy) in &offsets {
+                let (oc, or) = (ci + dc, ri + dr);
+                if oc < 0 || or < 0 || oc >= w || or >= h {
+                    continue;
+                }
+                if view.occupied[(or * w + oc) as usize] {
+                    nx -= ux;
+                    ny -= uy;
                 }
             }
             let len = nx.hypot(ny);
