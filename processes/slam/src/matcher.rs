@@ -72,8 +72,11 @@ fn interpolate(level: &Level, table: &[f32], x: f64, y: f64) -> (f64, f64, f64) 
     let g = &level.geometry;
     let u = (x - g.origin[0]) / g.resolution_m - 0.5;
     let v = (y - g.origin[1]) / g.resolution_m - 0.5;
-    let (u0, v0) = (u.floor(), v.floor());
-    let (c, r) = (u0 as i64, v0 as i64);
+    let (c, r) = (vantage_grid::floor_to_i64(u), vantage_grid::floor_to_i64(v));
+    // floor(u) as a float: `c` converted back, or `u` itself when it is whole (that keeps the
+    // sign of a zero as `floor` does).
+    let whole = |x: f64, i: i64| if i as f64 == x { x } else { i as f64 };
+    let (u0, v0) = (whole(u, c), whole(v, r));
     if c < 0 || r < 0 || c + 1 >= g.width as i64 || r + 1 >= g.height as i64 {
         return (0.0, 0.0, 0.0);
     }

@@ -120,13 +120,6 @@ fn join(brick: u64, slot: usize) -> u64 {
     brick | (s & axis) | (((s >> BRICK_BITS) & axis) << KEY_BITS) | (((s >> (2 * BRICK_BITS)) & axis) << (2 * KEY_BITS))
 }
 
-/// `v.floor() as i64` without a call into libm (the default x86-64 target has no rounding
-/// instruction): the same value for every input, NaN and the saturating ends included.
-fn floor_to_i64(v: f64) -> i64 {
-    let t = v as i64;
-    if (t as f64) > v { t.saturating_sub(1) } else { t }
-}
-
 /// The sparse voxel map.
 #[derive(Debug, Clone)]
 pub struct VoxelMap {
@@ -174,7 +167,7 @@ impl VoxelMap {
 
     /// The voxel index of a map-frame point.
     pub fn voxel_of(&self, p: [f64; 3]) -> [i64; 3] {
-        p.map(|v| floor_to_i64(v / self.config.size_m))
+        p.map(|v| vantage_grid::floor_to_i64(v / self.config.size_m))
     }
 
     /// The number of points in the voxel containing `p`.

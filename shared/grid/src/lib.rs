@@ -127,8 +127,8 @@ impl GridGeometry {
     /// The (possibly outside) cell that contains a world point.
     pub fn world_to_cell_unchecked(&self, p: [f64; 2]) -> (i64, i64) {
         (
-            ((p[0] - self.origin[0]) / self.resolution_m).floor() as i64,
-            ((p[1] - self.origin[1]) / self.resolution_m).floor() as i64,
+            floor_to_i64((p[0] - self.origin[0]) / self.resolution_m),
+            floor_to_i64((p[1] - self.origin[1]) / self.resolution_m),
         )
     }
 
@@ -193,6 +193,15 @@ impl<T: Clone> Grid<T> {
     }
 }
 
+/// `v.floor() as i64` without a call into libm (the default x86-64 target has no rounding
+/// instruction, and cell lookups are in every inner loop): the same value for every input, NaN
+/// and the saturating ends included.
+#[inline]
+pub fn floor_to_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v { t.saturating_sub(1) } else { t }
+}
+
 /// Visits the cells of the digital line from `a` to `b` (both included, Bresenham), in order,
 /// until `visit` returns false. Returns true when the whole line was visited.
 pub fn trace_line(a: (i64, i64), b: (i64, i64), mut visit: impl FnMut(i64, i64) -> bool) -> bool {
@@ -232,6 +241,14 @@ pub fn line_of_sight(geometry: &GridGeometry, from: [f64; 2], to: [f64; 2], bloc
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_to_i64_is_floor_then_cast() {
+        let special = [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, -1e-300, 2.5e15, -2.5e15, 1e19, -1e19, f64::NAN, f64::INFINITY];
+        for v in special.into_iter().chain((-2000..2000).map(|i| f64::from(i) * 0.0137)) {
+            assert_eq!(floor_to_i64(v), v.floor() as i64, "{v}");
+        }
+    }
 
     #[test]
     fn cropping_keeps_the_known_cells_where_they_were() {
