@@ -145,16 +145,15 @@ fn dijkstra_uniform(geometry: &GridGeometry, passable: &[bool], sources: &[usize
         d += 1;
         slot = wrap(slot + 1);
     }
-    let metres_per_unit = geometry.resolution_m / f64::from(STRAIGHT_UNITS);
-    let mut out = Vec::with_capacity(n_cells);
+    // Unpad in place (every row moves towards the front), then convert in place.
     for r in 0..h {
-        out.extend(
-            dist[(r + 1) * pw + 1..(r + 1) * pw + 1 + w]
-                .iter()
-                .map(|&u| if u == UNREACHED { f32::INFINITY } else { (f64::from(u) * metres_per_unit) as f32 }),
-        );
+        dist.copy_within((r + 1) * pw + 1..(r + 1) * pw + 1 + w, r * w);
     }
-    out
+    dist.truncate(n_cells);
+    let metres_per_unit = geometry.resolution_m / f64::from(STRAIGHT_UNITS);
+    dist.into_iter()
+        .map(|u| if u == UNREACHED { f32::INFINITY } else { (f64::from(u) * metres_per_unit) as f32 })
+        .collect()
 }
 
 fn dijkstra_heap(geometry: &GridGeometry, passable: &[bool], sources: &[usize], penalty: Option<&[f32]>) -> Vec<f32> {
