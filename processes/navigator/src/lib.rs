@@ -76,6 +76,11 @@ pub struct Goal {
     pub seq: u64,
     pub position: [f64; 2],
     pub headings: Vec<f64>,
+    /// An exploration goal: when no path reaches it, the robot drives to the reachable cell
+    /// nearest it (if that is nearer than the robot) and reports UNREACHABLE there. A frontier
+    /// seen through a narrow fan of rays lies behind a gap the map does not yet show passable;
+    /// coming closer shows more of it.
+    pub approach: bool,
 }
 
 /// One tick's output.
@@ -124,6 +129,8 @@ struct Drive {
     progress: (f64, f64),
     n_stuck_replans: u32,
     latch: TurnLatch,
+    /// The track ends short of an exploration goal it cannot reach (see [`Goal::approach`]).
+    approaching: bool,
 }
 
 /// The navigator. See the crate documentation for the method.
@@ -293,7 +300,7 @@ impl Navigator {
             let (s, _) = track.project(here);
             let remaining = track.length_m() - s;
             if !replan && dist(here, track.end()) <= cfg.goal_tolerance_m {
-                self.phase = turning_phase(goal);
+                self.phase = if self.drive.approaching { Phase::Unreachable } else { turning_phase(goal) };
                 return;
             }
             progress_m = (self.drive.progress.1 - remaining).max(0.0);
@@ -316,8 +323,9 @@ impl Navigator {
             return;
         }
 
-        match plan::plan_path(cm, cfg, here, goal.position) {
-            Ok(points) => {
+        match plan::plan_path(cm, cfg, here, goal.position, goal.approach) {
+            Ok((points, reaches_goal)) => {
+                self.drive.approaching = !reaches_goal;
                 if self.drive.n_plans > 0 {
                     self.n_replans = self.n_replans.saturating_add(1);
                 }

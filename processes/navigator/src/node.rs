@@ -4,7 +4,7 @@
 
 use vantage_grid::occupancy::crop_to_known;
 use vantage_msg::services::{CMD_VEL, GRID, NAV_STATUS, ODOMETRY, PATH, POSE_ESTIMATE, TOUR};
-use vantage_msg::{MAX_PATH_POINTS, MAX_VIEWPOINT_HEADINGS};
+use vantage_msg::{MAX_PATH_POINTS, MAX_VIEWPOINT_HEADINGS, viewpoint_kind};
 use vantage_navigator::{Goal, Navigator, NavigatorConfig};
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg, pose_to_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
@@ -56,6 +56,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     seq: t.target_seq,
                     position: [t.target.x_m, t.target.y_m],
                     headings: t.target.headings_rad[..n].iter().map(|h| f64::from(*h)).collect(),
+                    approach: t.target.kind == viewpoint_kind::EXPLORATION,
                 });
             } else {
                 navigator.clear_goal();

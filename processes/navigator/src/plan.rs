@@ -55,35 +55,86 @@ fn escape_cell_ok(cm: &CostMap, config: &NavigatorConfig, robot: [f64; 2], robot
 }
 
 /// A path from `robot` to `goal` (or to the nearest passable cell within the search radius):
-/// world points, the first the robot's position, the last the goal reached.
+/// world points, the first the robot's position, the last the goal reached; and whether it
+/// reaches the goal. With `approach`, a goal no path reaches is replaced by the reachable cell
+/// nearest it, when that is nearer the goal than the robot by `goal_search_radius_m`; the
+/// path then does not reach the goal.
 pub(crate) fn plan_path(
     cm: &CostMap,
     config: &NavigatorConfig,
     robot: [f64; 2],
     goal: [f64; 2],
-) -> Result<Vec<[f64; 2]>, PlanFailure> {
-    let g = &cm.geometry;
+    approach: bool,
+) -> Result<(Vec<[f64; 2]>, bool), PlanFailure> {
     let (passable, start) = plan_passable(cm, config, robot).ok_or(PlanFailure::StartOutside)?;
     let candidates = goal_candidates(cm, config, &passable, goal);
-    if candidates.is_empty() {
-        return Err(PlanFailure::GoalBlocked);
-    }
+    let failure = if candidates.is_empty() { PlanFailure::GoalBlocked } else { PlanFailure::NoPath };
     for (cell, end) in candidates {
-        let Some(cells) = astar(g, &passable, Some(&cm.penalty), start, cell) else {
-            continue;
-        };
-        let mut points: Vec<[f64; 2]> = cells.iter().map(|i| g.index_center(*i)).collect();
-        // The robot and the goal lie in the first and last cells.
-        points[0] = robot;
-        let last = points.len() - 1;
-        points[last] = end;
-        let mut points = string_pull(cm, config, &passable, &cells, &points);
-        if points.len() == 1 {
-            points.push(end);
+        if let Some(points) = path_to(cm, config, &passable, robot, start, cell, end) {
+            return Ok((points, true));
         }
-        return Ok(densify(&points, config.densify_step_m));
     }
-    Err(PlanFailure::NoPath)
+    if approach && let Some(cell) = nearest_reachable(cm, &passable, start, goal) {
+        let end = cm.geometry.index_center(cell);
+        let gain = dist(robot, goal) - dist(end, goal);
+        if gain > config.goal_search_radius_m
+            && let Some(points) = path_to(cm, config, &passable, robot, start, cell, end)
+        {
+            return Ok((points, false));
+        }
+    }
+    Err(failure)
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// A* from the robot's cell to `cell`, ending at `end`, string-pulled and densified.
+fn path_to(
+    cm: &CostMap,
+    config: &NavigatorConfig,
+    passable: &[bool],
+    robot: [f64; 2],
+    start: usize,
+    cell: usize,
+    end: [f64; 2],
+) -> Option<Vec<[f64; 2]>> {
+    let g = &cm.geometry;
+    let cells = astar(g, passable, Some(&cm.penalty), start, cell)?;
+    let mut points: Vec<[f64; 2]> = cells.iter().map(|i| g.index_center(*i)).collect();
+    // The robot and the goal lie in the first and last cells.
+    points[0] = robot;
+    let last = points.len() - 1;
+    points[last] = end;
+    let mut points = string_pull(cm, config, passable, &cells, &points);
+    if points.len() == 1 {
+        points.push(end);
+    }
+    Some(densify(&points, config.densify_step_m))
+}
+
+/// The passable cell connected to `start` (8-connected) whose centre is nearest `goal`; ties go
+/// to the lower index.
+fn nearest_reachable(cm: &CostMap, passable: &[bool], start: usize, goal: [f64; 2]) -> Option<usize> {
+    let g = &cm.geometry;
+    let mut seen = vec![false; g.n_cells()];
+    let mut queue = VecDeque::from([start]);
+    seen[start] = true;
+    let mut best: Option<(f64, usize)> = None;
+    while let Some(i) = queue.pop_front() {
+        let d = dist(g.index_center(i), goal);
+        if best.is_none_or(|(bd, bi)| d < bd || (d == bd && i < bi)) {
+            best = Some((d, i));
+        }
+        for (j, _) in g.neighbours8(i) {
+            if passable[j] && !seen[j] {
+                seen[j] = true;
+                queue.push_back(j);
+            }
+        }
+    }
+    best.map(|(_, i)| i)
 }
 
 /// The cells to aim for, best first, each with the point to end at: the goal's own cell when it
@@ -310,7 +361,7 @@ mod tests {
     fn path_goes_around_the_block_with_clearance() {
         let cfg = NavigatorConfig::default();
         let cm = CostMap::build(&room_with_block(), 1, &cfg);
-        let path = plan_path(&cm, &cfg, [1.0, 2.0], [5.0, 2.0]).expect("path");
+        let path = plan_path(&cm, &cfg, [1.0, 2.0], [5.0, 2.0], false).expect("path").0;
         assert_eq!(path.first(), Some(&[1.0, 2.0]));
         assert_eq!(path.last(), Some(&[5.0, 2.0]));
         for p in &path {
@@ -327,12 +378,12 @@ mod tests {
         let cfg = NavigatorConfig::default();
         let cm = CostMap::build(&room_with_block(), 1, &cfg);
         // 0.2 m inside the inflation zone east of the block (which ends at x = 3.5).
-        let path = plan_path(&cm, &cfg, [1.0, 2.0], [3.7, 2.0]).expect("moved goal");
+        let path = plan_path(&cm, &cfg, [1.0, 2.0], [3.7, 2.0], false).expect("moved goal").0;
         let end = path[path.len() - 1];
         assert!((end[0] - 3.7).hypot(end[1] - 2.0) <= cfg.goal_search_radius_m);
         assert!(cm.passable[cm.geometry.world_to_index(end).expect("inside")]);
         // The block's centre is 0.5 m from its edge, 0.87 m from the nearest passable cell.
-        assert_eq!(plan_path(&cm, &cfg, [1.0, 2.0], [3.0, 2.0]), Err(PlanFailure::GoalBlocked));
+        assert_eq!(plan_path(&cm, &cfg, [1.0, 2.0], [3.0, 2.0], false), Err(PlanFailure::GoalBlocked));
     }
 
     #[test]
@@ -342,7 +393,7 @@ mod tests {
         // 0.3 m from the south wall (whose cells end at y = 0.05).
         let robot = [1.0, 0.33];
         assert!(!cm.passable[cm.geometry.world_to_index(robot).expect("inside")]);
-        let path = plan_path(&cm, &cfg, robot, [5.0, 3.0]).expect("escape");
+        let path = plan_path(&cm, &cfg, robot, [5.0, 3.0], false).expect("escape").0;
         assert!(!path_blocked(&cm, &cfg, robot, &path, 0));
     }
 
@@ -390,7 +441,7 @@ mod tests {
         let cfg = NavigatorConfig { densify_step_m: 0.0, ..NavigatorConfig::default() };
         let cm = CostMap::build(&room_with_block(), 1, &cfg);
         // y = 0.75 is 0.7 m from the wall and 0.75 m from the block: no penalty to avoid.
-        let path = plan_path(&cm, &cfg, [1.0, 0.75], [5.0, 0.75]).expect("path");
+        let path = plan_path(&cm, &cfg, [1.0, 0.75], [5.0, 0.75], false).expect("path").0;
         assert_eq!(path.len(), 2, "{path:?}");
     }
 }

@@ -110,7 +110,7 @@ fn reaches_a_goal_around_an_obstacle_and_turns_to_its_headings() {
     let mut nav = Navigator::new(&cfg);
     nav.set_map(&ground_truth_map(&env), 1);
     let headings = vec![std::f64::consts::FRAC_PI_2, -2.5];
-    nav.set_goal(Goal { seq: 1, position: [7.0, 2.5], headings: headings.clone() });
+    nav.set_goal(Goal { seq: 1, position: [7.0, 2.5], headings: headings.clone(), approach: false });
     let leg = drive(&mut sim, &mut nav, &footprints, 120.0, |_, _| {});
     let end = sim.state().ground_truth;
     eprintln!(
@@ -137,7 +137,7 @@ fn replans_around_an_obstacle_the_map_learns_about_on_the_way() {
     let mut nav = Navigator::new(&NavigatorConfig::default());
     nav.set_map(&ground_truth_map(&room_env(false)), 1);
     let full_map = ground_truth_map(&env);
-    nav.set_goal(Goal { seq: 1, position: [7.0, 2.5], headings: vec![] });
+    nav.set_goal(Goal { seq: 1, position: [7.0, 2.5], headings: vec![], approach: false });
     let mut first_path = None;
     let leg = drive(&mut sim, &mut nav, &footprints, 120.0, |nav, truth| {
         if first_path.is_none() {
@@ -205,7 +205,7 @@ fn random_goals(env_name: &str, n_goals: usize, min_clearance_m: f64, seed: u64)
     for k in 0..n_goals {
         let goal = g.index_center(candidates[rng.below(candidates.len())]);
         let headings = vec![rng.angle(), rng.angle()];
-        nav.set_goal(Goal { seq: k as u64 + 1, position: goal, headings });
+        nav.set_goal(Goal { seq: k as u64 + 1, position: goal, headings, approach: false });
         let leg = drive(&mut sim, &mut nav, &footprints, 300.0, |_, _| {});
         let end = sim.state().ground_truth;
         eprintln!(
@@ -321,7 +321,7 @@ fn drives_to_goals_in_a_map_that_grows_on_the_way_in_environment_a() {
             break;
         }
         let goal = g.index_center(candidates[rng.below(candidates.len())]);
-        nav.set_goal(Goal { seq: k + 1, position: goal, headings: vec![rng.angle()] });
+        nav.set_goal(Goal { seq: k + 1, position: goal, headings: vec![rng.angle()], approach: false });
         let leg = drive(&mut sim, &mut nav, &footprints, 300.0, |nav, truth| {
             if tick.is_multiple_of(10) {
                 map.sense(truth);
