@@ -77,7 +77,8 @@ pub struct Goal {
     pub position: [f64; 2],
     pub headings: Vec<f64>,
     /// An exploration goal: when no path reaches it, the robot drives to the reachable cell
-    /// nearest it (if that is nearer than the robot) and reports UNREACHABLE there. A frontier
+    /// nearest it (if that is more than `goal_search_radius_m` nearer than the robot) and
+    /// reports UNREACHABLE there. A frontier
     /// seen through a narrow fan of rays lies behind a gap the map does not yet show passable;
     /// coming closer shows more of it.
     pub approach: bool,

@@ -4,6 +4,7 @@
 
 use crate::NavigatorConfig;
 use crate::costmap::CostMap;
+use crate::follow::dist;
 use std::collections::VecDeque;
 use vantage_grid::{GridGeometry, astar};
 
@@ -84,10 +85,6 @@ pub(crate) fn plan_path(
         }
     }
     Err(failure)
-}
-
-fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
 /// A* from the robot's cell to `cell`, ending at `end`, string-pulled and densified.

@@ -9,10 +9,10 @@
 //! the field of view) that bring all its targets into view. A real frame ([`CoverageState::observe`])
 //! is limited by the field of view.
 
-use crate::map::sector_headings;
+use crate::map::headings_towards;
 use crate::setcover::{ExactBudget, exact_set_cover, greedy_set_cover, plain_greedy_set_cover};
 use crate::skeleton::{junctions, skeleton};
-use crate::{DistanceField, MAX_HEADINGS, MapView, ViewpointConfig, ViewpointError};
+use crate::{DistanceField, MapView, ViewpointConfig, ViewpointError};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vantage_geometry::normalize_angle;
@@ -491,7 +491,7 @@ pub struct CoverageViewpoint {
     pub cell: usize,
     pub pos: [f64; 2],
     /// Headings that bring every assigned target into the field of view (at most
-    /// [`MAX_HEADINGS`]).
+    /// [`crate::MAX_HEADINGS`]).
     pub headings_rad: Vec<f64>,
     /// The targets this viewpoint is responsible for (each coverable target is assigned to
     /// the nearest chosen viewpoint that sees it), ascending.
@@ -618,18 +618,11 @@ pub fn coverage_viewpoints_with(
         .zip(assigned)
         .map(|(&s, ts)| {
             let c = &candidates[s];
-            let bearings: Vec<f64> = ts
-                .iter()
-                .map(|&k| {
-                    let q = targets.targets[k as usize].pos;
-                    (q[1] - c.pos[1]).atan2(q[0] - c.pos[0])
-                })
-                .collect();
             CoverageViewpoint {
                 candidate: s,
                 cell: c.cell,
                 pos: c.pos,
-                headings_rad: sector_headings(&bearings, sector, MAX_HEADINGS),
+                headings_rad: headings_towards(c.pos, ts.iter().map(|&k| targets.targets[k as usize].pos), sector),
                 targets: ts,
             }
         })
@@ -720,6 +713,7 @@ fn add_targeted_candidates(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::MAX_HEADINGS;
     use vantage_grid::Grid;
     use vantage_grid::occupancy::{FREE, OCCUPIED};
 

@@ -44,7 +44,7 @@ pub use draw::{Image, InspectionLayers, draw_png, inspect, render};
 pub use frontier::{
     ExplorationCandidate, ExplorationResult, FrontierCluster, exploration_viewpoint, frontier_cells, frontiers,
 };
-pub use map::{DistanceField, MapView, occupancy_from_reachable, sector_headings};
+pub use map::{DistanceField, MapView, headings_towards, occupancy_from_reachable, sector_headings};
 pub use setcover::{
     ExactBudget, ExactStats, exact_set_cover, exact_set_cover_stats, greedy_set_cover, plain_greedy_set_cover,
 };

@@ -159,6 +159,14 @@ pub fn occupancy_from_reachable(geometry: GridGeometry, reachable: &[bool]) -> G
     grid
 }
 
+/// The headings from `from` that bring every one of `points` into a sector of `sector_rad`:
+/// [`sector_headings`] of their bearings, at most [`crate::MAX_HEADINGS`]. The one rule for the
+/// headings of coverage and verification viewpoints.
+pub fn headings_towards(from: [f64; 2], points: impl IntoIterator<Item = [f64; 2]>, sector_rad: f64) -> Vec<f64> {
+    let bearings: Vec<f64> = points.into_iter().map(|q| (q[1] - from[1]).atan2(q[0] - from[0])).collect();
+    sector_headings(&bearings, sector_rad, crate::MAX_HEADINGS)
+}
+
 /// The headings (radians, in `(-pi, pi]`) of the fewest sectors of width `sector_rad` that
 /// contain every bearing, each heading the centre of its sector, at most `max_headings` of
 /// them (when more would be needed, the sectors holding the most bearings are kept).

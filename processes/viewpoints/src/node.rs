@@ -11,9 +11,8 @@ use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, nav_state, 
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
-    CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MAX_HEADINGS, MapView, Regenerator,
-    ViewpointConfig, coverage_viewpoints, crop_to_known, exploration_viewpoint, frontiers, sector_headings,
-    verification_viewpoints,
+    CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MapView, Regenerator, ViewpointConfig,
+    coverage_viewpoints, crop_to_known, exploration_viewpoint, frontiers, headings_towards, verification_viewpoints,
 };
 
 /// Cells of unknown margin kept around the known part of the map.
@@ -425,13 +424,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             sets.vc.retain(|vp| vp.targets.iter().any(|p| !s.is_covered(*p)));
             material |= sets.vc.len() != before;
             for vp in &mut sets.vc {
-                let bearings: Vec<f64> = vp
-                    .targets
-                    .iter()
-                    .filter(|p| !s.is_covered(**p))
-                    .map(|p| (p[1] - vp.pos[1]).atan2(p[0] - vp.pos[0]))
-                    .collect();
-                let headings = sector_headings(&bearings, cfg.sector_width_rad(), MAX_HEADINGS);
+                let open = vp.targets.iter().copied().filter(|p| !s.is_covered(*p));
+                let headings = headings_towards(vp.pos, open, cfg.sector_width_rad());
                 if headings != vp.headings {
                     vp.headings = headings;
                     changed = true;

@@ -16,7 +16,7 @@
 //! shortest path from the robot (path distance, not Euclidean: a point behind a wall is not
 //! near). An object no cell can verify is reported as unverifiable.
 
-use crate::map::sector_headings;
+use crate::map::headings_towards;
 use crate::{DistanceField, MAX_HEADINGS, MapView, ViewpointConfig, ViewpointError};
 use vantage_grid::trace_line;
 
@@ -199,15 +199,13 @@ pub fn verification_viewpoints(
             continue;
         };
         let pos = g.index_center(cell);
-        let bearings: Vec<f64> =
-            members.iter().map(|&m| (objects[m].position[1] - pos[1]).atan2(objects[m].position[0] - pos[0])).collect();
         let mut object_ids: Vec<u32> = members.iter().map(|&m| objects[m].id).collect();
         object_ids.sort_unstable();
         viewpoints.push(VerificationViewpoint {
             cell,
             pos,
             object_ids,
-            headings_rad: sector_headings(&bearings, sector, MAX_HEADINGS),
+            headings_rad: headings_towards(pos, members.iter().map(|&m| objects[m].position), sector),
             path_distance_m: f64::from(d),
         });
     }
