@@ -42,8 +42,13 @@ pub struct ViewpointConfig {
     /// Headings are chosen so that every target lies at least this far inside the field of view.
     pub heading_margin_deg: f64,
 
-    /// The robot's radius: free space is eroded by it for paths and the skeleton.
+    /// The robot's radius.
     pub robot_radius_m: f64,
+    /// Paths, reachability and the skeleton keep the robot's centre farther than the radius plus
+    /// this from obstacles (not in the paper). It is the navigator's inflation margin: with less,
+    /// the generator offers viewpoints beyond gaps the navigator will not drive through (a door
+    /// first seen at a grazing angle), and the robot leaves for other work when it finds out.
+    pub path_margin_m: f64,
     /// Extra clearance (beyond the radius) a coverage or verification viewpoint keeps from
     /// obstacles.
     pub viewpoint_margin_m: f64,
@@ -65,6 +70,13 @@ pub struct ViewpointConfig {
     /// paper). A frontier that flickers open and shut along a wall would otherwise reshuffle
     /// V_c each time it shuts. 0 regenerates on every completion.
     pub recompletion_growth_m2: f64,
+    /// While exploration is incomplete, a generation leaves out the targets within this
+    /// distance of a frontier (not in the paper): there the map is still growing, and a cover
+    /// chosen from the part already known places viewpoints that the next generation, with the
+    /// places beyond known, would not. 0 (the default) keeps them all, the paper's rule: at 2 m
+    /// the integrated missions on C and D took 10-35% longer (the robot left more behind and
+    /// came back for it).
+    pub defer_near_frontier_m: f64,
     /// The generator process publishes only coverage viewpoints with at least this many targets
     /// (not in the paper): after the first covers, regenerations find a few cells here and there
     /// that the map added along walls already seen, and a trip across the building for each is
@@ -107,12 +119,14 @@ impl Default for ViewpointConfig {
             max_incidence_deg: 80.0,
             heading_margin_deg: 2.0,
             robot_radius_m: 0.25,
+            path_margin_m: 0.12,
             viewpoint_margin_m: 0.1,
             n_auxiliary: 200,
             candidate_spacing_m: 0.5,
             n_repair_max: 120,
             free_area_growth_m2: 100.0,
             recompletion_growth_m2: 5.0,
+            defer_near_frontier_m: 0.0,
             min_targets_per_viewpoint: 8,
             exact_solver: true,
             exact_max_rows: 20_000,
@@ -148,12 +162,14 @@ impl ViewpointConfig {
         let non_negative = [
             ("camera_range_min_m", self.camera_range_min_m),
             ("heading_margin_deg", self.heading_margin_deg),
+            ("path_margin_m", self.path_margin_m),
             ("viewpoint_margin_m", self.viewpoint_margin_m),
             ("candidate_spacing_m", self.candidate_spacing_m),
             ("verify_min_distance_m", self.verify_min_distance_m),
             ("object_los_slack_m", self.object_los_slack_m),
             ("min_unknown_region_m2", self.min_unknown_region_m2),
             ("recompletion_growth_m2", self.recompletion_growth_m2),
+            ("defer_near_frontier_m", self.defer_near_frontier_m),
         ];
         for (name, v) in non_negative {
             if !(v >= 0.0 && v.is_finite()) {
@@ -172,9 +188,15 @@ impl ViewpointConfig {
         Ok(())
     }
 
-    /// The clearance a viewpoint keeps from obstacles: the radius plus the margin.
+    /// The clearance paths keep from obstacles: the radius plus the path margin.
+    pub fn path_clearance_m(&self) -> f64 {
+        self.robot_radius_m + self.path_margin_m
+    }
+
+    /// The clearance a viewpoint keeps from obstacles: the radius plus the viewpoint margin (and
+    /// never less than the path clearance, since a viewpoint must be reachable).
     pub fn viewpoint_clearance_m(&self) -> f64 {
-        self.robot_radius_m + self.viewpoint_margin_m
+        (self.robot_radius_m + self.viewpoint_margin_m).max(self.path_clearance_m())
     }
 
     /// The width of one heading sector: the field of view less the margin on both sides.

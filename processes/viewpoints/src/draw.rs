@@ -7,7 +7,7 @@
 //! for; uncoverable targets purple; V_e magenta; low-confidence objects light blue, their
 //! verification disks cyan outlines, V_v cyan with lines to their objects; the robot orange-red.
 
-use crate::coverage::{CoverageLayers, coverage_layers, coverage_viewpoints_with};
+use crate::coverage::{CoverageLayers, coverage_layers, coverage_viewpoints_with, near_frontiers};
 use crate::frontier::{exploration_viewpoint, frontier_cells, frontiers};
 use crate::verification::verification_viewpoints;
 use crate::{
@@ -47,7 +47,10 @@ pub fn inspect(
     let layers = coverage_layers(&view, cfg);
     let targets = CoverageTargets::extract(&view);
     let state = CoverageState::new(view.geometry);
-    let coverage = coverage_viewpoints_with(&view, &field, &targets, &state, &layers, cfg)?;
+    // As the generator process does: while exploring, targets near frontiers wait.
+    let deferred =
+        if exploration.complete { Vec::new() } else { near_frontiers(&targets, &clusters, cfg.defer_near_frontier_m) };
+    let coverage = coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &deferred, cfg)?;
     let verification = verification_viewpoints(&view, &field, objects, cfg)?;
     Ok(InspectionLayers {
         view,

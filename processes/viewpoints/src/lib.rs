@@ -38,7 +38,7 @@ pub use config::ViewpointConfig;
 pub use coverage::{
     CameraView, CandidateKind, CoverageCandidate, CoverageLayers, CoverageResult, CoverageState, CoverageTarget,
     CoverageTargets, CoverageViewpoint, coverage_candidates, coverage_layers, coverage_viewpoints,
-    coverage_viewpoints_with, informative_band, target_visible, visibility,
+    coverage_viewpoints_with, informative_band, near_frontiers, target_visible, visibility,
 };
 pub use draw::{Image, InspectionLayers, draw_png, inspect, render};
 pub use frontier::{

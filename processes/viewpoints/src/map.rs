@@ -15,8 +15,8 @@ pub struct MapView {
     pub occupied: Vec<bool>,
     /// Distance in metres from each cell centre to the nearest occupied cell centre.
     pub clearance_m: Vec<f32>,
-    /// Free cells where the robot's disk fits: clearance above the robot radius. Paths, the
-    /// skeleton and reachability use these.
+    /// Free cells the robot's centre may pass: clearance above the path clearance (the robot
+    /// radius and the navigator's margin). Paths, the skeleton and reachability use these.
     pub passable: Vec<bool>,
     /// Passable cells that also keep the viewpoint margin: where coverage and verification
     /// viewpoints may be placed.
@@ -47,7 +47,7 @@ impl MapView {
         }
         let clearance_m = distance_transform(&geometry, &occupied);
         // The same tolerance as `vantage_grid::inflate`: a cell at exactly the radius is blocked.
-        let radius = cfg.robot_radius_m + 1e-6;
+        let radius = cfg.path_clearance_m() + 1e-6;
         let margin = cfg.viewpoint_clearance_m() + 1e-6;
         let passable: Vec<bool> = (0..n).map(|i| free[i] && f64::from(clearance_m[i]) > radius).collect();
         let placeable: Vec<bool> = (0..n).map(|i| passable[i] && f64::from(clearance_m[i]) > margin).collect();
@@ -284,7 +284,8 @@ mod tests {
         let field = view.distance_field(robot);
         let seed = field.seed.expect("seeded");
         assert!(view.passable[seed]);
-        assert_eq!(g.cell(seed), (6, 20));
+        // Column 8 is the first 0.40 m from the wall, beyond the 0.37 m path clearance.
+        assert_eq!(g.cell(seed), (8, 20));
         assert!(field.is_reachable(g.index(30, 30)));
     }
 

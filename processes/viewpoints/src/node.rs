@@ -12,7 +12,8 @@ use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
     CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MapView, Regenerator, ViewpointConfig,
-    coverage_viewpoints, crop_to_known, exploration_viewpoint, frontiers, headings_towards, verification_viewpoints,
+    coverage_layers, coverage_viewpoints_with, crop_to_known, exploration_viewpoint, frontiers, headings_towards,
+    near_frontiers, verification_viewpoints,
 };
 
 /// Cells of unknown margin kept around the known part of the map.
@@ -195,8 +196,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 match kind {
                     viewpoint_kind::EXPLORATION => {
                         // Reached: explored. Out of the navigator's reach: set aside until the map
-                        // has grown (the navigator keeps more clearance than the distance field
-                        // here, and a frontier seen through a narrow fan of rays is often behind
+                        // has grown (a frontier seen through a narrow fan of rays is often behind
                         // a throat that widens once the robot sees more), then offered again
                         // under a new id.
                         let area = view.as_ref().map_or(0.0, |v| v.free_area_m2());
@@ -260,10 +260,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 let field = v.distance_field([robot.x, robot.y]);
                 (field, clusters.map(|h| h.join()))
             });
-            if let Some(clusters) = clusters {
-                let clusters = clusters.map_err(|_| anyhow::anyhow!("the frontier thread panicked"))?;
+            let clusters =
+                clusters.transpose().map_err(|_| anyhow::anyhow!("the frontier thread panicked"))?;
+            if let Some(clusters) = &clusters {
                 // V_e on every grid update.
-                let ex = exploration_viewpoint(v, &field, &clusters, &cfg)?;
+                let ex = exploration_viewpoint(v, &field, clusters, &cfg)?;
                 // V_e keeps its id while it stays within SAME_VE_M of where the id was given, so
                 // that a frontier creeping forward is one viewpoint; a frontier elsewhere is new.
                 // A frontier the robot already stood at that is still there (a gap along a wall the
@@ -350,7 +351,13 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             if triggers & vantage_viewpoints::trigger::FREE_AREA_GROWTH != 0
                 || triggers & vantage_viewpoints::trigger::EXPLORATION_COMPLETE != 0
             {
-                let result = coverage_viewpoints(v, &field, t, s, &cfg)?;
+                // While exploring, the targets near frontiers wait for a later generation.
+                let deferred = match (&clusters, sets.exploration_complete) {
+                    (Some(c), false) => near_frontiers(t, c, cfg.defer_near_frontier_m),
+                    _ => Vec::new(),
+                };
+                let layers = coverage_layers(v, &cfg);
+                let result = coverage_viewpoints_with(v, &field, t, s, &layers, &deferred, &cfg)?;
                 // A viewpoint for a handful of targets is not worth a trip (mostly cells the map
                 // refined along walls already seen): its targets count as uncoverable.
                 let (worth, petty): (Vec<_>, Vec<_>) =
@@ -385,7 +392,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 );
                 sets.covered_after_exploration |= sets.exploration_complete;
                 eprintln!(
-                    "viewpoints: t = {:.1} s  V_c generation ({}): {:.1} m² free, {} viewpoints, {} targets covered, {} coverable, {} uncoverable, {} left to small viewpoints",
+                    "viewpoints: t = {:.1} s  V_c generation ({}): {:.1} m² free, {} viewpoints, {} targets covered, {} coverable, {} uncoverable, {} near frontiers, {} left to small viewpoints",
                     tick.time_s(),
                     if sets.exploration_complete { "exploration complete" } else { "free area growth" },
                     v.free_area_m2(),
@@ -393,6 +400,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     result.n_covered,
                     result.n_coverable,
                     result.uncoverable.len(),
+                    result.n_deferred,
                     petty.iter().map(|vp| vp.targets.len()).sum::<usize>(),
                 );
                 material = true;
