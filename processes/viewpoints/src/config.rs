@@ -70,6 +70,10 @@ pub struct ViewpointConfig {
     /// paper). A frontier that flickers open and shut along a wall would otherwise reshuffle
     /// V_c each time it shuts. 0 regenerates on every completion.
     pub recompletion_growth_m2: f64,
+    /// Publish every reachable frontier's candidate as an exploration viewpoint (nearest first,
+    /// one per metre), not only V_e, the nearest (not in the paper). The tour then orders the
+    /// frontiers with the other viewpoints instead of holding one frontier at a time.
+    pub all_frontiers: bool,
     /// While exploration is incomplete, a generation leaves out the targets within this
     /// distance of a frontier (not in the paper): there the map is still growing, and a cover
     /// chosen from the part already known places viewpoints that the next generation, with the
@@ -126,6 +130,7 @@ impl Default for ViewpointConfig {
             n_repair_max: 120,
             free_area_growth_m2: 100.0,
             recompletion_growth_m2: 5.0,
+            all_frontiers: false,
             defer_near_frontier_m: 0.0,
             min_targets_per_viewpoint: 8,
             exact_solver: true,

@@ -51,6 +51,8 @@ struct Published {
 #[derive(Debug, Default)]
 struct Sets {
     ve: Option<Published>,
+    /// With `all_frontiers`: the other frontiers' candidates, nearest first.
+    ve_more: Vec<Published>,
     vc: Vec<Published>,
     vv: Vec<Published>,
     exploration_complete: bool,
@@ -82,7 +84,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     stage.ready()?;
 
     let mut next_id = 1u32;
-    let mut ve_anchor: Option<(u32, [f64; 2])> = None;
+    // Each exploration viewpoint's id and where it got it.
+    let mut ve_anchors: Vec<(u32, [f64; 2])> = Vec::new();
     let mut visited: Vec<[f64; 2]> = Vec::new();
     // Frontiers the navigator could not reach, with the free area then.
     let mut set_aside: Vec<([f64; 2], f64)> = Vec::new();
@@ -192,7 +195,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 n.state == nav_state::ARRIVED || n.state == nav_state::UNREACHABLE || n.state == nav_state::STUCK;
             if settled && n.target_seq == seq && seq > handled_seq {
                 handled_seq = seq;
-                let near = |p: [f64; 2]| (p[0] - pos[0]).hypot(p[1] - pos[1]) <= DROPPED_MATCH_M;
+                let near = |p: [f64; 2]| dist(p, pos) <= DROPPED_MATCH_M;
                 match kind {
                     viewpoint_kind::EXPLORATION => {
                         // Reached: explored. Out of the navigator's reach: set aside until the map
@@ -211,7 +214,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                             visited.push(pos);
                         } else {
                             set_aside.push((pos, area));
-                            ve_anchor = None;
+                            if cfg.all_frontiers {
+                                ve_anchors.retain(|(_, at)| dist(*at, pos) >= SAME_VE_M);
+                            } else {
+                                ve_anchors.clear();
+                            }
                         }
                         grid_updated |= grid.is_some();
                     }
@@ -242,13 +249,14 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 }
             }
         }
-        // Every tick: has the robot reached the current V_e?
-        if let (Some(ve), Some(robot)) = (&sets.ve, tracker.pose_now())
-            && (ve.pos[0] - robot.x).hypot(ve.pos[1] - robot.y) <= ARRIVED_M
-            && !visited.iter().any(|p: &[f64; 2]| (p[0] - ve.pos[0]).hypot(p[1] - ve.pos[1]) < 1e-9)
-        {
-            visited.push(ve.pos);
-            grid_updated |= grid.is_some();
+        // Every tick: has the robot reached an exploration viewpoint?
+        if let Some(robot) = tracker.pose_now() {
+            for ve in sets.ve.iter().chain(&sets.ve_more) {
+                if dist(ve.pos, [robot.x, robot.y]) <= ARRIVED_M && !visited.iter().any(|p| dist(*p, ve.pos) < 1e-9) {
+                    visited.push(ve.pos);
+                    grid_updated |= grid.is_some();
+                }
+            }
         }
         if let (Some(g), Some(v), Some(t), Some(s), Some(robot)) = (&grid, &view, &targets, &state, tracker.pose_now())
             && (grid_updated || triggers != 0)
@@ -273,36 +281,61 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 let area = v.free_area_m2();
                 set_aside.retain(|(_, at)| area - at <= RETRY_GROWTH_M2);
                 let fresh = |pos: [f64; 2]| {
-                    visited.iter().chain(set_aside.iter().map(|(p, _)| p)).all(|p| (p[0] - pos[0]).hypot(p[1] - pos[1]) > VISITED_RADIUS_M)
+                    visited.iter().chain(set_aside.iter().map(|(p, _)| p)).all(|p| dist(*p, pos) > VISITED_RADIUS_M)
                 };
                 // Stick to the current frontier while it lasts, so that V_e does not flip between
                 // two frontiers at similar distances as the robot moves.
                 let near_current = |pos: [f64; 2]| {
-                    sets.ve.as_ref().is_some_and(|ve| (ve.pos[0] - pos[0]).hypot(ve.pos[1] - pos[1]) < SAME_VE_M)
+                    sets.ve.as_ref().is_some_and(|ve| dist(ve.pos, pos) < SAME_VE_M)
                 };
                 let choice = ex
                     .reachable
                     .iter()
                     .find(|c| fresh(c.pos) && near_current(c.pos))
                     .or_else(|| ex.reachable.iter().find(|c| fresh(c.pos)));
-                let new_ve = choice.map(|c| {
-                    let id = match ve_anchor {
-                        Some((id, at)) if (at[0] - c.pos[0]).hypot(at[1] - c.pos[1]) < SAME_VE_M => id,
-                        _ => {
-                            next_id += 1;
-                            ve_anchor = Some((next_id - 1, c.pos));
-                            next_id - 1
+                // With `all_frontiers`, every other fresh candidate too (one per metre).
+                let mut chosen: Vec<[f64; 2]> = choice.iter().map(|c| c.pos).collect();
+                if cfg.all_frontiers {
+                    for c in ex.reachable.iter().filter(|c| fresh(c.pos)) {
+                        if chosen.iter().all(|q| dist(*q, c.pos) >= SAME_VE_M) {
+                            chosen.push(c.pos);
                         }
-                    };
-                    Published {
-                        id,
-                        kind: viewpoint_kind::EXPLORATION,
-                        pos: c.pos,
-                        headings: vec![],
-                        targets: vec![],
-                        objects: vec![],
                     }
-                });
+                }
+                let mut used: Vec<u32> = Vec::with_capacity(chosen.len());
+                let mut published: Vec<Published> = chosen
+                    .iter()
+                    .map(|&pos| {
+                        let anchored =
+                            ve_anchors.iter().find(|(id, at)| dist(*at, pos) < SAME_VE_M && !used.contains(id));
+                        let id = match anchored {
+                            Some((id, _)) => *id,
+                            None => {
+                                next_id += 1;
+                                // Alone, V_e keeps only its latest anchor, also while there is none.
+                                if !cfg.all_frontiers {
+                                    ve_anchors.clear();
+                                }
+                                ve_anchors.push((next_id - 1, pos));
+                                next_id - 1
+                            }
+                        };
+                        used.push(id);
+                        Published {
+                            id,
+                            kind: viewpoint_kind::EXPLORATION,
+                            pos,
+                            headings: vec![],
+                            targets: vec![],
+                            objects: vec![],
+                        }
+                    })
+                    .collect();
+                if cfg.all_frontiers {
+                    ve_anchors.retain(|(id, _)| used.contains(id));
+                }
+                let more = if published.len() > 1 { published.split_off(1) } else { Vec::new() };
+                let new_ve = published.pop();
                 let known = field.seed.is_some() && v.free_area_m2() >= MIN_FREE_AREA_M2;
                 let complete = choice.is_none() && known;
                 if complete != sets.exploration_complete {
@@ -315,20 +348,19 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         ex.reachable.iter().filter(|c| !fresh(c.pos)).count()
                     );
                 }
-                let new_id = new_ve.as_ref().map(|p| p.id);
+                let new_ids: Vec<u32> = new_ve.iter().chain(&more).map(|p| p.id).collect();
+                let old_ids: Vec<u32> = sets.ve.iter().chain(&sets.ve_more).map(|p| p.id).collect();
                 // A frontier that closed while the robot was near it was explored, even if the
                 // robot did not get within ARRIVED_M; so was one that closed from afar (the laser
                 // saw into it: no cell of a cluster is left within SAME_VE_M; the fragments under
                 // th_n cells that flicker along a wall do not count). Either way, map noise along
                 // a wall must not bring it back and send the robot across the building.
-                if let Some(old) = &sets.ve
-                    && new_id != Some(old.id)
-                {
-                    let near_robot = (old.pos[0] - robot.x).hypot(old.pos[1] - robot.y) <= CLOSED_NEAR_M;
+                for old in sets.ve.iter().chain(&sets.ve_more).filter(|p| !new_ids.contains(&p.id)) {
+                    let near_robot = dist(old.pos, [robot.x, robot.y]) <= CLOSED_NEAR_M;
                     if near_robot
                         || !clusters.iter().flat_map(|c| &c.cells).any(|&cell| {
                             let p = v.geometry.index_center(cell);
-                            (p[0] - old.pos[0]).hypot(p[1] - old.pos[1]) < SAME_VE_M
+                            dist(p, old.pos) < SAME_VE_M
                         })
                     {
                         eprintln!(
@@ -342,9 +374,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         visited.push(old.pos);
                     }
                 }
-                material |= complete != sets.exploration_complete || new_id != sets.ve.as_ref().map(|p| p.id);
+                material |= complete != sets.exploration_complete || new_ids != old_ids;
                 sets.exploration_complete = complete;
                 sets.ve = new_ve;
+                sets.ve_more = more;
                 triggers |= regen.on_grid_update(v.free_area_m2(), sets.exploration_complete).0;
                 changed = true;
             }
@@ -479,7 +512,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             };
             out.publish(tick, source_ns, |m| {
                 m.triggers = triggers;
-                let all = sets.ve.iter().chain(&sets.vc).chain(&sets.vv).take(MAX_VIEWPOINTS);
+                let all = sets.ve.iter().chain(&sets.ve_more).chain(&sets.vc).chain(&sets.vv).take(MAX_VIEWPOINTS);
                 let mut n = 0;
                 for (dst, p) in m.viewpoints.iter_mut().zip(all) {
                     *dst = to_msg(p);
@@ -506,6 +539,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         Ok(())
     })
+}
+
+/// The distance between two points.
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
 fn to_msg(p: &Published) -> Viewpoint {
