@@ -70,6 +70,11 @@ pub struct ViewpointConfig {
     /// paper). A frontier that flickers open and shut along a wall would otherwise reshuffle
     /// V_c each time it shuts. 0 regenerates on every completion.
     pub recompletion_growth_m2: f64,
+    /// A target counts as covered when the camera saw a target cell within this distance of it
+    /// (not in the paper; the grid's cell, 0.05 m, is the least). As the map refines, the free
+    /// edge along a wall moves by a few cells (grazing laser rays fill in the cells in front of
+    /// it over many scans), and the new edge cell stands for the surface the camera saw.
+    pub coverage_match_m: f64,
     /// Publish every reachable frontier's candidate as an exploration viewpoint (nearest first,
     /// one per metre), not only V_e, the nearest (not in the paper). The tour then orders the
     /// frontiers with the other viewpoints instead of holding one frontier at a time.
@@ -130,6 +135,7 @@ impl Default for ViewpointConfig {
             n_repair_max: 120,
             free_area_growth_m2: 100.0,
             recompletion_growth_m2: 5.0,
+            coverage_match_m: 0.15,
             all_frontiers: false,
             defer_near_frontier_m: 0.0,
             min_targets_per_viewpoint: 8,
@@ -174,6 +180,7 @@ impl ViewpointConfig {
             ("object_los_slack_m", self.object_los_slack_m),
             ("min_unknown_region_m2", self.min_unknown_region_m2),
             ("recompletion_growth_m2", self.recompletion_growth_m2),
+            ("coverage_match_m", self.coverage_match_m),
             ("defer_near_frontier_m", self.defer_near_frontier_m),
         ];
         for (name, v) in non_negative {
@@ -202,6 +209,11 @@ impl ViewpointConfig {
     /// never less than the path clearance, since a viewpoint must be reachable).
     pub fn viewpoint_clearance_m(&self) -> f64 {
         (self.robot_radius_m + self.viewpoint_margin_m).max(self.path_clearance_m())
+    }
+
+    /// [`ViewpointConfig::coverage_match_m`] in cells of `resolution_m` (at least 1).
+    pub fn coverage_match_cells(&self, resolution_m: f64) -> usize {
+        ((self.coverage_match_m / resolution_m + 1e-6).floor() as usize).max(1)
     }
 
     /// The width of one heading sector: the field of view less the margin on both sides.

@@ -372,12 +372,14 @@ pub fn coverage_candidates(
 }
 
 /// What a set of real camera frames has covered, keyed by cell so that it survives target
-/// re-extraction when the map grows. A target counts as covered when its cell or one of its 8
-/// neighbours was seen: a surface that the map moves by a cell stays covered.
+/// re-extraction when the map grows. A target counts as covered when a seen cell lies within
+/// `match_cells` of its cell (Chebyshev distance; 1 by default): a surface that the map moves
+/// by a few cells stays covered.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CoverageState {
     geometry: GridGeometry,
     seen: Vec<bool>,
+    match_cells: i64,
 }
 
 /// The camera of one frame, in the plane: where it is, where it looks, what it measures. Take
@@ -394,7 +396,12 @@ pub struct CameraView {
 
 impl CoverageState {
     pub fn new(geometry: GridGeometry) -> CoverageState {
-        CoverageState { geometry, seen: vec![false; geometry.n_cells()] }
+        CoverageState::with_match(geometry, 1)
+    }
+
+    /// A state whose targets count as covered when a seen cell lies within `match_cells`.
+    pub fn with_match(geometry: GridGeometry, match_cells: usize) -> CoverageState {
+        CoverageState { geometry, seen: vec![false; geometry.n_cells()], match_cells: match_cells as i64 }
     }
 
     /// Moves the seen cells onto another grid geometry (the map was resized or moved).
@@ -408,7 +415,7 @@ impl CoverageState {
                 seen[j] = true;
             }
         }
-        *self = CoverageState { geometry, seen };
+        *self = CoverageState { geometry, seen, match_cells: self.match_cells };
     }
 
     /// Marks the cell containing `p` as seen.
@@ -427,8 +434,9 @@ impl CoverageState {
     pub fn is_covered(&self, p: [f64; 2]) -> bool {
         let g = &self.geometry;
         let (c, r) = g.world_to_cell_unchecked(p);
-        (-1..=1).any(|dr| {
-            (-1..=1).any(|dc| g.contains(c + dc, r + dr) && self.seen[g.index((c + dc) as usize, (r + dr) as usize)])
+        let m = self.match_cells;
+        (-m..=m).any(|dr| {
+            (-m..=m).any(|dc| g.contains(c + dc, r + dr) && self.seen[g.index((c + dc) as usize, (r + dr) as usize)])
         })
     }
 
@@ -512,9 +520,9 @@ pub struct CoverageResult {
     pub n_uncoverable: usize,
     /// Indices of the uncoverable targets.
     pub uncoverable: Vec<u32>,
-    /// Not covered yet, and left out of this generation (near a frontier, see
-    /// [`near_frontiers`]): the next generation looks at them again.
-    pub n_deferred: usize,
+    /// Not covered yet, and left out of this generation by the caller (given up on, or near a
+    /// frontier, see [`near_frontiers`]).
+    pub n_excluded: usize,
     /// Viewpoints of the greedy cover (reductions, greedy, redundancy elimination).
     pub greedy_count: usize,
     /// Viewpoints of Chvátal's plain greedy with redundancy elimination, for comparison.
@@ -542,15 +550,15 @@ pub fn coverage_viewpoints(
 }
 
 /// [`coverage_viewpoints`] with the skeleton layers already computed (by [`coverage_layers`]
-/// on the same view), leaving out the targets `deferred` marks (indexed like the targets;
-/// empty defers none).
+/// on the same view), leaving out the targets `excluded` marks (indexed like the targets;
+/// empty leaves out none).
 pub fn coverage_viewpoints_with(
     view: &MapView,
     field: &DistanceField,
     targets: &CoverageTargets,
     state: &CoverageState,
     layers: &CoverageLayers,
-    deferred: &[bool],
+    excluded: &[bool],
     cfg: &ViewpointConfig,
 ) -> Result<CoverageResult, ViewpointError> {
     field.check(view)?;
@@ -564,13 +572,13 @@ pub fn coverage_viewpoints_with(
     {
         return Err(ViewpointError::Mismatch("the coverage layers were computed on another grid"));
     }
-    if !deferred.is_empty() && deferred.len() != targets.len() {
-        return Err(ViewpointError::Mismatch("the deferred mask does not match the coverage targets"));
+    if !excluded.is_empty() && excluded.len() != targets.len() {
+        return Err(ViewpointError::Mismatch("the excluded mask does not match the coverage targets"));
     }
     let covered = state.covered(targets);
-    let is_deferred = |k: usize| deferred.get(k).copied().unwrap_or(false);
-    let uncovered: Vec<bool> = covered.iter().enumerate().map(|(k, c)| !c && !is_deferred(k)).collect();
-    let n_deferred = covered.iter().enumerate().filter(|&(k, c)| !c && is_deferred(k)).count();
+    let is_excluded = |k: usize| excluded.get(k).copied().unwrap_or(false);
+    let uncovered: Vec<bool> = covered.iter().enumerate().map(|(k, c)| !c && !is_excluded(k)).collect();
+    let n_excluded = covered.iter().enumerate().filter(|&(k, c)| !c && is_excluded(k)).count();
     let mut candidates = coverage_candidates(view, field, layers, cfg);
     let cells: Vec<usize> = candidates.iter().map(|c| c.cell).collect();
     let mut sets = visibility(view, targets, &cells, Some(&uncovered), cfg);
@@ -648,7 +656,7 @@ pub fn coverage_viewpoints_with(
         n_coverable,
         n_uncoverable: uncoverable.len(),
         uncoverable,
-        n_deferred,
+        n_excluded,
         greedy_count,
         plain_greedy_count,
         exact_count,
@@ -924,7 +932,7 @@ mod tests {
         let layers = coverage_layers(&view, &cfg);
         let result = coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &deferred, &cfg).expect("same");
         let n_deferred = deferred.iter().filter(|d| **d).count();
-        assert!(n_deferred > 0 && result.n_deferred == n_deferred);
+        assert!(n_deferred > 0 && result.n_excluded == n_deferred);
         assert_eq!(result.n_targets, result.n_covered + result.n_coverable + result.n_uncoverable + n_deferred);
         for v in &result.viewpoints {
             assert!(v.targets.iter().all(|&k| !deferred[k as usize]), "a viewpoint for a deferred target");
@@ -932,9 +940,29 @@ mod tests {
         assert!(result.uncoverable.iter().all(|&k| !deferred[k as usize]));
         // Without the mask the same targets are covered in this generation.
         let all = coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &[], &cfg).expect("same");
-        assert_eq!(all.n_deferred, 0);
+        assert_eq!(all.n_excluded, 0);
         assert!(all.n_coverable > result.n_coverable);
         assert!(coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &[true], &cfg).is_err());
+    }
+
+    #[test]
+    fn a_wider_match_counts_targets_a_few_cells_from_a_seen_one() {
+        let g = GridGeometry::new(0.05, [0.0, 0.0], 40, 40);
+        let cfg = ViewpointConfig::default();
+        let cells = cfg.coverage_match_cells(g.resolution_m);
+        assert_eq!(cells, 3, "0.15 m at 0.05 m");
+        assert_eq!(ViewpointConfig { coverage_match_m: 0.0, ..cfg }.coverage_match_cells(0.05), 1);
+        let mut state = CoverageState::with_match(g, cells);
+        state.mark(g.cell_center(20, 20));
+        assert!(state.is_covered(g.cell_center(23, 17)));
+        assert!(!state.is_covered(g.cell_center(24, 20)));
+        assert!(!CoverageState::new(g).is_covered(g.cell_center(20, 20)));
+        // The match survives a grown map.
+        let mut narrow = CoverageState::new(g);
+        narrow.mark(g.cell_center(20, 20));
+        assert!(!narrow.is_covered(g.cell_center(22, 20)));
+        state.rebase(GridGeometry::new(0.05, [-1.0, -1.0], 80, 80));
+        assert!(state.is_covered(g.cell_center(23, 20)));
     }
 
     #[test]

@@ -59,9 +59,12 @@ struct Sets {
     /// A coverage generation ran after exploration completed.
     covered_after_exploration: bool,
     n_unverifiable: u32,
-    /// Targets no viewpoint can cover: those of the last V_c generation that no candidate saw,
-    /// and those of coverage viewpoints the robot reached or gave up without covering them.
+    /// Targets no viewpoint can cover: those of the last V_c generation that no candidate saw
+    /// or only a petty viewpoint did, and the given-up ones.
     uncoverable: Vec<[f64; 2]>,
+    /// Targets of coverage viewpoints the robot reached or gave up on without covering them.
+    /// Later generations leave them out: a viewpoint was planned for them and did not do.
+    given_up: Vec<[f64; 2]>,
 }
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
@@ -122,7 +125,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             let v = MapView::new(&cropped, &cfg)?;
             match &mut state {
                 Some(s) => s.rebase(cropped.geometry),
-                None => state = Some(CoverageState::new(cropped.geometry)),
+                None => {
+                    let cells = cfg.coverage_match_cells(cropped.geometry.resolution_m);
+                    state = Some(CoverageState::with_match(cropped.geometry, cells));
+                }
             }
             targets = Some(CoverageTargets::extract(&v));
             view = Some(v);
@@ -229,7 +235,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                             if !keep {
                                 let open =
                                     vp.targets.iter().filter(|p| !state.as_ref().is_some_and(|s| s.is_covered(**p)));
-                                sets.uncoverable.extend(open);
+                                sets.given_up.extend(open);
                             }
                             keep
                         });
@@ -384,13 +390,18 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             if triggers & vantage_viewpoints::trigger::FREE_AREA_GROWTH != 0
                 || triggers & vantage_viewpoints::trigger::EXPLORATION_COMPLETE != 0
             {
-                // While exploring, the targets near frontiers wait for a later generation.
-                let deferred = match (&clusters, sets.exploration_complete) {
+                // The given-up targets are left out, and while exploring (when configured) the
+                // targets near frontiers, which wait for a later generation.
+                let mut excluded = match (&clusters, sets.exploration_complete) {
                     (Some(c), false) => near_frontiers(t, c, cfg.defer_near_frontier_m),
-                    _ => Vec::new(),
+                    _ => vec![false; t.len()],
                 };
+                let given_up = CellMarks::new(&sets.given_up, v.geometry.resolution_m);
+                for (x, target) in excluded.iter_mut().zip(&t.targets) {
+                    *x |= given_up.near(target.pos);
+                }
                 let layers = coverage_layers(v, &cfg);
-                let result = coverage_viewpoints_with(v, &field, t, s, &layers, &deferred, &cfg)?;
+                let result = coverage_viewpoints_with(v, &field, t, s, &layers, &excluded, &cfg)?;
                 // A viewpoint for a handful of targets is not worth a trip (mostly cells the map
                 // refined along walls already seen): its targets count as uncoverable.
                 let (worth, petty): (Vec<_>, Vec<_>) =
@@ -425,7 +436,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 );
                 sets.covered_after_exploration |= sets.exploration_complete;
                 eprintln!(
-                    "viewpoints: t = {:.1} s  V_c generation ({}): {:.1} m² free, {} viewpoints, {} targets covered, {} coverable, {} uncoverable, {} near frontiers, {} left to small viewpoints",
+                    "viewpoints: t = {:.1} s  V_c generation ({}): {:.1} m² free, {} viewpoints, {} targets covered, {} coverable, {} uncoverable, {} left out (given up or near frontiers), {} left to small viewpoints",
                     tick.time_s(),
                     if sets.exploration_complete { "exploration complete" } else { "free area growth" },
                     v.free_area_m2(),
@@ -433,7 +444,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     result.n_covered,
                     result.n_coverable,
                     result.uncoverable.len(),
-                    result.n_deferred,
+                    result.n_excluded,
                     petty.iter().map(|vp| vp.targets.len()).sum::<usize>(),
                 );
                 material = true;
@@ -489,14 +500,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             // coverable.
             let (covered, uncoverable, total) = match (&targets, &state, &view) {
                 (Some(t), Some(s), Some(v)) => {
-                    let res = v.geometry.resolution_m;
-                    let cell = |p: [f64; 2]| ((p[0] / res).floor() as i64, (p[1] / res).floor() as i64);
-                    let marked: std::collections::HashSet<(i64, i64)> =
-                        sets.uncoverable.iter().map(|u| cell(*u)).collect();
-                    let near_uncoverable = |p: [f64; 2]| {
-                        let (c, r) = cell(p);
-                        (-1..=1).any(|dr| (-1..=1).any(|dc| marked.contains(&(c + dc, r + dr))))
-                    };
+                    let marked = CellMarks::new(&sets.uncoverable, v.geometry.resolution_m);
+                    let given_up = CellMarks::new(&sets.given_up, v.geometry.resolution_m);
+                    let near_uncoverable = |p: [f64; 2]| marked.near(p) || given_up.near(p);
                     let mut covered = 0u32;
                     let mut uncoverable = 0u32;
                     for target in &t.targets {
@@ -541,6 +547,30 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     })
 }
 
+/// The cells (of size `resolution_m`) that hold some points, for "in or next to one of them"
+/// tests: the map moves by whole cells as it grows, and its walls' free edge by a cell or so.
+struct CellMarks {
+    resolution_m: f64,
+    cells: std::collections::HashSet<(i64, i64)>,
+}
+
+impl CellMarks {
+    fn new(points: &[[f64; 2]], resolution_m: f64) -> CellMarks {
+        CellMarks { resolution_m, cells: points.iter().map(|p| cell_of(*p, resolution_m)).collect() }
+    }
+
+    /// In or 8-adjacent to a marked cell.
+    fn near(&self, p: [f64; 2]) -> bool {
+        let (c, r) = cell_of(p, self.resolution_m);
+        (-1..=1).any(|dr| (-1..=1).any(|dc| self.cells.contains(&(c + dc, r + dr))))
+    }
+}
+
+/// The cell of size `resolution_m` (counted from the origin) that holds `p`.
+fn cell_of(p: [f64; 2], resolution_m: f64) -> (i64, i64) {
+    ((p[0] / resolution_m).floor() as i64, (p[1] / resolution_m).floor() as i64)
+}
+
 /// The distance between two points.
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
@@ -564,4 +594,19 @@ fn to_msg(p: &Published) -> Viewpoint {
         *dst = *id;
     }
     v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cell_marks_hold_points_and_their_neighbours() {
+        let marks = CellMarks::new(&[[1.02, 1.02], [-0.01, 2.0]], 0.05);
+        assert!(marks.near([1.02, 1.02]) && marks.near([1.07, 0.97]), "the cell and a neighbour");
+        assert!(!marks.near([1.12, 1.02]), "two cells away");
+        assert!(marks.near([-0.04, 2.01]), "negative coordinates floor to their own cell");
+        assert!(!CellMarks::new(&[], 0.05).near([0.0, 0.0]));
+        assert!((dist([0.0, 0.0], [3.0, 4.0]) - 5.0).abs() < 1e-12);
+    }
 }
