@@ -87,11 +87,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     stage.ready()?;
 
     let mut next_id = 1u32;
-    // Each exploration viewpoint's id and where it got it.
-    let mut ve_anchors: Vec<(u32, [f64; 2])> = Vec::new();
-    let mut visited: Vec<[f64; 2]> = Vec::new();
-    // Frontiers the navigator could not reach, with the free area then.
-    let mut set_aside: Vec<([f64; 2], f64)> = Vec::new();
+    let mut book = FrontierBook::new(cfg.all_frontiers);
     // The planner's current target (seq, kind, position) and the targets the navigator gave up on.
     let mut target: Option<(u64, u8, [f64; 2])> = None;
     let mut handled_seq = 0u64;
@@ -217,14 +213,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                             if n.state == nav_state::ARRIVED { "reached" } else { "set aside" }
                         );
                         if n.state == nav_state::ARRIVED {
-                            visited.push(pos);
+                            book.visited.push(pos);
                         } else {
-                            set_aside.push((pos, area));
-                            if cfg.all_frontiers {
-                                ve_anchors.retain(|(_, at)| dist(*at, pos) >= SAME_VE_M);
-                            } else {
-                                ve_anchors.clear();
-                            }
+                            book.set_aside(pos, area);
                         }
                         grid_updated |= grid.is_some();
                     }
@@ -258,8 +249,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         // Every tick: has the robot reached an exploration viewpoint?
         if let Some(robot) = tracker.pose_now() {
             for ve in sets.ve.iter().chain(&sets.ve_more) {
-                if dist(ve.pos, [robot.x, robot.y]) <= ARRIVED_M && !visited.iter().any(|p| dist(*p, ve.pos) < 1e-9) {
-                    visited.push(ve.pos);
+                if dist(ve.pos, [robot.x, robot.y]) <= ARRIVED_M && !book.visited.iter().any(|p| dist(*p, ve.pos) < 1e-9) {
+                    book.visited.push(ve.pos);
                     grid_updated |= grid.is_some();
                 }
             }
@@ -279,16 +270,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             if let Some(clusters) = &clusters {
                 // V_e on every grid update.
                 let ex = exploration_viewpoint(v, &field, clusters, &cfg)?;
-                // V_e keeps its id while it stays within SAME_VE_M of where the id was given, so
-                // that a frontier creeping forward is one viewpoint; a frontier elsewhere is new.
                 // A frontier the robot already stood at that is still there (a gap along a wall the
                 // laser cannot close) is not offered again: V_e is the nearest reachable candidate
                 // away from every visited spot, and exploration is complete when none is left.
-                let area = v.free_area_m2();
-                set_aside.retain(|(_, at)| area - at <= RETRY_GROWTH_M2);
-                let fresh = |pos: [f64; 2]| {
-                    visited.iter().chain(set_aside.iter().map(|(p, _)| p)).all(|p| dist(*p, pos) > VISITED_RADIUS_M)
-                };
+                book.retry(v.free_area_m2());
                 // Stick to the current frontier while it lasts, so that V_e does not flip between
                 // two frontiers at similar distances as the robot moves.
                 let near_current = |pos: [f64; 2]| {
@@ -297,49 +282,30 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 let choice = ex
                     .reachable
                     .iter()
-                    .find(|c| fresh(c.pos) && near_current(c.pos))
-                    .or_else(|| ex.reachable.iter().find(|c| fresh(c.pos)));
+                    .find(|c| book.is_fresh(c.pos) && near_current(c.pos))
+                    .or_else(|| ex.reachable.iter().find(|c| book.is_fresh(c.pos)));
                 // With `all_frontiers`, every other fresh candidate too (one per metre).
                 let mut chosen: Vec<[f64; 2]> = choice.iter().map(|c| c.pos).collect();
                 if cfg.all_frontiers {
-                    for c in ex.reachable.iter().filter(|c| fresh(c.pos)) {
+                    for c in ex.reachable.iter().filter(|c| book.is_fresh(c.pos)) {
                         if chosen.iter().all(|q| dist(*q, c.pos) >= SAME_VE_M) {
                             chosen.push(c.pos);
                         }
                     }
                 }
-                let mut used: Vec<u32> = Vec::with_capacity(chosen.len());
-                let mut published: Vec<Published> = chosen
-                    .iter()
-                    .map(|&pos| {
-                        let anchored =
-                            ve_anchors.iter().find(|(id, at)| dist(*at, pos) < SAME_VE_M && !used.contains(id));
-                        let id = match anchored {
-                            Some((id, _)) => *id,
-                            None => {
-                                next_id += 1;
-                                // Alone, V_e keeps only its latest anchor, also while there is none.
-                                if !cfg.all_frontiers {
-                                    ve_anchors.clear();
-                                }
-                                ve_anchors.push((next_id - 1, pos));
-                                next_id - 1
-                            }
-                        };
-                        used.push(id);
-                        Published {
-                            id,
-                            kind: viewpoint_kind::EXPLORATION,
-                            pos,
-                            headings: vec![],
-                            targets: vec![],
-                            objects: vec![],
-                        }
+                let mut published: Vec<Published> = book
+                    .assign_ids(&chosen, &mut next_id)
+                    .into_iter()
+                    .zip(&chosen)
+                    .map(|(id, &pos)| Published {
+                        id,
+                        kind: viewpoint_kind::EXPLORATION,
+                        pos,
+                        headings: vec![],
+                        targets: vec![],
+                        objects: vec![],
                     })
                     .collect();
-                if cfg.all_frontiers {
-                    ve_anchors.retain(|(id, _)| used.contains(id));
-                }
                 let more = if published.len() > 1 { published.split_off(1) } else { Vec::new() };
                 let new_ve = published.pop();
                 let known = field.seed.is_some() && v.free_area_m2() >= MIN_FREE_AREA_M2;
@@ -351,7 +317,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         if complete { "complete" } else { "reopened" },
                         clusters.len(),
                         ex.unreachable.len(),
-                        ex.reachable.iter().filter(|c| !fresh(c.pos)).count()
+                        ex.reachable.iter().filter(|c| !book.is_fresh(c.pos)).count()
                     );
                 }
                 let new_ids: Vec<u32> = new_ve.iter().chain(&more).map(|p| p.id).collect();
@@ -377,7 +343,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                             old.pos[1],
                             if near_robot { "closed near the robot" } else { "closed" }
                         );
-                        visited.push(old.pos);
+                        book.visited.push(old.pos);
                     }
                 }
                 material |= complete != sets.exploration_complete || new_ids != old_ids;
@@ -547,6 +513,73 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     })
 }
 
+/// What the generator remembers of frontiers between grid updates: the exploration viewpoints'
+/// ids, the spots explored, and the frontiers the navigator could not reach.
+struct FrontierBook {
+    /// With `all_frontiers` every frontier keeps an anchor; alone, V_e keeps only its latest.
+    all_frontiers: bool,
+    /// Each exploration viewpoint's id and where it got it. A viewpoint keeps its id while it
+    /// stays within SAME_VE_M of that spot, so that a frontier creeping forward is one viewpoint;
+    /// a frontier elsewhere is new.
+    anchors: Vec<(u32, [f64; 2])>,
+    /// Spots the robot explored: no frontier candidate near one is offered again.
+    visited: Vec<[f64; 2]>,
+    /// Frontiers the navigator could not reach, with the free area then.
+    set_aside: Vec<([f64; 2], f64)>,
+}
+
+impl FrontierBook {
+    fn new(all_frontiers: bool) -> FrontierBook {
+        FrontierBook { all_frontiers, anchors: Vec::new(), visited: Vec::new(), set_aside: Vec::new() }
+    }
+
+    /// The navigator could not reach the frontier at `pos`: it is not offered until the free
+    /// area grew by RETRY_GROWTH_M2, and then under a new id.
+    fn set_aside(&mut self, pos: [f64; 2], free_area_m2: f64) {
+        self.set_aside.push((pos, free_area_m2));
+        if self.all_frontiers {
+            self.anchors.retain(|(_, at)| dist(*at, pos) >= SAME_VE_M);
+        } else {
+            self.anchors.clear();
+        }
+    }
+
+    /// Offers the set-aside frontiers again once the free area has grown enough.
+    fn retry(&mut self, free_area_m2: f64) {
+        self.set_aside.retain(|(_, at)| free_area_m2 - at <= RETRY_GROWTH_M2);
+    }
+
+    /// Away from every visited and set-aside spot.
+    fn is_fresh(&self, pos: [f64; 2]) -> bool {
+        self.visited.iter().chain(self.set_aside.iter().map(|(p, _)| p)).all(|p| dist(*p, pos) > VISITED_RADIUS_M)
+    }
+
+    /// The ids of exploration viewpoints at `positions`: each takes the id of an unused anchor
+    /// within SAME_VE_M, else a new one from `next_id`.
+    fn assign_ids(&mut self, positions: &[[f64; 2]], next_id: &mut u32) -> Vec<u32> {
+        let mut used: Vec<u32> = Vec::with_capacity(positions.len());
+        for &pos in positions {
+            let anchored = self.anchors.iter().find(|(id, at)| dist(*at, pos) < SAME_VE_M && !used.contains(id));
+            let id = match anchored {
+                Some((id, _)) => *id,
+                None => {
+                    *next_id += 1;
+                    if !self.all_frontiers {
+                        self.anchors.clear();
+                    }
+                    self.anchors.push((*next_id - 1, pos));
+                    *next_id - 1
+                }
+            };
+            used.push(id);
+        }
+        if self.all_frontiers {
+            self.anchors.retain(|(id, _)| used.contains(id));
+        }
+        used
+    }
+}
+
 /// The cells (of size `resolution_m`) that hold some points, for "in or next to one of them"
 /// tests: the map moves by whole cells as it grows, and its walls' free edge by a cell or so.
 struct CellMarks {
@@ -599,6 +632,35 @@ fn to_msg(p: &Published) -> Viewpoint {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn frontier_ids_follow_their_spot_and_set_aside_frontiers_come_back_later() {
+        let mut next_id = 10;
+        // Alone: V_e keeps its id while within SAME_VE_M of where it got it.
+        let mut book = FrontierBook::new(false);
+        assert_eq!(book.assign_ids(&[[0.0, 0.0]], &mut next_id), vec![10]);
+        assert_eq!(book.assign_ids(&[[0.6, 0.0]], &mut next_id), vec![10]);
+        assert_eq!(book.assign_ids(&[[1.2, 0.0]], &mut next_id), vec![11], "beyond 1 m of its anchor");
+        assert_eq!(book.assign_ids(&[], &mut next_id), Vec::<u32>::new());
+        assert_eq!(book.assign_ids(&[[1.3, 0.0]], &mut next_id), vec![11], "the anchor outlives a gap");
+        book.set_aside([1.3, 0.0], 50.0);
+        assert!(!book.is_fresh([1.5, 0.0]) && book.is_fresh([3.0, 0.0]));
+        book.retry(51.0);
+        assert!(!book.is_fresh([1.5, 0.0]), "the map has not grown enough");
+        book.retry(52.5);
+        assert!(book.is_fresh([1.5, 0.0]));
+        assert_eq!(book.assign_ids(&[[1.3, 0.0]], &mut next_id), vec![12], "offered again under a new id");
+
+        // Every frontier: each keeps its own id, two near one anchor do not share it, and an
+        // anchor nobody used is forgotten.
+        let mut book = FrontierBook::new(true);
+        assert_eq!(book.assign_ids(&[[0.0, 0.0], [5.0, 0.0]], &mut next_id), vec![13, 14]);
+        assert_eq!(book.assign_ids(&[[5.2, 0.0], [0.1, 0.0], [0.3, 0.0]], &mut next_id), vec![14, 13, 15]);
+        assert_eq!(book.assign_ids(&[[5.2, 0.0]], &mut next_id), vec![14]);
+        assert_eq!(book.assign_ids(&[[0.0, 0.0]], &mut next_id), vec![16]);
+        book.set_aside([0.0, 0.0], 0.0);
+        assert_eq!(book.anchors.len(), 0);
+    }
 
     #[test]
     fn cell_marks_hold_points_and_their_neighbours() {
