@@ -1,12 +1,12 @@
-//! Travel costs between viewpoints: path lengths over known free space eroded by the navigator's
-//! inflation radius, one Dijkstra per viewpoint, on a coarsened copy of the grid.
+//! Travel costs between viewpoints: path lengths over known free space eroded by the robot's
+//! radius, one Dijkstra per viewpoint, on a coarsened copy of the grid.
 //!
 //! A 400 x 400 grid at 0.05 m costs about 16 ms per Dijkstra here, so a matrix over 30
 //! viewpoints would take half a second. A tour only needs costs good enough to order the
 //! viewpoints, so the searches run at `cost_resolution_m` (0.25 m by default: 25 times fewer
 //! cells). A coarse cell is passable when any of its fine cells is, which keeps doorways open;
 //! a blocked band stays closed when it is at least `2 f - 1` fine cells thick for a factor `f`,
-//! which inflating occupied cells by the inflation radius guarantees (see
+//! which inflating occupied cells by the robot's radius guarantees (see
 //! [`GridCost::from_occupancy`]). Every cost is at least the straight-line distance, which
 //! corrects the coarse grid's shortcuts between nearby points.
 
@@ -20,11 +20,8 @@ use vantage_grid::{Grid, GridGeometry, dijkstra, inflate};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PathCostConfig {
-    /// The robot's radius.
+    /// The robot's radius: occupied cells are inflated by it.
     pub robot_radius_m: f64,
-    /// Occupied cells are inflated by the radius plus this: the navigator's inflation margin,
-    /// so that the tour does not count on gaps the navigator will not drive through.
-    pub inflation_margin_m: f64,
     /// Occupancy values at or below this are free (ROS default 25 of 100).
     pub free_at: i8,
     /// Occupancy values at or above this are occupied (ROS default 65).
@@ -40,19 +37,11 @@ impl Default for PathCostConfig {
     fn default() -> Self {
         PathCostConfig {
             robot_radius_m: 0.25,
-            inflation_margin_m: 0.12,
             free_at: 25,
             occupied_at: 65,
             cost_resolution_m: 0.25,
             snap_radius_m: 0.5,
         }
-    }
-}
-
-impl PathCostConfig {
-    /// The radius occupied cells are inflated by.
-    pub fn inflation_radius_m(&self) -> f64 {
-        self.robot_radius_m + self.inflation_margin_m
     }
 }
 
@@ -254,16 +243,15 @@ pub struct GridCost {
 }
 
 impl GridCost {
-    /// From an occupancy grid: known free space eroded by the inflation radius.
+    /// From an occupancy grid: known free space eroded by the robot's radius.
     ///
     /// Coarsening by a factor `f` can open a blocked band thinner than `2 f - 1` fine cells. An
     /// occupied cell inflated by the radius `r` blocks at least `2 floor(r / res) + 1` cells, so
-    /// the factor is capped at `floor(r / res) + 1` (8 for 0.37 m at 0.05 m).
+    /// the factor is capped at `floor(r / res) + 1` (6 for 0.25 m at 0.05 m).
     pub fn from_occupancy(grid: &Grid<i8>, config: &PathCostConfig) -> GridCost {
-        let radius = config.inflation_radius_m();
-        let passable = passable_from_occupancy(grid, radius, config.free_at, config.occupied_at);
+        let passable = passable_from_occupancy(grid, config.robot_radius_m, config.free_at, config.occupied_at);
         let res = grid.geometry.resolution_m;
-        let max_factor = (radius / res + 1e-9).floor().max(0.0) + 1.0;
+        let max_factor = (config.robot_radius_m / res + 1e-9).floor().max(0.0) + 1.0;
         let capped = PathCostConfig { cost_resolution_m: config.cost_resolution_m.min(max_factor * res), ..*config };
         GridCost::from_passable(&grid.geometry, &passable, &capped)
     }
