@@ -3,7 +3,7 @@
 
 use crate::NavigatorConfig;
 use crate::costmap::CostMap;
-use vantage_geometry::{Pose2, normalize_angle};
+use vantage_geometry::{Pose2, normalize_angle, point_distance};
 
 /// A path with its cumulative lengths and the segment the robot was last seen on.
 #[derive(Debug, Clone)]
@@ -22,7 +22,7 @@ impl Track {
         let mut total = 0.0;
         for (i, p) in points.iter().enumerate() {
             if i > 0 {
-                total += dist(points[i - 1], *p);
+                total += point_distance(points[i - 1], *p);
             }
             cum_m.push(total);
         }
@@ -46,7 +46,7 @@ impl Track {
     /// back): the arc length of the projection and the distance from `p` to it.
     pub fn project(&mut self, p: [f64; 2]) -> (f64, f64) {
         if self.points.len() < 2 {
-            return (0.0, self.points.first().map_or(0.0, |q| dist(*q, p)));
+            return (0.0, self.points.first().map_or(0.0, |q| point_distance(*q, p)));
         }
         let s_from = self.cum_m[self.seg];
         let mut best = (f64::INFINITY, self.seg, 0.0);
@@ -59,7 +59,7 @@ impl Track {
             let len2 = dx * dx + dy * dy;
             let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
             let q = [a[0] + t * dx, a[1] + t * dy];
-            let d = dist(p, q);
+            let d = point_distance(p, q);
             if d < best.0 {
                 best = (d, k, t * len2.sqrt());
             }
@@ -80,10 +80,6 @@ impl Track {
         let t = if len > 0.0 { ((s - self.cum_m[k]) / len).clamp(0.0, 1.0) } else { 0.0 };
         [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
     }
-}
-
-pub(crate) fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
 /// What the control law wants before the limits.
@@ -129,9 +125,9 @@ pub(crate) fn pursue(
     let here = [pose.x, pose.y];
     let lookahead = (config.lookahead_time_s * speed_now.abs()).clamp(config.lookahead_min_m, config.lookahead_max_m);
     let end = track.end();
-    let d_goal = dist(here, end);
+    let d_goal = point_distance(here, end);
     let target = if d_goal <= lookahead { end } else { track.point_at(s + lookahead) };
-    let d_target = dist(here, target).max(1e-6);
+    let d_target = point_distance(here, target).max(1e-6);
     let alpha = normalize_angle((target[1] - pose.y).atan2(target[0] - pose.x) - pose.yaw);
 
     let tip = config.turn_in_place_deg.to_radians();
@@ -282,9 +278,9 @@ mod tests {
         let centre = [1.0 - 0.3f64.sin() / kappa, 2.0 + 0.3f64.cos() / kappa];
         for s in [0.0, 0.5, 1.0, 3.0] {
             let p = arc_point(&pose, s, kappa);
-            assert!((dist(p, centre) - 1.0 / kappa).abs() < 1e-9);
+            assert!((point_distance(p, centre) - 1.0 / kappa).abs() < 1e-9);
         }
         let p = arc_point(&pose, 1.0, 0.0);
-        assert!((dist(p, [1.0, 2.0]) - 1.0).abs() < 1e-12);
+        assert!((point_distance(p, [1.0, 2.0]) - 1.0).abs() < 1e-12);
     }
 }

@@ -50,8 +50,8 @@ pub use vantage_geometry::Pose2;
 pub use vantage_grid::{Grid, GridGeometry};
 
 use costmap::CostMap;
-use follow::{Desired, Track, TurnLatch, dist, pursue, turn_rate};
-use vantage_geometry::normalize_angle;
+use follow::{Desired, Track, TurnLatch, pursue, turn_rate};
+use vantage_geometry::{normalize_angle, point_distance};
 
 /// Navigator states, the values of `vantage_msg::planning::nav_state` (mirrored here so that
 /// the library does not depend on the message crate; a test pins them).
@@ -270,7 +270,7 @@ impl Navigator {
         };
         let here = [pose.x, pose.y];
         let cfg = &self.config;
-        if self.drive.track.is_none() && dist(here, goal.position) <= cfg.goal_tolerance_m {
+        if self.drive.track.is_none() && point_distance(here, goal.position) <= cfg.goal_tolerance_m {
             self.phase = turning_phase(goal);
             return;
         }
@@ -300,7 +300,7 @@ impl Navigator {
         if let Some(track) = &mut self.drive.track {
             let (s, _) = track.project(here);
             let remaining = track.length_m() - s;
-            if !replan && dist(here, track.end()) <= cfg.goal_tolerance_m {
+            if !replan && point_distance(here, track.end()) <= cfg.goal_tolerance_m {
                 self.phase = if self.drive.approaching { Phase::Unreachable } else { turning_phase(goal) };
                 return;
             }

@@ -4,8 +4,8 @@
 
 use crate::NavigatorConfig;
 use crate::costmap::CostMap;
-use crate::follow::dist;
 use std::collections::VecDeque;
+use vantage_geometry::point_distance;
 use vantage_grid::{GridGeometry, astar};
 
 /// Why no path was found.
@@ -77,7 +77,7 @@ pub(crate) fn plan_path(
     }
     if approach && let Some(cell) = nearest_reachable(cm, &passable, start, goal) {
         let end = cm.geometry.index_center(cell);
-        let gain = dist(robot, goal) - dist(end, goal);
+        let gain = point_distance(robot, goal) - point_distance(end, goal);
         if gain > config.goal_search_radius_m
             && let Some(points) = path_to(cm, config, &passable, robot, start, cell, end)
         {
@@ -120,7 +120,7 @@ fn nearest_reachable(cm: &CostMap, passable: &[bool], start: usize, goal: [f64; 
     seen[start] = true;
     let mut best: Option<(f64, usize)> = None;
     while let Some(i) = queue.pop_front() {
-        let d = dist(g.index_center(i), goal);
+        let d = point_distance(g.index_center(i), goal);
         if best.is_none_or(|(bd, bi)| d < bd || (d == bd && i < bi)) {
             best = Some((d, i));
         }

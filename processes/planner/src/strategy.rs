@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::fmt;
 use std::str::FromStr;
-use vantage_geometry::Pose2;
+use vantage_geometry::{Pose2, point_distance};
 
 /// The numeric codes of the IPC messages, mirrored here so that the library needs no IPC crate;
 /// a unit test pins them and the planner process converts with them.
@@ -373,10 +373,6 @@ struct Spot {
     count: u32,
 }
 
-fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
-}
-
 /// The strategy state machine.
 #[derive(Debug, Clone)]
 pub struct Planner {
@@ -492,15 +488,15 @@ impl Planner {
     fn blacklisted(&self, c: &Candidate) -> bool {
         let r = self.config.blacklist_radius_m;
         self.excluded_ids.contains(&(c.kind, c.id))
-            || self.blacklist.iter().any(|s| s.kind == c.kind && distance(s.position, c.position) <= r)
+            || self.blacklist.iter().any(|s| s.kind == c.kind && point_distance(s.position, c.position) <= r)
             || self.visits.iter().any(|s| {
-                s.kind == c.kind && s.count >= self.config.revisit_limit && distance(s.position, c.position) <= r
+                s.kind == c.kind && s.count >= self.config.revisit_limit && point_distance(s.position, c.position) <= r
             })
     }
 
     fn record_visit(&mut self, c: &Candidate) {
         let r = self.config.blacklist_radius_m;
-        match self.visits.iter_mut().find(|s| s.kind == c.kind && distance(s.position, c.position) <= r) {
+        match self.visits.iter_mut().find(|s| s.kind == c.kind && point_distance(s.position, c.position) <= r) {
             Some(s) => s.count += 1,
             None => self.visits.push(Spot { kind: c.kind, position: c.position, count: 1 }),
         }
@@ -543,7 +539,7 @@ impl Planner {
         if target.seq <= self.handled_seq
             || !input.status.generated
             || input.candidates.iter().any(|x| x.kind == c.kind && x.id == c.id)
-            || distance([input.robot.x, input.robot.y], c.position) > self.config.reached_radius_m
+            || point_distance([input.robot.x, input.robot.y], c.position) > self.config.reached_radius_m
         {
             return;
         }
@@ -585,11 +581,11 @@ impl Planner {
             // hand the nearest one to the navigator: it reaches it, or reports it unreachable and
             // it is dropped, so every such attempt settles one viewpoint.
             let nearest = eligible.iter().min_by(|a, b| {
-                let (da, db) = (distance(points[0], a.position), distance(points[0], b.position));
+                let (da, db) = (point_distance(points[0], a.position), point_distance(points[0], b.position));
                 da.total_cmp(&db).then(a.id.cmp(&b.id))
             });
             self.tour = nearest.map(|c| (*c).clone()).into_iter().collect();
-            self.tour_length_m = self.tour.first().map_or(0.0, |c| distance(points[0], c.position));
+            self.tour_length_m = self.tour.first().map_or(0.0, |c| point_distance(points[0], c.position));
             return;
         }
         let committed = commit
@@ -619,7 +615,7 @@ impl Planner {
             && current.seq > handled
             && current.candidate.kind == first.kind
             && (current.candidate.id == first.id
-                || distance(current.candidate.position, first.position) <= self.config.same_target_m)
+                || point_distance(current.candidate.position, first.position) <= self.config.same_target_m)
         {
             current.candidate = first.clone();
             return;

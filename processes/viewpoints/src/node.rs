@@ -5,6 +5,7 @@
 //! Coverage is tracked from the camera frames at the estimated pose.
 
 use vantage_detector::ClassTable;
+use vantage_geometry::point_distance;
 use vantage_grid::Grid;
 use vantage_msg::services::{DEPTH, GRID, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS};
 use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, nav_state, object_flags, viewpoint_kind};
@@ -197,7 +198,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 n.state == nav_state::ARRIVED || n.state == nav_state::UNREACHABLE || n.state == nav_state::STUCK;
             if settled && n.target_seq == seq && seq > handled_seq {
                 handled_seq = seq;
-                let near = |p: [f64; 2]| dist(p, pos) <= DROPPED_MATCH_M;
+                let near = |p: [f64; 2]| point_distance(p, pos) <= DROPPED_MATCH_M;
                 match kind {
                     viewpoint_kind::EXPLORATION => {
                         // Reached: explored. Out of the navigator's reach: set aside until the map
@@ -249,7 +250,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         // Every tick: has the robot reached an exploration viewpoint?
         if let Some(robot) = tracker.pose_now() {
             for ve in sets.ve.iter().chain(&sets.ve_more) {
-                if dist(ve.pos, [robot.x, robot.y]) <= ARRIVED_M && !book.visited.iter().any(|p| dist(*p, ve.pos) < 1e-9) {
+                if point_distance(ve.pos, [robot.x, robot.y]) <= ARRIVED_M && !book.visited.iter().any(|p| point_distance(*p, ve.pos) < 1e-9) {
                     book.visited.push(ve.pos);
                     grid_updated |= grid.is_some();
                 }
@@ -277,7 +278,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 // Stick to the current frontier while it lasts, so that V_e does not flip between
                 // two frontiers at similar distances as the robot moves.
                 let near_current = |pos: [f64; 2]| {
-                    sets.ve.as_ref().is_some_and(|ve| dist(ve.pos, pos) < SAME_VE_M)
+                    sets.ve.as_ref().is_some_and(|ve| point_distance(ve.pos, pos) < SAME_VE_M)
                 };
                 let choice = ex
                     .reachable
@@ -288,7 +289,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 let mut chosen: Vec<[f64; 2]> = choice.iter().map(|c| c.pos).collect();
                 if cfg.all_frontiers {
                     for c in ex.reachable.iter().filter(|c| book.is_fresh(c.pos)) {
-                        if chosen.iter().all(|q| dist(*q, c.pos) >= SAME_VE_M) {
+                        if chosen.iter().all(|q| point_distance(*q, c.pos) >= SAME_VE_M) {
                             chosen.push(c.pos);
                         }
                     }
@@ -328,11 +329,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 // th_n cells that flicker along a wall do not count). Either way, map noise along
                 // a wall must not bring it back and send the robot across the building.
                 for old in sets.ve.iter().chain(&sets.ve_more).filter(|p| !new_ids.contains(&p.id)) {
-                    let near_robot = dist(old.pos, [robot.x, robot.y]) <= CLOSED_NEAR_M;
+                    let near_robot = point_distance(old.pos, [robot.x, robot.y]) <= CLOSED_NEAR_M;
                     if near_robot
                         || !clusters.iter().flat_map(|c| &c.cells).any(|&cell| {
                             let p = v.geometry.index_center(cell);
-                            dist(p, old.pos) < SAME_VE_M
+                            point_distance(p, old.pos) < SAME_VE_M
                         })
                     {
                         eprintln!(
@@ -462,19 +463,17 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             let coverage_complete = sets.covered_after_exploration && sets.vc.is_empty();
             let verification_complete = sets.vv.is_empty() && low_confidence.len() as u32 <= sets.n_unverifiable;
             // Over the current targets (the map and its targets change): covered ones, and the
-            // uncovered ones in or next to the cell of a target found uncoverable; the rest are
-            // coverable.
+            // uncovered ones in or next to the cell of a target found uncoverable or given up; the
+            // rest are coverable.
             let (covered, uncoverable, total) = match (&targets, &state, &view) {
                 (Some(t), Some(s), Some(v)) => {
-                    let marked = CellMarks::new(&sets.uncoverable, v.geometry.resolution_m);
-                    let given_up = CellMarks::new(&sets.given_up, v.geometry.resolution_m);
-                    let near_uncoverable = |p: [f64; 2]| marked.near(p) || given_up.near(p);
+                    let marked = CellMarks::new(sets.uncoverable.iter().chain(&sets.given_up), v.geometry.resolution_m);
                     let mut covered = 0u32;
                     let mut uncoverable = 0u32;
                     for target in &t.targets {
                         if s.is_covered(target.pos) {
                             covered += 1;
-                        } else if near_uncoverable(target.pos) {
+                        } else if marked.near(target.pos) {
                             uncoverable += 1;
                         }
                     }
@@ -538,7 +537,7 @@ impl FrontierBook {
     fn set_aside(&mut self, pos: [f64; 2], free_area_m2: f64) {
         self.set_aside.push((pos, free_area_m2));
         if self.all_frontiers {
-            self.anchors.retain(|(_, at)| dist(*at, pos) >= SAME_VE_M);
+            self.anchors.retain(|(_, at)| point_distance(*at, pos) >= SAME_VE_M);
         } else {
             self.anchors.clear();
         }
@@ -551,7 +550,10 @@ impl FrontierBook {
 
     /// Away from every visited and set-aside spot.
     fn is_fresh(&self, pos: [f64; 2]) -> bool {
-        self.visited.iter().chain(self.set_aside.iter().map(|(p, _)| p)).all(|p| dist(*p, pos) > VISITED_RADIUS_M)
+        self.visited
+            .iter()
+            .chain(self.set_aside.iter().map(|(p, _)| p))
+            .all(|p| point_distance(*p, pos) > VISITED_RADIUS_M)
     }
 
     /// The ids of exploration viewpoints at `positions`: each takes the id of an unused anchor
@@ -559,7 +561,8 @@ impl FrontierBook {
     fn assign_ids(&mut self, positions: &[[f64; 2]], next_id: &mut u32) -> Vec<u32> {
         let mut used: Vec<u32> = Vec::with_capacity(positions.len());
         for &pos in positions {
-            let anchored = self.anchors.iter().find(|(id, at)| dist(*at, pos) < SAME_VE_M && !used.contains(id));
+            let anchored =
+                self.anchors.iter().find(|(id, at)| point_distance(*at, pos) < SAME_VE_M && !used.contains(id));
             let id = match anchored {
                 Some((id, _)) => *id,
                 None => {
@@ -588,8 +591,8 @@ struct CellMarks {
 }
 
 impl CellMarks {
-    fn new(points: &[[f64; 2]], resolution_m: f64) -> CellMarks {
-        CellMarks { resolution_m, cells: points.iter().map(|p| cell_of(*p, resolution_m)).collect() }
+    fn new<'a>(points: impl IntoIterator<Item = &'a [f64; 2]>, resolution_m: f64) -> CellMarks {
+        CellMarks { resolution_m, cells: points.into_iter().map(|p| cell_of(*p, resolution_m)).collect() }
     }
 
     /// In or 8-adjacent to a marked cell.
@@ -602,11 +605,6 @@ impl CellMarks {
 /// The cell of size `resolution_m` (counted from the origin) that holds `p`.
 fn cell_of(p: [f64; 2], resolution_m: f64) -> (i64, i64) {
     ((p[0] / resolution_m).floor() as i64, (p[1] / resolution_m).floor() as i64)
-}
-
-/// The distance between two points.
-fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
 fn to_msg(p: &Published) -> Viewpoint {
@@ -669,6 +667,5 @@ mod tests {
         assert!(!marks.near([1.12, 1.02]), "two cells away");
         assert!(marks.near([-0.04, 2.01]), "negative coordinates floor to their own cell");
         assert!(!CellMarks::new(&[], 0.05).near([0.0, 0.0]));
-        assert!((dist([0.0, 0.0], [3.0, 4.0]) - 5.0).abs() < 1e-12);
     }
 }

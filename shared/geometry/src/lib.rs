@@ -119,6 +119,11 @@ impl Pose3 {
     }
 }
 
+/// The distance between two points of the plane.
+pub fn point_distance(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
 /// Wraps an angle to (-pi, pi].
 pub fn normalize_angle(a: f64) -> f64 {
     if !a.is_finite() {
@@ -156,6 +161,12 @@ mod tests {
         let b = Pose2::new(-3.0, 0.5, -2.8);
         assert!(close(&a.compose(&a.between(&b)), &b));
         assert!(close(&a.compose(&a.inverse()), &Pose2::IDENTITY));
+    }
+
+    #[test]
+    fn point_distance_is_euclidean() {
+        assert!((point_distance([0.0, 0.0], [3.0, 4.0]) - 5.0).abs() < 1e-12);
+        assert_eq!(point_distance([1.0, -2.0], [1.0, -2.0]), 0.0);
     }
 
     #[test]
