@@ -23,4 +23,6 @@ pub use strategy::{
     Candidate, Counters, Kind, NavOutcome, NavReport, Planner, PlannerConfig, PlannerInput, PlannerOutput, SetStatus,
     Strategy, Target, Trigger, codes,
 };
-pub use tsp::{DistanceMatrix, Tour, held_karp, nearest_neighbour, or_opt, solve_closed, solve_open, two_opt};
+pub use tsp::{
+    DistanceMatrix, Tour, held_karp, nearest_neighbour, or_opt, place_urgent_early, solve_closed, solve_open, two_opt,
+};

@@ -6,7 +6,7 @@
 //! the returned phase, tour and target. Nothing here reads a clock: time is `PlannerInput::time_s`.
 
 use crate::paths::{CostModel, PathCostConfig};
-use crate::tsp::{DistanceMatrix, solve_open};
+use crate::tsp::{DistanceMatrix, place_urgent_early, solve_open};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::fmt;
@@ -274,6 +274,12 @@ pub struct PlannerConfig {
     /// A generator completion flag counts (for the phases and the mission's end) once it has
     /// held this long.
     pub phase_settle_s: f64,
+    /// In the integrated strategies, every metre the tour travels before it reaches the
+    /// exploration viewpoint costs this much more (not in the paper, whose tour is the plain
+    /// shortest one: 0). The tour cannot see the unknown space behind V_e, so without it the
+    /// robot covers all it knows before it explores on, and the coverage viewpoints it visits
+    /// meanwhile were chosen on a smaller map than it could have had.
+    pub exploration_delay_weight: f64,
     /// How travel costs are computed from the map (used by the planner process to build its
     /// [`crate::GridCost`]).
     pub paths: PathCostConfig,
@@ -292,6 +298,7 @@ impl Default for PlannerConfig {
             commit_to_target: true,
             reached_radius_m: 1.0,
             phase_settle_s: 5.0,
+            exploration_delay_weight: 2.0,
             paths: PathCostConfig::default(),
         }
     }
@@ -595,7 +602,12 @@ impl Planner {
         let nodes: Vec<usize> =
             std::iter::once(start).chain(reachable.iter().copied().filter(|&j| j != start)).collect();
         let m = DistanceMatrix::from_fn(nodes.len(), |i, j| full.get(nodes[i], nodes[j]));
-        let tour = solve_open(&m);
+        let mut tour = solve_open(&m);
+        if self.config.strategy.is_integrated() {
+            let urgent: Vec<bool> =
+                nodes.iter().map(|&j| j != 0 && eligible[j - 1].kind == Kind::Exploration).collect();
+            tour.length = place_urgent_early(&m, &mut tour.order, &urgent, self.config.exploration_delay_weight);
+        }
         let first_leg = if start == 0 { 0.0 } else { full.get(0, start) };
         let order = tour.order.iter().copied().filter(|&k| nodes[k] != 0);
         self.tour = order.map(|k| eligible[nodes[k] - 1].clone()).collect();

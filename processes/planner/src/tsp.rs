@@ -404,6 +404,47 @@ pub fn solve_open(m: &DistanceMatrix) -> Tour {
     }
 }
 
+/// Moves the `urgent` nodes of an open tour (one at a time) to the place that minimises the
+/// tour's length plus `weight` times the distance travelled before the first urgent node is
+/// reached; node `order[0]` stays first. With `weight` 0 the tour is returned as it is. Returns
+/// the new order's length (without the weighted term).
+///
+/// An exploration viewpoint is a point in the tour, but the unknown space behind it is work the
+/// tour cannot see: every metre the robot covers before going there is done on a smaller map
+/// than it could have had.
+pub fn place_urgent_early(m: &DistanceMatrix, order: &mut Vec<usize>, urgent: &[bool], weight: f64) -> f64 {
+    let costs = Costs::new(m);
+    let objective = |o: &[usize]| {
+        let mut travelled = 0.0;
+        let mut arrival = None;
+        for w in o.windows(2) {
+            travelled += costs.at(w[0], w[1]);
+            if arrival.is_none() && urgent[w[1]] {
+                arrival = Some(travelled);
+            }
+        }
+        travelled + weight * arrival.unwrap_or(0.0)
+    };
+    if weight > 0.0 && order.len() > 2 {
+        for node in order.clone().into_iter().skip(1).filter(|&k| urgent[k]) {
+            let mut best = (objective(order), order.clone());
+            let from = order.iter().position(|&k| k == node).expect("the node is in the tour");
+            let mut rest = order.clone();
+            rest.remove(from);
+            for at in 1..=rest.len() {
+                let mut candidate = rest.clone();
+                candidate.insert(at, node);
+                let cost = objective(&candidate);
+                if cost < best.0 - min_gain(&costs, &candidate, true) {
+                    best = (cost, candidate);
+                }
+            }
+            *order = best.1;
+        }
+    }
+    m.tour_length(order, true)
+}
+
 /// Options of [`solve_closed`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ClosedConfig {
@@ -549,5 +590,24 @@ mod tests {
         let mut order = vec![0, 1, 2, 3];
         assert!(!two_opt(&m, &mut order, true));
         assert_eq!(order, vec![0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn an_urgent_node_moves_forward_only_when_its_delay_costs_enough() {
+        // From 0 at the origin: 1 and 2 to the west, the urgent 3 to the east. The shortest open
+        // tour goes west first and ends in the east; with weight its delay outweighs the detour.
+        let m = DistanceMatrix::euclidean(&[[0.0, 0.0], [-1.0, 0.0], [-2.0, 0.0], [3.0, 0.0]]);
+        let urgent = [false, false, false, true];
+        let mut order = vec![0, 1, 2, 3];
+        assert_eq!(solve_open(&m).length, 7.0, "west first is shortest");
+        let length = place_urgent_early(&m, &mut order, &urgent, 0.0);
+        assert_eq!((order.clone(), length), (vec![0, 1, 2, 3], 7.0));
+        // East first: 3 + 5 = 8 travelled, arrival 3; west first: 7 travelled, arrival 7.
+        let length = place_urgent_early(&m, &mut order, &urgent, 0.2);
+        assert_eq!(order, vec![0, 1, 2, 3], "1 m more for 4 m earlier is not worth it at 0.2");
+        assert_eq!(length, 7.0);
+        let length = place_urgent_early(&m, &mut order, &urgent, 0.5);
+        assert_eq!((order.clone(), length), (vec![0, 3, 1, 2], 8.0));
+        assert!(is_permutation(&order, 4));
     }
 }
