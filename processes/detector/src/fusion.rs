@@ -13,7 +13,9 @@
 //!   confidence.
 //! - **Verification.** An object first seen below `th_o` is a low-confidence object that needs
 //!   verification; it is verified (at that observation's time) once any observation reaches
-//!   `th_o`. An object first seen at or above `th_o` is verified at once.
+//!   `th_o`. An object first seen at or above `th_o` is verified at once. While verification
+//!   is off ([`SemanticMap::set_verifying`]: a sequential mission's mapping phases), later
+//!   observations fuse and count but do not verify.
 //! - **Confirmation.** A new object is [`ObjectStatus::Tentative`] until it has been observed
 //!   `min_observations` times (2) or verified; only then does it enter the map (the outputs, the
 //!   message, the evaluation). A real detector's false positives flicker: they hardly ever recur
@@ -102,6 +104,8 @@ pub struct SemanticMap {
     association_distance_m: f64,
     reject_after_misses: u32,
     occlusion_margin_m: f64,
+    /// Observations may verify objects (see [`SemanticMap::set_verifying`]).
+    verifying: bool,
     objects: Vec<SemanticObject>,
     tracks: Vec<Track>,
     n_confirmed: usize,
@@ -126,6 +130,7 @@ impl SemanticMap {
             association_distance_m: config.association_distance_m,
             reject_after_misses: config.reject_after_misses,
             occlusion_margin_m: config.occlusion_margin_m,
+            verifying: true,
             objects: Vec::new(),
             tracks: Vec::new(),
             n_confirmed: 0,
@@ -165,6 +170,13 @@ impl SemanticMap {
     }
 
     /// Fuses one frame's detections, observed at simulated time `time_ns`.
+    /// Whether later observations verify low-confidence objects (on when the map is made).
+    /// Off, they still fuse, count and confirm; an object first seen at or above `th_o` is still
+    /// verified at once, since that is a detection, not a second look.
+    pub fn set_verifying(&mut self, on: bool) {
+        self.verifying = on;
+    }
+
     pub fn update(&mut self, detections: &[Detection], time_ns: u64) -> UpdateSummary {
         let mut summary = UpdateSummary::default();
         if detections.is_empty() {
@@ -213,7 +225,7 @@ impl SemanticMap {
         t.n_misses = 0;
         o.n_observations += 1;
         o.best_confidence = o.best_confidence.max(d.confidence);
-        if !o.verified && d.confidence >= self.th_o {
+        if !o.verified && self.verifying && d.confidence >= self.th_o {
             o.verified = true;
             o.verified_ns = Some(time_ns);
             if o.in_map() {

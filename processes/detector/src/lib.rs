@@ -124,6 +124,12 @@ pub struct DetectorConfig {
     /// A measured depth this much nearer than an object's expected depth means the line of sight
     /// to it is blocked: such a frame is not a miss.
     pub occlusion_margin_m: f64,
+    /// Verify objects in every mission phase. False (the default) follows the paper's ST_seq,
+    /// which does the geometric mapping (exploration, then coverage) and then, in another round,
+    /// verifies the low-confidence objects found on the way (paper 6.2): while the planner
+    /// reports the sequential exploring or covering phase, observations fuse and count but do
+    /// not verify. The integrated strategies, and pipelines without a planner, verify always.
+    pub verify_while_mapping: bool,
     /// The run's seed; the detector's random stream is derived from it.
     pub seed: u64,
 }
@@ -152,6 +158,7 @@ impl Default for DetectorConfig {
             centre_offset_fraction: 0.5,
             reject_after_misses: 3,
             occlusion_margin_m: 0.3,
+            verify_while_mapping: false,
             seed: 0,
         }
     }

@@ -3,8 +3,8 @@
 //! published.
 
 use vantage_detector::{Camera, Detector, DetectorConfig, FrameView, SemanticMap};
-use vantage_msg::services::{DEPTH, OBJECTS, ODOMETRY, POSE_ESTIMATE};
-use vantage_msg::{MAX_OBJECTS, MapObject, object_flags};
+use vantage_msg::services::{DEPTH, MISSION, OBJECTS, ODOMETRY, POSE_ESTIMATE};
+use vantage_msg::{MAX_OBJECTS, MapObject, mission_phase, object_flags};
 use vantage_runtime::convert::{camera_pose, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 
@@ -23,6 +23,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut frames = stage.input(&DEPTH)?;
     let mut poses = stage.input(&POSE_ESTIMATE)?;
     let mut odometry = stage.input(&ODOMETRY)?;
+    let mut missions = stage.input(&MISSION)?;
     let mut out = stage.output(&OBJECTS)?;
     stage.ready()?;
     stage.run_loop(|stage, tick| {
@@ -31,6 +32,12 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         for p in poses.take(tick)? {
             tracker.set_estimate(p.payload().header.stamp_ns, pose_from_msg(&p.payload().pose));
+        }
+        // A sequential mission verifies only after its geometric mapping (paper 6.2).
+        if let Some(m) = missions.latest(tick)? {
+            let phase = m.payload().phase;
+            let mapping = phase == mission_phase::EXPLORING || phase == mission_phase::COVERING;
+            map.set_verifying(config.verify_while_mapping || !mapping);
         }
         let mut changed = false;
         let mut source_ns = tick.woke_ns;

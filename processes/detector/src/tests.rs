@@ -316,6 +316,27 @@ fn repeated_observations_fuse_into_one_object_with_an_averaged_position() {
 }
 
 #[test]
+fn with_verification_off_a_confident_observation_fuses_but_does_not_verify() {
+    let mut map = SemanticMap::new(&DetectorConfig::default());
+    let chair = class("chair");
+    map.set_verifying(false);
+    map.update(&[detection(chair, [2.0, 1.0, 0.4], 0.3, 2.0)], 1_000);
+    let s = map.update(&[detection(chair, [2.0, 1.0, 0.4], 0.9, 2.0)], 2_000);
+    assert_eq!((s.new_low_confidence.as_slice(), s.newly_verified.len()), (&[0][..], 0));
+    let o = map.objects()[0];
+    assert!(o.in_map() && o.low_confidence && !o.verified);
+    assert_eq!(o.n_observations, 2);
+    // A first sighting at or above th_o is a detection, not a second look: verified at once.
+    let table = class("dining table");
+    map.update(&[detection(table, [5.0, 1.0, 0.4], 0.8, 2.0)], 2_500);
+    assert!(map.objects()[1].verified);
+    map.set_verifying(true);
+    let s = map.update(&[detection(chair, [2.0, 1.0, 0.4], 0.6, 2.0)], 3_000);
+    assert_eq!(s.newly_verified, [0]);
+    assert_eq!(map.objects()[0].verified_ns, Some(3_000));
+}
+
+#[test]
 fn nearer_observations_weigh_more() {
     let mut map = SemanticMap::new(&DetectorConfig::default());
     let chair = class("chair");
