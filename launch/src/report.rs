@@ -212,6 +212,9 @@ pub struct MissionSection {
     pub completed: bool,
     pub phase: String,
     pub viewpoints_visited: ViewpointCounts,
+    /// Targets that left the sets before the robot got there: their work was done on the way
+    /// (a frontier closed, targets seen, objects verified) or a new generation replaced them.
+    pub viewpoints_left_on_the_way: ViewpointCounts,
     pub viewpoints_dropped: u32,
     pub replans: ReplanCounts,
 }
@@ -227,6 +230,11 @@ impl MissionSection {
                 exploration: m.n_reached[0],
                 coverage: m.n_reached[1],
                 verification: m.n_reached[2],
+            },
+            viewpoints_left_on_the_way: ViewpointCounts {
+                exploration: m.n_left[0],
+                coverage: m.n_left[1],
+                verification: m.n_left[2],
             },
             viewpoints_dropped: m.n_dropped,
             replans: ReplanCounts { total: m.n_replans, target_reached, set_changed, target_dropped, retry },
@@ -286,6 +294,7 @@ mod tests {
             n_reached: [3, 5, 2, 0],
             n_dropped: 1,
             n_replans_by_trigger: [7, 3, 1, 1],
+            n_left: [4, 6, 1],
             ..Default::default()
         };
         let value = serde_json::to_value(MissionSection::from_state(&state)).expect("json");
@@ -296,6 +305,7 @@ mod tests {
                 "completed": true,
                 "phase": "done",
                 "viewpoints_visited": {"exploration": 3, "coverage": 5, "verification": 2},
+                "viewpoints_left_on_the_way": {"exploration": 4, "coverage": 6, "verification": 1},
                 "viewpoints_dropped": 1,
                 "replans": {"total": 12, "target_reached": 7, "set_changed": 3, "target_dropped": 1, "retry": 1},
             })

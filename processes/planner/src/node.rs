@@ -174,6 +174,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             m.n_replans = out.counters.n_replans;
             m.n_reached[..3].copy_from_slice(&out.counters.n_reached);
             m.n_dropped = out.counters.n_dropped;
+            m.n_left = out.counters.n_left;
             m.n_replans_by_trigger = out.counters.n_replans_by_trigger;
         })?;
         Ok(())

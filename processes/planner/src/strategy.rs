@@ -348,6 +348,9 @@ pub struct Counters {
     pub n_reached: [u32; 3],
     /// Targets dropped as unreachable or stuck.
     pub n_dropped: u32,
+    /// Targets that left the sets before the robot reached them (and were not within
+    /// [`PlannerConfig::reached_radius_m`]), by [`Kind::index`].
+    pub n_left: [u32; 3],
     /// Tour re-solves, in total and by [`Trigger::index`].
     pub n_replans: u32,
     pub n_replans_by_trigger: [u32; 4],
@@ -703,6 +706,12 @@ impl Planner {
         } else {
             None
         };
+        // The current target, if it left the sets unsettled: counted once it is replaced.
+        let left = self.target.as_ref().filter(|t| {
+            t.seq > self.handled_seq
+                && !input.candidates.iter().any(|c| c.kind == t.candidate.kind && c.id == t.candidate.id)
+        });
+        let left = left.map(|t| (t.seq, t.candidate.kind));
         if let Some(t) = trigger {
             let commit = match (t, &self.target) {
                 (Trigger::SetChanged, Some(current)) if self.config.commit_to_target => {
@@ -716,6 +725,11 @@ impl Planner {
             self.last_solve_s = input.time_s;
             self.counters.n_replans += 1;
             self.counters.n_replans_by_trigger[t.index()] += 1;
+            if let Some((seq, kind)) = left
+                && self.target.as_ref().is_none_or(|now| now.seq != seq)
+            {
+                self.counters.n_left[kind.index()] += 1;
+            }
         }
         if self.target.is_some() || !status.generated {
             self.idle_since_s = None;

@@ -125,7 +125,7 @@ pub mod termination {
 
 /// The mission's state, published by the planner (or the test driver) every tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
-#[type_name("vantage::msg::MissionState/v1")]
+#[type_name("vantage::msg::MissionState/v2")]
 #[repr(C)]
 pub struct MissionState {
     pub header: Header,
@@ -146,6 +146,11 @@ pub struct MissionState {
     /// Tour re-solves by trigger: target reached, a viewpoint set changed, target dropped,
     /// periodic retry without a target.
     pub n_replans_by_trigger: [u32; 4],
+    /// Targets that left the viewpoint sets before the robot reached them, by kind: a frontier
+    /// the laser closed or that moved on, a coverage viewpoint whose targets the camera saw on
+    /// the way or that a new generation replaced, a verification viewpoint whose objects got
+    /// verified on the way.
+    pub n_left: [u32; 3],
     pub reserved2: u32,
 }
 

@@ -33,7 +33,7 @@ assert_layout!(
     Viewpoint => (96, 8),
     ViewpointSets => (56 + 40 + 96 * MAX_VIEWPOINTS, 8),
     Tour => (56 + 120 + 96 * MAX_VIEWPOINTS, 8),
-    MissionState => (112, 8),
+    MissionState => (56 + 64, 8),
     PlannedPath => (56 + 24 + 8 * MAX_PATH_POINTS, 8),
     NavStatus => (104, 8),
 );

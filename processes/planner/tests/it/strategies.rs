@@ -504,9 +504,18 @@ fn a_target_that_leaves_the_sets_near_the_robot_counts_as_reached() {
     assert_eq!(out.counters.n_reached, [1, 0, 0]);
     let second = out.target.expect("the next target");
     assert_eq!((second.candidate.id, second.seq), (2, first.seq + 1));
-    // The object gets verified from 3 m away: the viewpoint goes, but it was not reached.
+    assert_eq!(out.counters.n_left, [0, 0, 0]);
+    // The object gets verified from 3 m away: the viewpoint goes, but it was not reached; it
+    // counts as left on the way.
     let out = step(&[], 3, Pose2::new(6.0, 0.0, 0.0));
     assert_eq!(out.counters.n_reached, [1, 0, 0]);
+    assert_eq!(out.counters.n_left, [0, 0, 1]);
+    // A frontier that moves on (a new one far from the old) leaves the old one behind.
+    let out = step(&[vp(3, Kind::Exploration, 12.0, 0.0)], 4, Pose2::new(6.0, 0.0, 0.0));
+    assert_eq!(out.target.expect("a target").candidate.id, 3);
+    let out = step(&[vp(4, Kind::Exploration, 15.0, 0.0)], 5, Pose2::new(7.0, 0.0, 0.0));
+    assert_eq!(out.target.expect("a target").candidate.id, 4);
+    assert_eq!((out.counters.n_reached, out.counters.n_left), ([1, 0, 0], [1, 0, 1]));
 }
 
 #[test]
