@@ -125,6 +125,8 @@ pub fn semantic_objects(objects: &[vantage_msg::MapObject]) -> Vec<vantage_detec
             first_seen_ns: o.first_seen_ns,
             verified_ns: (o.flags & VERIFIED != 0).then_some(o.verified_ns),
             status: vantage_detector::ObjectStatus::Confirmed,
+            // The message carries only the bearing; scoring does not need the place.
+            seen_from_m: [o.position_m[0], o.position_m[1]],
         })
         .collect()
 }

@@ -242,6 +242,8 @@ fn viewpoints_command(
                         id: o.id,
                         position: [o.x, o.y],
                         verify_distance_m: classes.d_verify_m(o.class_id)?,
+                        seen_from_rad: None,
+                        avoid: None,
                     })
                 })
                 .collect()

@@ -111,7 +111,13 @@ fn verification(c: &mut Criterion) {
         .objects
         .iter()
         .enumerate()
-        .map(|(i, o)| LowConfidenceObject { id: i as u32, position: o.center, verify_distance_m: 4.0 })
+        .map(|(i, o)| LowConfidenceObject {
+            id: i as u32,
+            position: o.center,
+            verify_distance_m: 4.0,
+            seen_from_rad: None,
+            avoid: None,
+        })
         .collect();
     let mut group = c.benchmark_group("viewpoints_verification_400x400");
     for n in [1usize, 5, 10] {

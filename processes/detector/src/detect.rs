@@ -104,6 +104,8 @@ pub struct Detection {
     /// the class's typical width for a truncated box, else 0. Fusion widens its association
     /// gate by this and gives the observation less weight.
     pub position_tolerance_m: f64,
+    /// The camera's horizontal position in the map frame when it took the frame.
+    pub camera_m: [f64; 2],
     /// The instance id the detection came from, 0 for a false positive. For tests and
     /// diagnostics only: fusion never reads it.
     pub instance: u16,
@@ -226,6 +228,7 @@ impl Detector {
                 visible_fraction: visible,
                 truncated,
                 position_tolerance_m: if truncated { 0.5 * info.size_m[0] } else { 0.0 },
+                camera_m: [cam.pose.translation[0], cam.pose.translation[1]],
                 instance: id,
             });
         }
@@ -394,6 +397,7 @@ impl Detector {
                 visible_fraction: visible_fraction(&cam, tf, position, depth, n_pixels, &info),
                 truncated: bbox.touches_border(cam.width, cam.height),
                 position_tolerance_m: 0.0,
+                camera_m: [cam.pose.translation[0], cam.pose.translation[1]],
                 instance: 0,
             });
         }

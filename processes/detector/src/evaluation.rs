@@ -136,6 +136,7 @@ mod tests {
             first_seen_ns: 0,
             verified_ns: verified.then_some(0),
             status: ObjectStatus::Confirmed,
+            seen_from_m: [0.0, 0.0],
         }
     }
 

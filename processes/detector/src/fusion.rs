@@ -66,6 +66,10 @@ pub struct SemanticObject {
     /// Simulated time of the first observation at or above `th_o`.
     pub verified_ns: Option<u64>,
     pub status: ObjectStatus,
+    /// Where the camera stood (map frame, horizontal) for the most confident observation: a side
+    /// from which the object is in sight. Verification viewpoints are sought on that side.
+    #[serde(skip)]
+    pub seen_from_m: [f64; 2],
 }
 
 impl SemanticObject {
@@ -224,7 +228,10 @@ impl SemanticMap {
         t.last_seen_ns = time_ns;
         t.n_misses = 0;
         o.n_observations += 1;
-        o.best_confidence = o.best_confidence.max(d.confidence);
+        if d.confidence > o.best_confidence {
+            o.best_confidence = d.confidence;
+            o.seen_from_m = d.camera_m;
+        }
         if !o.verified && self.verifying && d.confidence >= self.th_o {
             o.verified = true;
             o.verified_ns = Some(time_ns);
@@ -252,6 +259,7 @@ impl SemanticMap {
             first_seen_ns: time_ns,
             verified_ns: verified.then_some(time_ns),
             status: ObjectStatus::Tentative,
+            seen_from_m: d.camera_m,
         });
         self.tracks.push(Track { weight: observation_weight(d), last_seen_ns: time_ns, n_misses: 0 });
         if verified || self.min_observations <= 1 {

@@ -88,7 +88,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         best_confidence: o.best_confidence,
                         first_confidence: o.first_confidence,
                         n_observations: o.n_observations,
-                        reserved: 0,
+                        seen_from_rad: (o.seen_from_m[1] - o.position_m[1]).atan2(o.seen_from_m[0] - o.position_m[0])
+                            as f32,
                         first_seen_ns: o.first_seen_ns,
                         verified_ns: o.verified_ns.unwrap_or(0),
                     };

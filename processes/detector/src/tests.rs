@@ -284,6 +284,7 @@ fn detection(class_id: u16, position_m: [f64; 3], confidence: f32, distance_m: f
         visible_fraction: 1.0,
         truncated: false,
         position_tolerance_m: 0.0,
+        camera_m: [position_m[0] - distance_m, position_m[1]],
         instance: 1,
     }
 }

@@ -107,6 +107,11 @@ pub struct ViewpointConfig {
     /// A verification viewpoint is at least this far from the object (the camera is tilted
     /// down and cannot see low objects closer; never below the camera's minimum range).
     pub verify_min_distance_m: f64,
+    /// A verification viewpoint lies at least this far inside the object's verification distance
+    /// (not in the paper): the navigator stops a little short of a goal and the object's estimated
+    /// position is off by some centimetres, and a viewpoint on the disk's rim then verifies
+    /// nothing. On D (seed 1) a chair stayed unverified from 4.05 m against its 4 m.
+    pub verify_inside_m: f64,
     /// The line of sight to an object may cross occupied cells over at most this length at its
     /// end: the object stands on a table or shelf whose edge the 1.2 m high camera looks over.
     pub object_los_slack_m: f64,
@@ -145,6 +150,7 @@ impl Default for ViewpointConfig {
             exact_node_budget: 50_000,
             seed: 0,
             verify_min_distance_m: 0.8,
+            verify_inside_m: 0.3,
             object_los_slack_m: 0.6,
         }
     }
@@ -177,6 +183,7 @@ impl ViewpointConfig {
             ("viewpoint_margin_m", self.viewpoint_margin_m),
             ("candidate_spacing_m", self.candidate_spacing_m),
             ("verify_min_distance_m", self.verify_min_distance_m),
+            ("verify_inside_m", self.verify_inside_m),
             ("object_los_slack_m", self.object_los_slack_m),
             ("min_unknown_region_m2", self.min_unknown_region_m2),
             ("recompletion_growth_m2", self.recompletion_growth_m2),

@@ -303,7 +303,13 @@ mod tests {
     #[test]
     fn inspection_draws_every_layer() {
         let cfg = ViewpointConfig::default();
-        let objects = [LowConfidenceObject { id: 1, position: [1.75, 1.75], verify_distance_m: 3.0 }];
+        let objects = [LowConfidenceObject {
+            id: 1,
+            position: [1.75, 1.75],
+            verify_distance_m: 3.0,
+            seen_from_rad: None,
+            avoid: None,
+        }];
         let layers = inspect(&map(), &objects, [1.0, 3.0], &cfg).expect("layers");
         assert!(layers.exploration.ve.is_some());
         assert!(!layers.coverage.viewpoints.is_empty());

@@ -33,6 +33,10 @@ const CLOSED_NEAR_M: f64 = 2.0;
 const RETRY_GROWTH_M2: f64 = 2.0;
 /// A dropped target matches a published viewpoint within this distance.
 const DROPPED_MATCH_M: f64 = 0.3;
+/// A low-confidence object is tried from this many verification viewpoints before it is given
+/// up: a viewpoint the robot reached may still not verify it (the object stands behind
+/// something the flat map does not show, or its estimate moved).
+const VERIFY_ATTEMPTS: usize = 2;
 /// An exploration viewpoint within this distance of where it got its id keeps the id.
 const SAME_VE_M: f64 = 1.0;
 
@@ -93,6 +97,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut target: Option<(u64, u8, [f64; 2])> = None;
     let mut handled_seq = 0u64;
     let mut given_up_objects: Vec<u32> = Vec::new();
+    // Verification viewpoints that settled without verifying their objects: (object, spot).
+    let mut failed_verifications: Vec<(u32, [f64; 2])> = Vec::new();
+    let mut retry_verification = false;
     let mut sets = Sets::default();
     let mut grid: Option<Grid<i8>> = None;
     let mut view: Option<MapView> = None;
@@ -165,6 +172,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         id: o.id,
                         position: [o.position_m[0], o.position_m[1]],
                         verify_distance_m: classes.d_verify_m(o.class_id)?,
+                        seen_from_rad: Some(f64::from(o.seen_from_rad)),
+                        avoid: None,
                     })
                 })
                 .collect();
@@ -238,7 +247,16 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         sets.vv.retain(|vp| {
                             let keep = !near(vp.pos);
                             if !keep {
-                                given_up_objects.extend(vp.objects.iter().copied());
+                                // Tried again from elsewhere, up to VERIFY_ATTEMPTS spots.
+                                for &id in &vp.objects {
+                                    failed_verifications.push((id, vp.pos));
+                                    let tries = failed_verifications.iter().filter(|(o, _)| *o == id).count();
+                                    if tries >= VERIFY_ATTEMPTS {
+                                        given_up_objects.push(id);
+                                    } else {
+                                        retry_verification = true;
+                                    }
+                                }
                             }
                             keep
                         });
@@ -257,7 +275,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             }
         }
         if let (Some(g), Some(v), Some(t), Some(s), Some(robot)) = (&grid, &view, &targets, &state, tracker.pose_now())
-            && (grid_updated || triggers != 0)
+            && (grid_updated || triggers != 0 || retry_verification)
         {
             // The frontiers need only the grid: they are found on a second thread while the
             // distance field is computed (in lockstep the other stages wait for this one).
@@ -416,8 +434,19 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 );
                 material = true;
             }
-            if triggers & vantage_viewpoints::trigger::NEW_LOW_CONFIDENCE_OBJECT != 0 {
-                let result = verification_viewpoints(v, &field, &low_confidence, &cfg)?;
+            if triggers & vantage_viewpoints::trigger::NEW_LOW_CONFIDENCE_OBJECT != 0 || retry_verification {
+                retry_verification = false;
+                // Not from where an attempt failed; without the objects given up since the
+                // objects message came.
+                let open: Vec<LowConfidenceObject> = low_confidence
+                    .iter()
+                    .filter(|o| !given_up_objects.contains(&o.id))
+                    .map(|o| LowConfidenceObject {
+                        avoid: failed_verifications.iter().rev().find(|(id, _)| *id == o.id).map(|(_, p)| *p),
+                        ..*o
+                    })
+                    .collect();
+                let result = verification_viewpoints(v, &field, &open, &cfg)?;
                 sets.vv = result
                     .viewpoints
                     .iter()

@@ -3,12 +3,15 @@
 //!
 //! A cell can verify an object when it is placeable (clear of obstacles by the robot radius
 //! and the margin), reachable from the robot, between `verify_min_distance_m` (never below the
-//! camera's minimum range) and the verification distance (never beyond the camera's maximum
-//! range) from the object, and in line of sight of it. The line of sight is cast from the
-//! object outwards to every cell on the square around the disk: it may start inside occupied
-//! cells for at most `object_los_slack_m` (the table or shelf the object stands on, which the
-//! camera looks over), and must then cross only free cells. Every cell of the square lies on
-//! one of these digital lines, so no cell is missed.
+//! camera's minimum range) and the verification distance less `verify_inside_m` (never beyond
+//! the camera's maximum range) from the object, and in line of sight of it. The line of sight
+//! is cast from the object outwards to every cell on the square around the disk: it may start
+//! inside occupied cells for at most `object_los_slack_m` (the table or shelf the object stands
+//! on, which the camera looks over), and must then cross only free cells. Every cell of the
+//! square lies on one of these digital lines, so no cell is missed. When the object's
+//! seen-from bearing is known, only cells within 90° of it verify: the support's slack would
+//! otherwise let the line pass through a wall behind a shelf, and put the viewpoint in the next
+//! room.
 //!
 //! Objects are grouped greedily: the object whose nearest verifying cell is closest to the
 //! robot opens a group, and each other object (nearest to it first) joins when the cells that
@@ -18,6 +21,7 @@
 
 use crate::map::headings_towards;
 use crate::{DistanceField, MAX_HEADINGS, MapView, ViewpointConfig, ViewpointError};
+use vantage_geometry::point_distance;
 use vantage_grid::trace_line;
 
 /// An object that needs verification.
@@ -28,7 +32,18 @@ pub struct LowConfidenceObject {
     pub position: [f64; 2],
     /// The class's maximum verification distance (laptop 4 m, vase 3 m, ...).
     pub verify_distance_m: f64,
+    /// The bearing from the object to a camera that saw it, when known: only cells on that side
+    /// (within 90° of it) verify the object. The map is flat, so a line of sight that starts in
+    /// the object's support may also pass through the wall it stands against; the side it was
+    /// seen from is free of that wall.
+    pub seen_from_rad: Option<f64>,
+    /// A spot from which a verification failed: cells within [`AVOID_RADIUS_M`] of it do not
+    /// verify the object.
+    pub avoid: Option<[f64; 2]>,
 }
+
+/// See [`LowConfidenceObject::avoid`].
+pub const AVOID_RADIUS_M: f64 = 1.5;
 
 /// A verification viewpoint and the objects it verifies.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,7 +91,7 @@ fn cells_verifying(
 ) -> Vec<usize> {
     let g = &view.geometry;
     let res = g.resolution_m;
-    let max_m = object.verify_distance_m.min(cfg.camera_range_max_m);
+    let max_m = (object.verify_distance_m - cfg.verify_inside_m).min(cfg.camera_range_max_m);
     let min_m = cfg.verify_min_distance_m.max(cfg.camera_range_min_m);
     if !(max_m > 0.0 && max_m.is_finite() && object.position.iter().all(|v| v.is_finite())) || min_m > max_m {
         return Vec::new();
@@ -90,6 +105,8 @@ fn cells_verifying(
     let slack2 = (cfg.object_los_slack_m / res).powi(2);
     // Distances from the object's true position, not its cell centre.
     let (fx, fy) = ((object.position[0] - g.origin[0]) / res - 0.5, (object.position[1] - g.origin[1]) / res - 0.5);
+    let facing = object.seen_from_rad.filter(|b| b.is_finite()).map(|b| (b.cos(), b.sin()));
+    let avoid = object.avoid;
     let mut cast = |tc: i64, tr: i64| {
         let mut in_free = false;
         trace_line((oc, or), (tc, tr), |c, r| {
@@ -110,7 +127,9 @@ fn cells_verifying(
             let k = (dr + rad) as usize * side + (dc + rad) as usize;
             if hit[k] == 0 {
                 let d2 = (c as f64 - fx).powi(2) + (r as f64 - fy).powi(2);
-                let ok = d2 >= min2 && d2 <= max2 && view.placeable[i] && field.is_reachable(i);
+                let on_seen_side = facing.is_none_or(|(ux, uy)| (c as f64 - fx) * ux + (r as f64 - fy) * uy >= 0.0);
+                let away = avoid.is_none_or(|a| point_distance(g.index_center(i), a) > AVOID_RADIUS_M);
+                let ok = d2 >= min2 && d2 <= max2 && on_seen_side && away && view.placeable[i] && field.is_reachable(i);
                 hit[k] = if ok { 2 } else { 1 };
             }
             true
@@ -305,7 +324,7 @@ mod tests {
     }
 
     fn obj(id: u32, x: f64, y: f64, d: f64) -> LowConfidenceObject {
-        LowConfidenceObject { id, position: [x, y], verify_distance_m: d }
+        LowConfidenceObject { id, position: [x, y], verify_distance_m: d, seen_from_rad: None, avoid: None }
     }
 
     #[test]
@@ -359,7 +378,7 @@ mod tests {
         }
         let view = MapView::new(&grid, &cfg).expect("view");
         let field = view.distance_field([1.0, 1.0]);
-        let objects = [obj(1, 1.5, 4.5, 1.0), obj(2, 8.0, 1.0, 1.0), obj(3, 8.5, 5.0, 3.0), obj(4, 30.0, 30.0, 3.0)];
+        let objects = [obj(1, 1.5, 4.5, 1.5), obj(2, 8.0, 1.0, 1.5), obj(3, 8.5, 5.0, 3.0), obj(4, 30.0, 30.0, 3.0)];
         let result = verification_viewpoints(&view, &field, &objects, &cfg).expect("same grid");
         assert_eq!(result.unverifiable, vec![3, 4]);
         assert_eq!(result.viewpoints.len(), 2);
@@ -393,6 +412,40 @@ mod tests {
         let view = MapView::new(&grid, &cfg).expect("view");
         let field = view.distance_field([1.0, 1.0]);
         assert!(verifying_cells(&view, &field, &obj(1, 6.0, 3.0, 4.0), &cfg).expect("same grid").is_empty());
+    }
+
+    #[test]
+    fn a_vase_on_a_shelf_against_a_wall_is_verified_from_the_side_it_was_seen_from() {
+        let cfg = ViewpointConfig::default();
+        let mut grid = room();
+        let g = grid.geometry;
+        // A wall at x = 5 across the room but for a door at its top; a 0.4 m deep shelf against
+        // its west face, the vase on it 0.2 m from the wall.
+        for i in 0..g.n_cells() {
+            let p = g.index_center(i);
+            let wall = (5.0..5.1).contains(&p[0]) && p[1] < 5.0;
+            let shelf = (4.6..5.0).contains(&p[0]) && (2.0..3.0).contains(&p[1]);
+            if wall || shelf {
+                grid.cells[i] = OCCUPIED;
+            }
+        }
+        let view = MapView::new(&grid, &cfg).expect("view");
+        let field = view.distance_field([1.0, 1.0]);
+        let mut vase = obj(1, 4.8, 2.5, 3.0);
+        let east = |cells: &[usize]| cells.iter().filter(|&&i| g.index_center(i)[0] > 5.1).count();
+        // Without the bearing, the slack reaches through the shelf and the wall.
+        let cells = verifying_cells(&view, &field, &vase, &cfg).expect("same grid");
+        assert!(east(&cells) > 0, "the line of sight passes through the wall");
+        // Seen from the west: only western cells verify.
+        vase.seen_from_rad = Some(std::f64::consts::PI);
+        let cells = verifying_cells(&view, &field, &vase, &cfg).expect("same grid");
+        assert_eq!(east(&cells), 0);
+        assert!(cells.contains(&g.world_to_index([3.0, 2.5]).expect("inside")));
+        // A verification from (3.0, 2.5) failed: the next try keeps 1.5 m from there.
+        vase.avoid = Some([3.0, 2.5]);
+        let retry = verifying_cells(&view, &field, &vase, &cfg).expect("same grid");
+        assert!(!retry.is_empty() && retry.len() < cells.len());
+        assert!(retry.iter().all(|&i| point_distance(g.index_center(i), [3.0, 2.5]) > AVOID_RADIUS_M));
     }
 
     #[test]

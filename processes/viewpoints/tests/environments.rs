@@ -223,6 +223,8 @@ fn every_object_gets_a_verification_viewpoint_or_is_reported_in_a_to_d() {
                 id: i as u32,
                 position: o.center,
                 verify_distance_m: verify_distance(o.class_id),
+                seen_from_rad: None,
+                avoid: None,
             })
             .collect();
         let result = verification_viewpoints(&k.view, &k.field, &objects, &cfg).expect("same grid");

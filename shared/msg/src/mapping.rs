@@ -74,7 +74,7 @@ pub mod object_flags {
 
 /// One fused object of the semantic map.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
-#[type_name("vantage::msg::MapObject/v1")]
+#[type_name("vantage::msg::MapObject/v2")]
 #[repr(C)]
 pub struct MapObject {
     pub id: u32,
@@ -86,7 +86,9 @@ pub struct MapObject {
     pub best_confidence: f32,
     pub first_confidence: f32,
     pub n_observations: u32,
-    pub reserved: u32,
+    /// The bearing (map frame, radians) from the object to the camera of its most confident
+    /// observation: the object is in sight from that side.
+    pub seen_from_rad: f32,
     pub first_seen_ns: u64,
     /// Simulated time of verification, 0 while unverified.
     pub verified_ns: u64,
@@ -94,7 +96,7 @@ pub struct MapObject {
 
 /// The detector's fused object map.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, PlacementDefault)]
-#[type_name("vantage::msg::ObjectMap/v1")]
+#[type_name("vantage::msg::ObjectMap/v2")]
 #[repr(C)]
 pub struct ObjectMap {
     pub header: Header,
