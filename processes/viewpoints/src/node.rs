@@ -100,6 +100,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     // Verification viewpoints that settled without verifying their objects: (object, spot).
     let mut failed_verifications: Vec<(u32, [f64; 2])> = Vec::new();
     let mut retry_verification = false;
+    let mut published_flags: Option<(bool, bool)> = None;
     let mut sets = Sets::default();
     let mut grid: Option<Grid<i8>> = None;
     let mut view: Option<MapView> = None;
@@ -251,7 +252,15 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                                 for &id in &vp.objects {
                                     failed_verifications.push((id, vp.pos));
                                     let tries = failed_verifications.iter().filter(|(o, _)| *o == id).count();
-                                    if tries >= VERIFY_ATTEMPTS {
+                                    let give_up = tries >= VERIFY_ATTEMPTS;
+                                    eprintln!(
+                                        "viewpoints: t = {:.1} s  object {id} not verified from ({:.2}, {:.2}) ({tries} of {VERIFY_ATTEMPTS} tries){}",
+                                        tick.time_s(),
+                                        vp.pos[0],
+                                        vp.pos[1],
+                                        if give_up { ", given up" } else { "" }
+                                    );
+                                    if give_up {
                                         given_up_objects.push(id);
                                     } else {
                                         retry_verification = true;
@@ -486,11 +495,15 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         if material {
             version += 1;
         }
-        if changed || material {
-            // Not tied to the current exploration flag: a frontier that flickers after exploration
-            // completed does not reopen coverage (the sequential strategies never go back).
-            let coverage_complete = sets.covered_after_exploration && sets.vc.is_empty();
-            let verification_complete = sets.vv.is_empty() && low_confidence.len() as u32 <= sets.n_unverifiable;
+        // Not tied to the current exploration flag: a frontier that flickers after exploration
+        // completed does not reopen coverage (the sequential strategies never go back).
+        let coverage_complete = sets.covered_after_exploration && sets.vc.is_empty();
+        let verification_complete = sets.vv.is_empty() && low_confidence.len() as u32 <= sets.n_unverifiable;
+        // A flag can flip with nothing else changing (an object given up leaves the list when the
+        // next object map comes): the planner, waiting for it, must hear.
+        let flags = (coverage_complete, verification_complete);
+        if changed || material || published_flags != Some(flags) {
+            published_flags = Some(flags);
             // Over the current targets (the map and its targets change): covered ones, and the
             // uncovered ones in or next to the cell of a target found uncoverable or given up; the
             // rest are coverable.

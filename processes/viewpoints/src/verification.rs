@@ -38,12 +38,16 @@ pub struct LowConfidenceObject {
     /// seen from is free of that wall.
     pub seen_from_rad: Option<f64>,
     /// A spot from which a verification failed: cells within [`AVOID_RADIUS_M`] of it do not
-    /// verify the object.
+    /// verify the object, nor (with a bearing) cells more than [`RETRY_CONE_RAD`] off it.
     pub avoid: Option<[f64; 2]>,
 }
 
 /// See [`LowConfidenceObject::avoid`].
 pub const AVOID_RADIUS_M: f64 = 1.5;
+/// A retry (an object with [`LowConfidenceObject::avoid`]) is verified only from cells within
+/// this angle of its seen-from bearing, the direction of its most confident sighting: the first
+/// try failed from somewhere the flat map said was clear.
+pub const RETRY_CONE_RAD: f64 = std::f64::consts::FRAC_PI_6;
 
 /// A verification viewpoint and the objects it verifies.
 #[derive(Debug, Clone, PartialEq)]
@@ -107,6 +111,8 @@ fn cells_verifying(
     let (fx, fy) = ((object.position[0] - g.origin[0]) / res - 0.5, (object.position[1] - g.origin[1]) / res - 0.5);
     let facing = object.seen_from_rad.filter(|b| b.is_finite()).map(|b| (b.cos(), b.sin()));
     let avoid = object.avoid;
+    // A retry looks from near the direction of the most confident sighting.
+    let min_cos = if avoid.is_some() { RETRY_CONE_RAD.cos() } else { 0.0 };
     let mut cast = |tc: i64, tr: i64| {
         let mut in_free = false;
         trace_line((oc, or), (tc, tr), |c, r| {
@@ -127,7 +133,10 @@ fn cells_verifying(
             let k = (dr + rad) as usize * side + (dc + rad) as usize;
             if hit[k] == 0 {
                 let d2 = (c as f64 - fx).powi(2) + (r as f64 - fy).powi(2);
-                let on_seen_side = facing.is_none_or(|(ux, uy)| (c as f64 - fx) * ux + (r as f64 - fy) * uy >= 0.0);
+                let on_seen_side = facing.is_none_or(|(ux, uy)| {
+                    let (dx, dy) = (c as f64 - fx, r as f64 - fy);
+                    dx * ux + dy * uy >= min_cos * dx.hypot(dy)
+                });
                 let away = avoid.is_none_or(|a| point_distance(g.index_center(i), a) > AVOID_RADIUS_M);
                 let ok = d2 >= min2 && d2 <= max2 && on_seen_side && away && view.placeable[i] && field.is_reachable(i);
                 hit[k] = if ok { 2 } else { 1 };
@@ -441,11 +450,16 @@ mod tests {
         let cells = verifying_cells(&view, &field, &vase, &cfg).expect("same grid");
         assert_eq!(east(&cells), 0);
         assert!(cells.contains(&g.world_to_index([3.0, 2.5]).expect("inside")));
-        // A verification from (3.0, 2.5) failed: the next try keeps 1.5 m from there.
-        vase.avoid = Some([3.0, 2.5]);
+        // A verification from (3.3, 3.6) failed: the next try keeps 1.5 m from there, within 30°
+        // of the direction the vase was seen from.
+        vase.avoid = Some([3.3, 3.6]);
         let retry = verifying_cells(&view, &field, &vase, &cfg).expect("same grid");
         assert!(!retry.is_empty() && retry.len() < cells.len());
-        assert!(retry.iter().all(|&i| point_distance(g.index_center(i), [3.0, 2.5]) > AVOID_RADIUS_M));
+        assert!(retry.iter().all(|&i| point_distance(g.index_center(i), [3.3, 3.6]) > AVOID_RADIUS_M));
+        assert!(retry.iter().all(|&i| {
+            let p = g.index_center(i);
+            (p[1] - 2.5).atan2(p[0] - 4.8).abs() >= std::f64::consts::PI - RETRY_CONE_RAD - 0.05
+        }));
     }
 
     #[test]
