@@ -407,3 +407,43 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
+
+#[test]
+fn a_sequential_mission_verifies_its_objects_only_in_its_verification_round() {
+    // Seed 6 makes all four objects of the two-room environment low-confidence at first sight.
+    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("envs/two_rooms.toml");
+    let out = out_dir("mission_seq");
+    let output = vantage(&[
+        "run",
+        "--env",
+        env.to_str().unwrap(),
+        "--strategy",
+        "seq",
+        "--seed",
+        "6",
+        "--max-sim-time",
+        "300",
+        "--progress",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!((&r["strategy"], &r["completed"], &r["collisions"]), (&json!("seq"), &json!(true), &json!(0)), "{r}");
+    assert_eq!(r["objects"]["verified_true_positives"], 4, "{}", r["objects"]);
+    // The planner logs each target with its phase; the verification round is phase 3.
+    let log = std::fs::read_to_string(out.join("logs/planner.log")).unwrap();
+    let round_s: f64 = log
+        .lines()
+        .find(|l| l.contains("= Verification") && l.ends_with("phase 3"))
+        .and_then(|l| l.split("t = ").nth(1)?.split(' ').next()?.parse().ok())
+        .expect("a verification round");
+    let map: Value = serde_json::from_str(&std::fs::read_to_string(out.join("semantic_map.json")).unwrap()).unwrap();
+    let low: Vec<&Value> = map["objects"].as_array().unwrap().iter().filter(|o| o["low_confidence"] == true).collect();
+    assert!(!low.is_empty(), "{map}");
+    for o in low {
+        let verified_s = o["verified_s"].as_f64().expect("verified");
+        assert!(verified_s >= round_s, "{o} verified before the round began at {round_s} s");
+    }
+}
