@@ -30,26 +30,22 @@ fn vantage(args: &[&str]) -> Output {
     Command::new(bin_dir().join("vantage")).args(args).output().unwrap()
 }
 
-fn run_drive(test: &str, seed: u64, sim_time_s: f64) -> (PathBuf, Value) {
+/// `vantage run ARGS --progress 0 --out DIR` into the test's own directory; it must succeed.
+/// Returns the directory and its `report.json`.
+fn run_to(test: &str, args: &[&str]) -> (PathBuf, Value) {
     let out = out_dir(test);
-    let output = vantage(&[
-        "run",
-        "--env",
-        "A",
-        "--pipeline",
-        "drive",
-        "--max-sim-time",
-        &sim_time_s.to_string(),
-        "--seed",
-        &seed.to_string(),
-        "--progress",
-        "0",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(output.status.success(), "vantage run failed: {}", String::from_utf8_lossy(&output.stderr));
+    let mut all = vec!["run"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--progress", "0", "--out", out.to_str().unwrap()]);
+    let output = vantage(&all);
+    assert!(output.status.success(), "vantage {all:?} failed: {}", String::from_utf8_lossy(&output.stderr));
     let report: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     (out, report)
+}
+
+fn run_drive(test: &str, seed: u64, sim_time_s: f64) -> (PathBuf, Value) {
+    let (time, seed) = (sim_time_s.to_string(), seed.to_string());
+    run_to(test, &["--env", "A", "--pipeline", "drive", "--max-sim-time", &time, "--seed", &seed])
 }
 
 #[test]
@@ -240,23 +236,7 @@ fn tsp_command_reproduces_the_optimal_tour_length_and_stays_near_it() {
 }
 
 fn run_pipeline(test: &str, pipeline: &str, env: &str, sim_time_s: f64) -> (PathBuf, Value) {
-    let out = out_dir(test);
-    let output = vantage(&[
-        "run",
-        "--env",
-        env,
-        "--pipeline",
-        pipeline,
-        "--max-sim-time",
-        &sim_time_s.to_string(),
-        "--progress",
-        "0",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(output.status.success(), "{pipeline}: {}", String::from_utf8_lossy(&output.stderr));
-    let report: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
-    (out, report)
+    run_to(test, &["--env", env, "--pipeline", pipeline, "--max-sim-time", &sim_time_s.to_string()])
 }
 
 #[test]
@@ -412,24 +392,8 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
 fn a_sequential_mission_verifies_its_objects_only_in_its_verification_round() {
     // Seed 6 makes all four objects of the two-room environment low-confidence at first sight.
     let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("envs/two_rooms.toml");
-    let out = out_dir("mission_seq");
-    let output = vantage(&[
-        "run",
-        "--env",
-        env.to_str().unwrap(),
-        "--strategy",
-        "seq",
-        "--seed",
-        "6",
-        "--max-sim-time",
-        "300",
-        "--progress",
-        "0",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
-    let r: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let args = ["--env", env.to_str().unwrap(), "--strategy", "seq", "--seed", "6", "--max-sim-time", "300"];
+    let (out, r) = run_to("mission_seq", &args);
     assert_eq!((&r["strategy"], &r["completed"], &r["collisions"]), (&json!("seq"), &json!(true), &json!(0)), "{r}");
     assert_eq!(r["objects"]["verified_true_positives"], 4, "{}", r["objects"]);
     // The planner logs each target with its phase; the verification round is phase 3.

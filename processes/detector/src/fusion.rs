@@ -173,7 +173,6 @@ impl SemanticMap {
         self.version
     }
 
-    /// Fuses one frame's detections, observed at simulated time `time_ns`.
     /// Whether later observations verify low-confidence objects (on when the map is made).
     /// Off, they still fuse, count and confirm; an object first seen at or above `th_o` is still
     /// verified at once, since that is a detection, not a second look.
@@ -181,6 +180,7 @@ impl SemanticMap {
         self.verifying = on;
     }
 
+    /// Fuses one frame's detections, observed at simulated time `time_ns`.
     pub fn update(&mut self, detections: &[Detection], time_ns: u64) -> UpdateSummary {
         let mut summary = UpdateSummary::default();
         if detections.is_empty() {

@@ -707,11 +707,14 @@ impl Planner {
             None
         };
         // The current target, if it left the sets unsettled: counted once it is replaced.
-        let left = self.target.as_ref().filter(|t| {
-            t.seq > self.handled_seq
-                && !input.candidates.iter().any(|c| c.kind == t.candidate.kind && c.id == t.candidate.id)
-        });
-        let left = left.map(|t| (t.seq, t.candidate.kind));
+        let left = self
+            .target
+            .as_ref()
+            .filter(|t| {
+                t.seq > self.handled_seq
+                    && !input.candidates.iter().any(|c| c.kind == t.candidate.kind && c.id == t.candidate.id)
+            })
+            .map(|t| (t.seq, t.candidate.kind));
         if let Some(t) = trigger {
             let commit = match (t, &self.target) {
                 (Trigger::SetChanged, Some(current)) if self.config.commit_to_target => {

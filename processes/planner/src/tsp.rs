@@ -413,6 +413,9 @@ pub fn solve_open(m: &DistanceMatrix) -> Tour {
 /// tour cannot see: every metre the robot covers before going there is done on a smaller map
 /// than it could have had.
 pub fn place_urgent_early(m: &DistanceMatrix, order: &mut Vec<usize>, urgent: &[bool], weight: f64) -> f64 {
+    if weight <= 0.0 || order.len() <= 2 {
+        return m.tour_length(order, true);
+    }
     let costs = Costs::new(m);
     let objective = |o: &[usize]| {
         let mut travelled = 0.0;
@@ -425,22 +428,20 @@ pub fn place_urgent_early(m: &DistanceMatrix, order: &mut Vec<usize>, urgent: &[
         }
         travelled + weight * arrival.unwrap_or(0.0)
     };
-    if weight > 0.0 && order.len() > 2 {
-        for node in order.clone().into_iter().skip(1).filter(|&k| urgent[k]) {
-            let mut best = (objective(order), order.clone());
-            let from = order.iter().position(|&k| k == node).expect("the node is in the tour");
-            let mut rest = order.clone();
-            rest.remove(from);
-            for at in 1..=rest.len() {
-                let mut candidate = rest.clone();
-                candidate.insert(at, node);
-                let cost = objective(&candidate);
-                if cost < best.0 - min_gain(&costs, &candidate, true) {
-                    best = (cost, candidate);
-                }
+    for node in order.clone().into_iter().skip(1).filter(|&k| urgent[k]) {
+        let mut best = (objective(order), order.clone());
+        let from = order.iter().position(|&k| k == node).expect("the node is in the tour");
+        let mut rest = order.clone();
+        rest.remove(from);
+        for at in 1..=rest.len() {
+            let mut candidate = rest.clone();
+            candidate.insert(at, node);
+            let cost = objective(&candidate);
+            if cost < best.0 - min_gain(&costs, &candidate, true) {
+                best = (cost, candidate);
             }
-            *order = best.1;
         }
+        *order = best.1;
     }
     m.tour_length(order, true)
 }

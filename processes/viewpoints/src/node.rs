@@ -93,11 +93,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
 
     let mut next_id = 1u32;
     let mut book = FrontierBook::new(cfg.all_frontiers);
-    // The planner's current target (seq, kind, position) and the targets the navigator gave up on.
+    // The planner's current target (seq, kind, position).
     let mut target: Option<(u64, u8, [f64; 2])> = None;
     let mut handled_seq = 0u64;
-    let mut given_up_objects: Vec<u32> = Vec::new();
-    // Verification viewpoints that settled without verifying their objects: (object, spot).
+    // Verification viewpoints that settled without verifying their objects: (object, spot). An
+    // object with VERIFY_ATTEMPTS of them is given up.
     let mut failed_verifications: Vec<(u32, [f64; 2])> = Vec::new();
     let mut retry_verification = false;
     let mut published_flags: Option<(bool, bool)> = None;
@@ -167,7 +167,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 .objects()
                 .iter()
                 .filter(|o| o.flags & object_flags::LOW_CONFIDENCE != 0 && o.flags & object_flags::VERIFIED == 0)
-                .filter(|o| !given_up_objects.contains(&o.id))
+                .filter(|o| !given_up(&failed_verifications, o.id))
                 .filter_map(|o| {
                     Some(LowConfidenceObject {
                         id: o.id,
@@ -252,7 +252,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                                 for &id in &vp.objects {
                                     failed_verifications.push((id, vp.pos));
                                     let tries = failed_verifications.iter().filter(|(o, _)| *o == id).count();
-                                    let give_up = tries >= VERIFY_ATTEMPTS;
+                                    let give_up = given_up(&failed_verifications, id);
                                     eprintln!(
                                         "viewpoints: t = {:.1} s  object {id} not verified from ({:.2}, {:.2}) ({tries} of {VERIFY_ATTEMPTS} tries){}",
                                         tick.time_s(),
@@ -260,11 +260,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                                         vp.pos[1],
                                         if give_up { ", given up" } else { "" }
                                     );
-                                    if give_up {
-                                        given_up_objects.push(id);
-                                    } else {
-                                        retry_verification = true;
-                                    }
+                                    retry_verification |= !give_up;
                                 }
                             }
                             keep
@@ -449,7 +445,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 // objects message came.
                 let open: Vec<LowConfidenceObject> = low_confidence
                     .iter()
-                    .filter(|o| !given_up_objects.contains(&o.id))
+                    .filter(|o| !given_up(&failed_verifications, o.id))
                     .map(|o| LowConfidenceObject {
                         avoid: failed_verifications.iter().rev().find(|(id, _)| *id == o.id).map(|(_, p)| *p),
                         ..*o
@@ -552,6 +548,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         Ok(())
     })
+}
+
+/// An object whose verification failed from VERIFY_ATTEMPTS viewpoints is given up.
+fn given_up(failed_verifications: &[(u32, [f64; 2])], id: u32) -> bool {
+    failed_verifications.iter().filter(|(o, _)| *o == id).count() >= VERIFY_ATTEMPTS
 }
 
 /// What the generator remembers of frontiers between grid updates: the exploration viewpoints'

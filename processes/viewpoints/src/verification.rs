@@ -132,11 +132,9 @@ fn cells_verifying(
             in_free = true;
             let k = (dr + rad) as usize * side + (dc + rad) as usize;
             if hit[k] == 0 {
-                let d2 = (c as f64 - fx).powi(2) + (r as f64 - fy).powi(2);
-                let on_seen_side = facing.is_none_or(|(ux, uy)| {
-                    let (dx, dy) = (c as f64 - fx, r as f64 - fy);
-                    dx * ux + dy * uy >= min_cos * dx.hypot(dy)
-                });
+                let (dx, dy) = (c as f64 - fx, r as f64 - fy);
+                let d2 = dx * dx + dy * dy;
+                let on_seen_side = facing.is_none_or(|(ux, uy)| dx * ux + dy * uy >= min_cos * d2.sqrt());
                 let away = avoid.is_none_or(|a| point_distance(g.index_center(i), a) > AVOID_RADIUS_M);
                 let ok = d2 >= min2 && d2 <= max2 && on_seen_side && away && view.placeable[i] && field.is_reachable(i);
                 hit[k] = if ok { 2 } else { 1 };
