@@ -86,11 +86,23 @@ pub struct ViewpointConfig {
     /// the integrated missions on C and D took 10-35% longer (the robot left more behind and
     /// came back for it).
     pub defer_near_frontier_m: f64,
+    /// While exploring, when the free area grew by more than this since the last V_c generation
+    /// or extension, V_c is extended: the targets that no current coverage viewpoint is for get
+    /// viewpoints of their own, and the current ones stay (not in the paper; 0 disables it).
+    /// With th_f alone a room the robot explores gets its viewpoints only once 100 m² more are
+    /// known, when the robot has left it, and the integrated strategies came back for every
+    /// room: on D (twelve rooms on a ring corridor) int-geo drove 14-17% farther than seq-geo.
+    pub incremental_growth_m2: f64,
     /// The generator process publishes only coverage viewpoints with at least this many targets
     /// (not in the paper): after the first covers, regenerations find a few cells here and there
     /// that the map added along walls already seen, and a trip across the building for each is
     /// what made missions long. Their targets count as uncoverable. 1 keeps every viewpoint.
     pub min_targets_per_viewpoint: usize,
+
+    /// Camera frames taken while the robot drives count as coverage (not in the paper, which
+    /// measures at its viewpoints). Off: only frames taken while the robot stands (turning in
+    /// place is standing) cover targets.
+    pub cover_while_driving: bool,
 
     /// Run the exact set-cover solver after the greedy one and use its cover when it finishes.
     pub exact_solver: bool,
@@ -143,7 +155,9 @@ impl Default for ViewpointConfig {
             coverage_match_m: 0.15,
             all_frontiers: false,
             defer_near_frontier_m: 0.0,
+            incremental_growth_m2: 25.0,
             min_targets_per_viewpoint: 8,
+            cover_while_driving: true,
             exact_solver: true,
             exact_max_rows: 20_000,
             exact_max_sets: 4_000,
@@ -189,6 +203,7 @@ impl ViewpointConfig {
             ("recompletion_growth_m2", self.recompletion_growth_m2),
             ("coverage_match_m", self.coverage_match_m),
             ("defer_near_frontier_m", self.defer_near_frontier_m),
+            ("incremental_growth_m2", self.incremental_growth_m2),
         ];
         for (name, v) in non_negative {
             if !(v >= 0.0 && v.is_finite()) {

@@ -5,14 +5,14 @@
 //! Coverage is tracked from the camera frames at the estimated pose.
 
 use vantage_detector::ClassTable;
-use vantage_geometry::point_distance;
+use vantage_geometry::{Pose2, point_distance};
 use vantage_grid::Grid;
 use vantage_msg::services::{DEPTH, GRID, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS};
 use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, nav_state, object_flags, viewpoint_kind};
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
-    CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MapView, Regenerator, ViewpointConfig,
+    CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MapView, Regenerator, Triggers, ViewpointConfig,
     coverage_layers, coverage_viewpoints_with, crop_to_known, exploration_viewpoint, frontiers, headings_towards,
     near_frontiers, verification_viewpoints,
 };
@@ -39,6 +39,9 @@ const DROPPED_MATCH_M: f64 = 0.3;
 const VERIFY_ATTEMPTS: usize = 2;
 /// An exploration viewpoint within this distance of where it got its id keeps the id.
 const SAME_VE_M: f64 = 1.0;
+/// Without `cover_while_driving`, a frame covers targets only when the robot moved slower than
+/// this since the previous frame.
+const STANDING_SPEED_MPS: f64 = 0.05;
 
 /// One published viewpoint, with what it is for.
 #[derive(Debug, Clone)]
@@ -107,8 +110,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut targets: Option<CoverageTargets> = None;
     let mut state: Option<CoverageState> = None;
     let mut low_confidence: Vec<LowConfidenceObject> = Vec::new();
+    // The pose of the last camera frame (stamp, pose), to tell a standing robot from a driving one.
+    let mut last_frame: Option<(u64, Pose2)> = None;
     let mut version = 0u64;
-    let mut triggers_fired = [0u64; 4];
+    let mut triggers_fired = [0u64; 5];
     stage.run_loop(|stage, tick| {
         for o in odometry.take(tick)? {
             tracker.add_odometry(o.payload().header.stamp_ns, pose_from_msg(&o.payload().pose));
@@ -148,6 +153,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             else {
                 continue;
             };
+            let previous = last_frame.replace((f.header.stamp_ns, robot));
+            if !cfg.cover_while_driving && !standing(previous, (f.header.stamp_ns, robot)) {
+                continue;
+            }
             let hfov = 2.0 * (0.5 * f64::from(f.width) / f64::from(f.fx)).atan();
             let ahead = robot.transform_point([f64::from(f.mount_x_m), 0.0]);
             let camera = CameraView {
@@ -377,9 +386,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 triggers |= regen.on_grid_update(v.free_area_m2(), sets.exploration_complete).0;
                 changed = true;
             }
-            if triggers & vantage_viewpoints::trigger::FREE_AREA_GROWTH != 0
-                || triggers & vantage_viewpoints::trigger::EXPLORATION_COMPLETE != 0
-            {
+            let incremental = Triggers(triggers).coverage_extension();
+            if Triggers(triggers).coverage() || incremental {
                 // The given-up targets are left out, and while exploring (when configured) the
                 // targets near frontiers, which wait for a later generation.
                 let mut excluded = match (&clusters, sets.exploration_complete) {
@@ -387,8 +395,14 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     _ => vec![false; t.len()],
                 };
                 let given_up = CellMarks::new(&sets.given_up, v.geometry.resolution_m);
+                // An incremental generation leaves the current V_c as they are and covers only
+                // the targets none of them is for.
+                let assigned = CellMarks::new(
+                    sets.vc.iter().filter(|_| incremental).flat_map(|vp| vp.targets.iter()),
+                    v.geometry.resolution_m,
+                );
                 for (x, target) in excluded.iter_mut().zip(&t.targets) {
-                    *x |= given_up.near(target.pos);
+                    *x |= given_up.near(target.pos) || assigned.near(target.pos);
                 }
                 let layers = coverage_layers(v, &cfg);
                 let result = coverage_viewpoints_with(v, &field, t, s, &layers, &excluded, &cfg)?;
@@ -396,7 +410,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 // refined along walls already seen): its targets count as uncoverable.
                 let (worth, petty): (Vec<_>, Vec<_>) =
                     result.viewpoints.iter().partition(|vp| vp.targets.len() >= cfg.min_targets_per_viewpoint);
-                sets.vc = worth
+                let fresh: Vec<Published> = worth
                     .into_iter()
                     .map(|vp| {
                         next_id += 1;
@@ -415,8 +429,14 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         }
                     })
                     .collect();
-                sets.uncoverable =
-                    result.uncoverable.iter().filter_map(|k| t.targets.get(*k as usize)).map(|t| t.pos).collect();
+                if !incremental {
+                    sets.vc.clear();
+                    sets.uncoverable.clear();
+                }
+                sets.vc.extend(fresh);
+                sets.uncoverable.extend(
+                    result.uncoverable.iter().filter_map(|k| t.targets.get(*k as usize)).map(|t| t.pos),
+                );
                 sets.uncoverable.extend(
                     petty
                         .iter()
@@ -428,7 +448,13 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 eprintln!(
                     "viewpoints: t = {:.1} s  V_c generation ({}): {:.1} m² free, {} viewpoints, {} targets covered, {} coverable, {} uncoverable, {} left out (given up or near frontiers), {} left to small viewpoints",
                     tick.time_s(),
-                    if sets.exploration_complete { "exploration complete" } else { "free area growth" },
+                    if incremental {
+                        "incremental"
+                    } else if sets.exploration_complete {
+                        "exploration complete"
+                    } else {
+                        "free area growth"
+                    },
                     v.free_area_m2(),
                     sets.vc.len(),
                     result.n_covered,
@@ -485,7 +511,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 }
             }
         }
-        for (i, bit) in [1u32, 2, 4, 8].iter().enumerate() {
+        for (i, bit) in [1u32, 2, 4, 8, 16].iter().enumerate() {
             triggers_fired[i] += u64::from(triggers & bit != 0);
         }
         if material {
@@ -539,9 +565,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             })?;
         }
         if tick.shutdown {
-            for (name, n) in ["grid_update", "free_area_growth", "exploration_complete", "new_low_confidence_object"]
-                .iter()
-                .zip(triggers_fired)
+            let names =
+                ["grid_update", "free_area_growth", "exploration_complete", "new_low_confidence_object", "new_area"];
+            for (name, n) in names.iter().zip(triggers_fired)
             {
                 stage.report_extra(&format!("trigger_{name}"), n as f64);
             }
@@ -551,6 +577,15 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
 }
 
 /// An object whose verification failed from VERIFY_ATTEMPTS viewpoints is given up.
+/// The robot stood (or turned in place) between two camera frames (stamp, pose): it moved
+/// slower than STANDING_SPEED_MPS. The first frame has nothing to compare with and is not.
+fn standing(previous: Option<(u64, Pose2)>, now: (u64, Pose2)) -> bool {
+    previous.is_some_and(|(stamp, before)| {
+        let dt = now.0.saturating_sub(stamp) as f64 * 1e-9;
+        dt > 0.0 && point_distance([now.1.x, now.1.y], [before.x, before.y]) <= STANDING_SPEED_MPS * dt
+    })
+}
+
 fn given_up(failed_verifications: &[(u32, [f64; 2])], id: u32) -> bool {
     failed_verifications.iter().filter(|(o, _)| *o == id).count() >= VERIFY_ATTEMPTS
 }
@@ -673,6 +708,17 @@ fn to_msg(p: &Published) -> Viewpoint {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_frame_counts_as_standing_only_when_the_robot_barely_moved_since_the_last() {
+        let at = |x: f64, yaw: f64| Pose2 { x, y: 2.0, yaw };
+        let s = 1_000_000_000u64;
+        assert!(!standing(None, (s, at(1.0, 0.0))), "the first frame has nothing to compare with");
+        assert!(standing(Some((s, at(1.0, 0.0))), (2 * s, at(1.0, 1.5))), "turning in place is standing");
+        assert!(standing(Some((s, at(1.0, 0.0))), (2 * s, at(1.04, 0.0))), "0.04 m/s");
+        assert!(!standing(Some((s, at(1.0, 0.0))), (s + s / 5, at(1.1, 0.0))), "driving at 0.5 m/s");
+        assert!(!standing(Some((s, at(1.0, 0.0))), (s, at(1.0, 0.0))), "no time between the frames");
+    }
 
     #[test]
     fn frontier_ids_follow_their_spot_and_set_aside_frontiers_come_back_later() {

@@ -6,6 +6,9 @@
 //!   map does not change enough to need a new V_c at every update; if a frontier reappears and
 //!   is explored, completion fires again). The first generation happens once the free area
 //!   exceeds th_f, as the baseline starts at zero.
+//! - Between those, while exploring, V_c is extended (not regenerated) when the free area grew by
+//!   more than `incremental_growth_m2` since the last V_c generation of either kind (not in the
+//!   paper; off when 0): the newly mapped targets get viewpoints while the robot is near them.
 //! - V_v whenever a low-confidence object id that was never seen before is reported.
 
 use std::collections::BTreeSet;
@@ -21,6 +24,9 @@ pub mod trigger {
     pub const EXPLORATION_COMPLETE: u32 = 4;
     /// V_v: a new low-confidence object was detected.
     pub const NEW_LOW_CONFIDENCE_OBJECT: u32 = 8;
+    /// V_c is extended: the free area grew by more than `incremental_growth_m2` since the last
+    /// V_c generation, while exploring.
+    pub const NEW_AREA: u32 = 16;
 }
 
 /// A set of fired trigger bits.
@@ -46,6 +52,11 @@ impl Triggers {
         self.0 & (trigger::FREE_AREA_GROWTH | trigger::EXPLORATION_COMPLETE) != 0
     }
 
+    /// V_c must be extended with viewpoints for the targets none of the current ones is for.
+    pub fn coverage_extension(self) -> bool {
+        self.0 & trigger::NEW_AREA != 0
+    }
+
     /// V_v must be regenerated.
     pub fn verification(self) -> bool {
         self.0 & trigger::NEW_LOW_CONFIDENCE_OBJECT != 0
@@ -64,9 +75,12 @@ impl std::ops::BitOr for Triggers {
 pub struct Regenerator {
     free_area_growth_m2: f64,
     recompletion_growth_m2: f64,
+    incremental_growth_m2: f64,
     /// Exploration was complete at least once.
     completed_once: bool,
     area_at_last_coverage_m2: f64,
+    /// The free area at the last V_c generation or extension.
+    area_at_last_extension_m2: f64,
     exploration_complete: bool,
     seen_objects: BTreeSet<u32>,
     n_coverage_generations: u64,
@@ -76,24 +90,35 @@ impl Regenerator {
     /// With th_f from the configuration.
     pub fn from_config(cfg: &crate::ViewpointConfig) -> Regenerator {
         Regenerator::new(cfg.free_area_growth_m2, cfg.recompletion_growth_m2)
+            .with_incremental_growth(cfg.incremental_growth_m2)
     }
 
+    /// Without extensions.
     pub fn new(free_area_growth_m2: f64, recompletion_growth_m2: f64) -> Regenerator {
         Regenerator {
             free_area_growth_m2,
             recompletion_growth_m2,
+            incremental_growth_m2: 0.0,
             completed_once: false,
             area_at_last_coverage_m2: 0.0,
+            area_at_last_extension_m2: 0.0,
             exploration_complete: false,
             seen_objects: BTreeSet::new(),
             n_coverage_generations: 0,
         }
     }
 
+    /// V_c is extended after this much growth while exploring (0: never).
+    pub fn with_incremental_growth(self, incremental_growth_m2: f64) -> Regenerator {
+        Regenerator { incremental_growth_m2, ..self }
+    }
+
     /// A new grid: V_e always; V_c when the free area grew by more than th_f since the last V_c
     /// generation or exploration has just become complete: the first time, and afterwards only
     /// when the free area grew by more than `recompletion_growth_m2` since the last generation.
-    /// A fired V_c trigger records the area as the new baseline.
+    /// A fired V_c trigger records the area as the new baseline. Otherwise, while exploring,
+    /// V_c is extended when the area grew by more than the incremental growth since the last
+    /// generation or extension.
     pub fn on_grid_update(&mut self, free_area_m2: f64, exploration_complete: bool) -> Triggers {
         let mut bits = trigger::GRID_UPDATE;
         let growth = free_area_m2 - self.area_at_last_coverage_m2;
@@ -108,10 +133,20 @@ impl Regenerator {
         }
         self.completed_once |= exploration_complete;
         self.exploration_complete = exploration_complete;
+        if bits == trigger::GRID_UPDATE
+            && !exploration_complete
+            && self.incremental_growth_m2 > 0.0
+            && free_area_m2 - self.area_at_last_extension_m2 > self.incremental_growth_m2
+        {
+            bits |= trigger::NEW_AREA;
+        }
         let fired = Triggers(bits);
         if fired.coverage() {
             self.area_at_last_coverage_m2 = free_area_m2;
             self.n_coverage_generations += 1;
+        }
+        if fired.coverage() || fired.coverage_extension() {
+            self.area_at_last_extension_m2 = free_area_m2;
         }
         fired
     }
@@ -145,6 +180,27 @@ mod tests {
         assert_eq!(trigger::FREE_AREA_GROWTH, 2);
         assert_eq!(trigger::EXPLORATION_COMPLETE, 4);
         assert_eq!(trigger::NEW_LOW_CONFIDENCE_OBJECT, 8);
+        assert_eq!(trigger::NEW_AREA, 16);
+    }
+
+    #[test]
+    fn coverage_is_extended_between_generations_while_exploring() {
+        let mut r = Regenerator::new(100.0, 5.0).with_incremental_growth(25.0);
+        assert!(!r.on_grid_update(25.0, false).coverage_extension(), "exactly 25 m² is not more");
+        let t = r.on_grid_update(26.0, false);
+        assert_eq!(t, Triggers(trigger::GRID_UPDATE | trigger::NEW_AREA));
+        assert!(!t.coverage());
+        assert!(!r.on_grid_update(50.0, false).coverage_extension(), "growth counts from the last extension");
+        assert!(r.on_grid_update(52.0, false).coverage_extension());
+        let t = r.on_grid_update(101.0, false);
+        assert_eq!(t, Triggers(trigger::GRID_UPDATE | trigger::FREE_AREA_GROWTH), "a generation, not both");
+        assert!(!r.on_grid_update(120.0, false).coverage_extension(), "a generation is a new baseline too");
+        let t = r.on_grid_update(140.0, true);
+        assert_eq!(t, Triggers(trigger::GRID_UPDATE | trigger::EXPLORATION_COMPLETE));
+        assert!(!r.on_grid_update(170.0, true).coverage_extension(), "not once exploration is complete");
+        assert_eq!(r.n_coverage_generations(), 2);
+        let mut off = Regenerator::new(100.0, 5.0);
+        assert!(!off.on_grid_update(60.0, false).coverage_extension(), "off by default");
     }
 
     #[test]

@@ -48,6 +48,9 @@ pub mod viewpoint_trigger {
     pub const EXPLORATION_COMPLETE: u32 = 4;
     /// V_v: a new low-confidence object was detected.
     pub const NEW_LOW_CONFIDENCE_OBJECT: u32 = 8;
+    /// V_c extended: while exploring, the free area grew by more than the generator's
+    /// `incremental_growth_m2` since the last V_c generation or extension.
+    pub const NEW_AREA: u32 = 16;
 }
 
 /// The most viewpoints of all kinds in one set message.
