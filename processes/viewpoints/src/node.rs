@@ -446,7 +446,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 );
                 sets.covered_after_exploration |= sets.exploration_complete;
                 eprintln!(
-                    "viewpoints: t = {:.1} s  V_c generation ({}): {:.1} m² free, {} viewpoints, {} targets covered, {} coverable, {} uncoverable, {} left out (given up or near frontiers), {} left to small viewpoints",
+                    "viewpoints: t = {:.1} s  V_c generation ({}): {:.1} m² free, {} viewpoints, {} targets covered, {} coverable, {} uncoverable, {} left out (given up, near frontiers, or for the current V_c when extending), {} left to small viewpoints",
                     tick.time_s(),
                     if incremental {
                         "incremental"
