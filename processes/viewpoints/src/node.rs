@@ -12,9 +12,9 @@ use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, nav_state, 
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
-    CameraView, CoverageState, CoverageTargets, LowConfidenceObject, MapView, Regenerator, Triggers, ViewpointConfig,
-    coverage_layers, coverage_viewpoints_with, crop_to_known, exploration_viewpoint, frontiers, headings_towards,
-    near_frontiers, verification_viewpoints,
+    CameraView, CoverageState, CoverageTargets, DistanceField, FrontierCluster, LowConfidenceObject, MapView,
+    Regenerator, Triggers, ViewpointConfig, coverage_layers, coverage_viewpoints_with, crop_to_known,
+    exploration_viewpoint, frontiers, headings_towards, near_frontiers, verification_viewpoints,
 };
 
 /// Cells of unknown margin kept around the known part of the map.
@@ -73,6 +73,88 @@ struct Sets {
     /// Targets of coverage viewpoints the robot reached or gave up on without covering them.
     /// Later generations leave them out: a viewpoint was planned for them and did not do.
     given_up: Vec<[f64; 2]>,
+}
+
+/// What a V_c generation reads.
+struct CoverageInput<'a> {
+    view: &'a MapView,
+    field: &'a DistanceField,
+    targets: &'a CoverageTargets,
+    state: &'a CoverageState,
+    /// This grid update's frontiers, if it had any.
+    clusters: Option<&'a [FrontierCluster]>,
+}
+
+/// A V_c generation's figures, for the log.
+struct CoverageSummary {
+    n_covered: usize,
+    n_coverable: usize,
+    n_uncoverable: usize,
+    n_excluded: usize,
+    /// Targets left to viewpoints with fewer than `min_targets_per_viewpoint`.
+    n_petty: usize,
+}
+
+impl Sets {
+    /// Replaces V_c by a cover of the current targets, or with `extend` adds viewpoints for the
+    /// targets that none of the current ones is for and keeps those.
+    fn generate_coverage(
+        &mut self,
+        input: &CoverageInput,
+        extend: bool,
+        next_id: &mut u32,
+        cfg: &ViewpointConfig,
+    ) -> anyhow::Result<CoverageSummary> {
+        let (v, t) = (input.view, input.targets);
+        // The given-up targets are left out, and while exploring (when configured) the targets
+        // near frontiers, which wait for a later generation.
+        let mut excluded = match (input.clusters, self.exploration_complete) {
+            (Some(c), false) => near_frontiers(t, c, cfg.defer_near_frontier_m),
+            _ => vec![false; t.len()],
+        };
+        let given_up = CellMarks::new(&self.given_up, v.geometry.resolution_m);
+        let assigned =
+            CellMarks::new(self.vc.iter().filter(|_| extend).flat_map(|vp| vp.targets.iter()), v.geometry.resolution_m);
+        for (x, target) in excluded.iter_mut().zip(&t.targets) {
+            *x |= given_up.near(target.pos) || assigned.near(target.pos);
+        }
+        let layers = coverage_layers(v, cfg);
+        let result = coverage_viewpoints_with(v, input.field, t, input.state, &layers, &excluded, cfg)?;
+        let positions = |indices: &[u32]| -> Vec<[f64; 2]> {
+            indices.iter().filter_map(|k| t.targets.get(*k as usize)).map(|t| t.pos).collect()
+        };
+        if !extend {
+            self.vc.clear();
+            self.uncoverable.clear();
+        }
+        // A viewpoint for a handful of targets is not worth a trip (mostly cells the map refined
+        // along walls already seen): its targets count as uncoverable.
+        let (worth, petty): (Vec<_>, Vec<_>) =
+            result.viewpoints.iter().partition(|vp| vp.targets.len() >= cfg.min_targets_per_viewpoint);
+        for vp in worth {
+            *next_id += 1;
+            self.vc.push(Published {
+                id: *next_id - 1,
+                kind: viewpoint_kind::COVERAGE,
+                pos: vp.pos,
+                headings: vp.headings_rad.clone(),
+                targets: positions(&vp.targets),
+                objects: vec![],
+            });
+        }
+        self.uncoverable.extend(positions(&result.uncoverable));
+        for vp in &petty {
+            self.uncoverable.extend(positions(&vp.targets));
+        }
+        self.covered_after_exploration |= self.exploration_complete;
+        Ok(CoverageSummary {
+            n_covered: result.n_covered,
+            n_coverable: result.n_coverable,
+            n_uncoverable: result.uncoverable.len(),
+            n_excluded: result.n_excluded,
+            n_petty: petty.iter().map(|vp| vp.targets.len()).sum(),
+        })
+    }
 }
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
@@ -386,70 +468,15 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 triggers |= regen.on_grid_update(v.free_area_m2(), sets.exploration_complete).0;
                 changed = true;
             }
-            let incremental = Triggers(triggers).coverage_extension();
-            if Triggers(triggers).coverage() || incremental {
-                // The given-up targets are left out, and while exploring (when configured) the
-                // targets near frontiers, which wait for a later generation.
-                let mut excluded = match (&clusters, sets.exploration_complete) {
-                    (Some(c), false) => near_frontiers(t, c, cfg.defer_near_frontier_m),
-                    _ => vec![false; t.len()],
-                };
-                let given_up = CellMarks::new(&sets.given_up, v.geometry.resolution_m);
-                // An incremental generation leaves the current V_c as they are and covers only
-                // the targets none of them is for.
-                let assigned = CellMarks::new(
-                    sets.vc.iter().filter(|_| incremental).flat_map(|vp| vp.targets.iter()),
-                    v.geometry.resolution_m,
-                );
-                for (x, target) in excluded.iter_mut().zip(&t.targets) {
-                    *x |= given_up.near(target.pos) || assigned.near(target.pos);
-                }
-                let layers = coverage_layers(v, &cfg);
-                let result = coverage_viewpoints_with(v, &field, t, s, &layers, &excluded, &cfg)?;
-                // A viewpoint for a handful of targets is not worth a trip (mostly cells the map
-                // refined along walls already seen): its targets count as uncoverable.
-                let (worth, petty): (Vec<_>, Vec<_>) =
-                    result.viewpoints.iter().partition(|vp| vp.targets.len() >= cfg.min_targets_per_viewpoint);
-                let fresh: Vec<Published> = worth
-                    .into_iter()
-                    .map(|vp| {
-                        next_id += 1;
-                        Published {
-                            id: next_id - 1,
-                            kind: viewpoint_kind::COVERAGE,
-                            pos: vp.pos,
-                            headings: vp.headings_rad.clone(),
-                            targets: vp
-                                .targets
-                                .iter()
-                                .filter_map(|i| t.targets.get(*i as usize))
-                                .map(|t| t.pos)
-                                .collect(),
-                            objects: vec![],
-                        }
-                    })
-                    .collect();
-                if !incremental {
-                    sets.vc.clear();
-                    sets.uncoverable.clear();
-                }
-                sets.vc.extend(fresh);
-                sets.uncoverable.extend(
-                    result.uncoverable.iter().filter_map(|k| t.targets.get(*k as usize)).map(|t| t.pos),
-                );
-                sets.uncoverable.extend(
-                    petty
-                        .iter()
-                        .flat_map(|vp| vp.targets.iter())
-                        .filter_map(|k| t.targets.get(*k as usize))
-                        .map(|t| t.pos),
-                );
-                sets.covered_after_exploration |= sets.exploration_complete;
+            let extend = Triggers(triggers).coverage_extension();
+            if Triggers(triggers).coverage() || extend {
+                let input = CoverageInput { view: v, field: &field, targets: t, state: s, clusters: clusters.as_deref() };
+                let r = sets.generate_coverage(&input, extend, &mut next_id, &cfg)?;
                 eprintln!(
                     "viewpoints: t = {:.1} s  V_c generation ({}): {:.1} m² free, {} viewpoints, {} targets covered, {} coverable, {} uncoverable, {} left out (given up, near frontiers, or for the current V_c when extending), {} left to small viewpoints",
                     tick.time_s(),
-                    if incremental {
-                        "incremental"
+                    if extend {
+                        "extension"
                     } else if sets.exploration_complete {
                         "exploration complete"
                     } else {
@@ -457,11 +484,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     },
                     v.free_area_m2(),
                     sets.vc.len(),
-                    result.n_covered,
-                    result.n_coverable,
-                    result.uncoverable.len(),
-                    result.n_excluded,
-                    petty.iter().map(|vp| vp.targets.len()).sum::<usize>(),
+                    r.n_covered,
+                    r.n_coverable,
+                    r.n_uncoverable,
+                    r.n_excluded,
+                    r.n_petty,
                 );
                 material = true;
             }
