@@ -113,8 +113,9 @@ impl Sets {
             _ => vec![false; t.len()],
         };
         let given_up = CellMarks::new(&self.given_up, v.geometry.resolution_m);
-        let assigned =
-            CellMarks::new(self.vc.iter().filter(|_| extend).flat_map(|vp| vp.targets.iter()), v.geometry.resolution_m);
+        // An extension covers only the targets that none of the current viewpoints is for.
+        let current: &[Published] = if extend { &self.vc } else { &[] };
+        let assigned = CellMarks::new(current.iter().flat_map(|vp| vp.targets.iter()), v.geometry.resolution_m);
         for (x, target) in excluded.iter_mut().zip(&t.targets) {
             *x |= given_up.near(target.pos) || assigned.near(target.pos);
         }
