@@ -66,7 +66,8 @@ struct Sets {
     exploration_complete: bool,
     /// A coverage generation ran after exploration completed.
     covered_after_exploration: bool,
-    n_unverifiable: u32,
+    /// The objects the last V_v generation found no viewpoint for.
+    unverifiable: Vec<u32>,
     /// Targets no viewpoint can cover: those of the last V_c generation that no candidate saw
     /// or only a petty viewpoint did, and the given-up ones.
     uncoverable: Vec<[f64; 2]>,
@@ -521,7 +522,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         }
                     })
                     .collect();
-                sets.n_unverifiable = result.unverifiable.len() as u32;
+                sets.unverifiable = result.unverifiable.clone();
                 material = true;
             }
             // Coverage viewpoints whose targets the camera meanwhile saw are no longer needed;
@@ -548,7 +549,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         // Not tied to the current exploration flag: a frontier that flickers after exploration
         // completed does not reopen coverage (the sequential strategies never go back).
         let coverage_complete = sets.covered_after_exploration && sets.vc.is_empty();
-        let verification_complete = sets.vv.is_empty() && low_confidence.len() as u32 <= sets.n_unverifiable;
+        let n_unverifiable = still_unverifiable(&low_confidence, &sets.unverifiable);
+        let verification_complete = sets.vv.is_empty() && n_unverifiable == low_confidence.len();
         // A flag can flip with nothing else changing (an object given up leaves the list when the
         // next object map comes): the planner, waiting for it, must hear.
         let flags = (coverage_complete, verification_complete);
@@ -589,7 +591,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 m.n_targets_covered = covered;
                 m.n_targets_coverable = total - uncoverable;
                 m.n_targets_uncoverable = uncoverable;
-                m.n_objects_unverifiable = sets.n_unverifiable;
+                m.n_objects_unverifiable = n_unverifiable as u32;
             })?;
         }
         if tick.shutdown {
@@ -605,6 +607,12 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
 }
 
 /// An object whose verification failed from VERIFY_ATTEMPTS viewpoints is given up.
+/// How many of the objects still to verify the last V_v generation found no viewpoint for (an
+/// object verified on the way since then no longer counts).
+fn still_unverifiable(low_confidence: &[LowConfidenceObject], unverifiable: &[u32]) -> usize {
+    low_confidence.iter().filter(|o| unverifiable.contains(&o.id)).count()
+}
+
 /// The robot stood (or turned in place) between two camera frames (stamp, pose): it moved
 /// slower than STANDING_SPEED_MPS. The first frame has nothing to compare with and is not.
 fn standing(previous: Option<(u64, Pose2)>, now: (u64, Pose2)) -> bool {
@@ -736,6 +744,20 @@ fn to_msg(p: &Published) -> Viewpoint {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_objects_still_to_verify_count_as_unverifiable() {
+        let object = |id| LowConfidenceObject {
+            id,
+            position: [1.0, 2.0],
+            verify_distance_m: 3.0,
+            seen_from_rad: None,
+            avoid: None,
+        };
+        assert_eq!(still_unverifiable(&[object(3), object(5)], &[5, 9]), 1, "9 was verified on the way");
+        assert_eq!(still_unverifiable(&[], &[5]), 0);
+        assert_eq!(still_unverifiable(&[object(3)], &[]), 0);
+    }
 
     #[test]
     fn a_frame_counts_as_standing_only_when_the_robot_barely_moved_since_the_last() {

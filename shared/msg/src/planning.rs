@@ -76,7 +76,8 @@ pub struct ViewpointSets {
     pub n_targets_covered: u32,
     pub n_targets_coverable: u32,
     pub n_targets_uncoverable: u32,
-    /// Low-confidence objects that no reachable viewpoint can verify.
+    /// Low-confidence objects still to verify that the last V_v generation found no reachable
+    /// viewpoint for.
     pub n_objects_unverifiable: u32,
     pub viewpoints: [Viewpoint; MAX_VIEWPOINTS],
 }
