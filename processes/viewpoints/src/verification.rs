@@ -297,6 +297,15 @@ mod tests {
     use vantage_grid::occupancy::{FREE, OCCUPIED};
     use vantage_grid::{Grid, GridGeometry};
 
+    /// Sets the cells whose centres `inside` holds to `value`.
+    fn paint(grid: &mut Grid<i8>, value: i8, inside: impl Fn([f64; 2]) -> bool) {
+        for i in 0..grid.geometry.n_cells() {
+            if inside(grid.geometry.index_center(i)) {
+                grid.cells[i] = value;
+            }
+        }
+    }
+
     /// A 10 x 6 m room; a table (occupied) at x 6.0-6.8, y 2.6-3.4.
     fn room() -> Grid<i8> {
         let g = GridGeometry::new(0.05, [0.0, 0.0], 200, 120);
@@ -370,19 +379,9 @@ mod tests {
     fn disjoint_disks_give_one_viewpoint_each_and_an_object_behind_walls_is_unverifiable() {
         let cfg = ViewpointConfig::default();
         let mut grid = room();
-        let g = grid.geometry;
         // A closed box around (8.5, 5.0): walls on all sides, no free cell inside sees it.
-        for i in 0..g.n_cells() {
-            let p = g.index_center(i);
-            let inside = (7.9..9.1).contains(&p[0]) && (4.4..5.6).contains(&p[1]);
-            let inner = (8.0..9.0).contains(&p[0]) && (4.5..5.5).contains(&p[1]);
-            if inside && !inner {
-                grid.cells[i] = OCCUPIED;
-            }
-            if inner {
-                grid.cells[i] = FREE;
-            }
-        }
+        paint(&mut grid, OCCUPIED, |p| (7.9..9.1).contains(&p[0]) && (4.4..5.6).contains(&p[1]));
+        paint(&mut grid, FREE, |p| (8.0..9.0).contains(&p[0]) && (4.5..5.5).contains(&p[1]));
         let view = MapView::new(&grid, &cfg).expect("view");
         let field = view.distance_field([1.0, 1.0]);
         let objects = [obj(1, 1.5, 4.5, 1.5), obj(2, 8.0, 1.0, 1.5), obj(3, 8.5, 5.0, 3.0), obj(4, 30.0, 30.0, 3.0)];
@@ -410,12 +409,7 @@ mod tests {
         assert!(!cells.iter().any(|&i| g.index_center(i)[0] < 3.0), "nothing behind the wall");
         // An object in the middle of a deep solid block is not seen from outside the slack.
         let mut grid = room();
-        for i in 0..g.n_cells() {
-            let p = g.index_center(i);
-            if (4.0..8.0).contains(&p[0]) && (1.0..5.0).contains(&p[1]) {
-                grid.cells[i] = OCCUPIED;
-            }
-        }
+        paint(&mut grid, OCCUPIED, |p| (4.0..8.0).contains(&p[0]) && (1.0..5.0).contains(&p[1]));
         let view = MapView::new(&grid, &cfg).expect("view");
         let field = view.distance_field([1.0, 1.0]);
         assert!(verifying_cells(&view, &field, &obj(1, 6.0, 3.0, 4.0), &cfg).expect("same grid").is_empty());
@@ -428,14 +422,11 @@ mod tests {
         let g = grid.geometry;
         // A wall at x = 5 across the room but for a door at its top; a 0.4 m deep shelf against
         // its west face, the vase on it 0.2 m from the wall.
-        for i in 0..g.n_cells() {
-            let p = g.index_center(i);
+        paint(&mut grid, OCCUPIED, |p| {
             let wall = (5.0..5.1).contains(&p[0]) && p[1] < 5.0;
             let shelf = (4.6..5.0).contains(&p[0]) && (2.0..3.0).contains(&p[1]);
-            if wall || shelf {
-                grid.cells[i] = OCCUPIED;
-            }
-        }
+            wall || shelf
+        });
         let view = MapView::new(&grid, &cfg).expect("view");
         let field = view.distance_field([1.0, 1.0]);
         let mut vase = obj(1, 4.8, 2.5, 3.0);
