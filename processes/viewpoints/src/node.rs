@@ -522,7 +522,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         }
                     })
                     .collect();
-                sets.unverifiable = result.unverifiable.clone();
+                sets.unverifiable = result.unverifiable;
                 material = true;
             }
             // Coverage viewpoints whose targets the camera meanwhile saw are no longer needed;
@@ -606,7 +606,6 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     })
 }
 
-/// An object whose verification failed from VERIFY_ATTEMPTS viewpoints is given up.
 /// How many of the objects still to verify the last V_v generation found no viewpoint for (an
 /// object verified on the way since then no longer counts).
 fn still_unverifiable(low_confidence: &[LowConfidenceObject], unverifiable: &[u32]) -> usize {
@@ -622,6 +621,7 @@ fn standing(previous: Option<(u64, Pose2)>, now: (u64, Pose2)) -> bool {
     })
 }
 
+/// An object whose verification failed from VERIFY_ATTEMPTS viewpoints is given up.
 fn given_up(failed_verifications: &[(u32, [f64; 2])], id: u32) -> bool {
     failed_verifications.iter().filter(|(o, _)| *o == id).count() >= VERIFY_ATTEMPTS
 }
