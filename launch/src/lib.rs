@@ -228,7 +228,7 @@ fn viewpoints_command(
     use anyhow::Context;
     let grid = vantage_slam::read_map_yaml(map)?;
     let classes = vantage_detector::ClassTable::builtin()?;
-    let low_confidence = match objects {
+    let reports = match objects {
         None => Vec::new(),
         Some(path) => {
             let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
@@ -236,41 +236,38 @@ fn viewpoints_command(
                 .map_err(|e| anyhow::anyhow!("{}:{}:{}: {e}", path.display(), e.line(), e.column()))?;
             file.objects
                 .iter()
-                .filter(|o| o.low_confidence && !o.verified)
-                .filter_map(|o| {
-                    Some(vantage_viewpoints::LowConfidenceObject {
-                        id: o.id,
-                        position: [o.x, o.y],
-                        verify_distance_m: classes.d_verify_m(o.class_id)?,
-                        seen_from_rad: None,
-                        avoid: None,
-                    })
+                .map(|o| vantage_viewpoints::ObjectReport {
+                    id: o.id,
+                    position: [o.x, o.y],
+                    low_confidence: o.low_confidence,
+                    verified: o.verified,
+                    verify_distance_m: classes.d_verify_m(o.class_id),
+                    seen_from_rad: None,
                 })
                 .collect()
         }
     };
     let cfg = vantage_viewpoints::ViewpointConfig::default();
-    let layers = vantage_viewpoints::inspect(&grid, &low_confidence, pose, &cfg)?;
+    let layers = vantage_viewpoints::inspect(&grid, &reports, pose, &cfg)?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let png = out.join("viewpoints.png");
     vantage_viewpoints::draw_png(&png, &layers, scale.max(1))?;
-    let c = &layers.coverage;
+    use vantage_viewpoints::ViewpointKind;
+    let ve = layers.viewpoints(ViewpointKind::Exploration).next();
+    let sets = &layers.sets;
+    let solver = layers.coverage.as_ref().map_or("no V_c generation".to_string(), |c| {
+        format!("greedy {}, exact {}", c.greedy_count, c.exact_count.map_or("-".to_string(), |n| n.to_string()))
+    });
     println!(
-        "V_e: {}; V_c: {} viewpoints (greedy {}, exact {}), targets {} (covered {}, coverable {}, uncoverable {}); V_v: {} viewpoints, {} unverifiable; drawn to {}",
-        layers
-            .exploration
-            .ve
-            .as_ref()
-            .map_or("none (exploration complete)".to_string(), |v| format!("({:.2}, {:.2})", v.pos[0], v.pos[1])),
-        c.viewpoints.len(),
-        c.greedy_count,
-        c.exact_count.map_or("-".to_string(), |n| n.to_string()),
-        c.n_targets,
-        c.n_covered,
-        c.n_coverable,
-        c.n_uncoverable,
-        layers.verification.viewpoints.len(),
-        layers.verification.unverifiable.len(),
+        "V_e: {}; V_c: {} viewpoints ({solver}), targets {} (covered {}, coverable {}, uncoverable {}); V_v: {} viewpoints, {} unverifiable; drawn to {}",
+        ve.map_or("none (exploration complete)".to_string(), |v| format!("({:.2}, {:.2})", v.pos[0], v.pos[1])),
+        layers.viewpoints(ViewpointKind::Coverage).count(),
+        layers.targets.len(),
+        sets.n_targets_covered,
+        sets.n_targets_coverable,
+        sets.n_targets_uncoverable,
+        layers.viewpoints(ViewpointKind::Verification).count(),
+        sets.n_objects_unverifiable,
         png.display()
     );
     Ok(0)

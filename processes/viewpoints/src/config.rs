@@ -75,17 +75,6 @@ pub struct ViewpointConfig {
     /// edge along a wall moves by a few cells (grazing laser rays fill in the cells in front of
     /// it over many scans), and the new edge cell stands for the surface the camera saw.
     pub coverage_match_m: f64,
-    /// Publish every reachable frontier's candidate as an exploration viewpoint (nearest first,
-    /// one per metre), not only V_e, the nearest (not in the paper). The tour then orders the
-    /// frontiers with the other viewpoints instead of holding one frontier at a time.
-    pub all_frontiers: bool,
-    /// While exploration is incomplete, a generation leaves out the targets within this
-    /// distance of a frontier (not in the paper): there the map is still growing, and a cover
-    /// chosen from the part already known places viewpoints that the next generation, with the
-    /// places beyond known, would not. 0 (the default) keeps them all, the paper's rule: at 2 m
-    /// the integrated missions on C and D took 10-35% longer (the robot left more behind and
-    /// came back for it).
-    pub defer_near_frontier_m: f64,
     /// While exploring, when the free area grew by more than this since the last V_c generation
     /// or extension, V_c is extended: the targets that no current coverage viewpoint is for get
     /// viewpoints of their own, and the current ones stay (not in the paper; 0 disables it).
@@ -153,8 +142,6 @@ impl Default for ViewpointConfig {
             free_area_growth_m2: 100.0,
             recompletion_growth_m2: 5.0,
             coverage_match_m: 0.15,
-            all_frontiers: false,
-            defer_near_frontier_m: 0.0,
             incremental_growth_m2: 25.0,
             min_targets_per_viewpoint: 8,
             cover_while_driving: true,
@@ -202,7 +189,6 @@ impl ViewpointConfig {
             ("min_unknown_region_m2", self.min_unknown_region_m2),
             ("recompletion_growth_m2", self.recompletion_growth_m2),
             ("coverage_match_m", self.coverage_match_m),
-            ("defer_near_frontier_m", self.defer_near_frontier_m),
             ("incremental_growth_m2", self.incremental_growth_m2),
         ];
         for (name, v) in non_negative {

@@ -12,11 +12,11 @@
 use crate::map::headings_towards;
 use crate::setcover::{ExactBudget, exact_set_cover, greedy_set_cover, plain_greedy_set_cover};
 use crate::skeleton::{junctions, skeleton};
-use crate::{DistanceField, FrontierCluster, MapView, ViewpointConfig, ViewpointError};
+use crate::{DistanceField, MapView, ViewpointConfig, ViewpointError};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vantage_geometry::normalize_angle;
-use vantage_grid::{GridGeometry, distance_transform, trace_line};
+use vantage_grid::{GridGeometry, trace_line};
 
 /// A coverage target: a free cell on the free-space boundary (4-adjacent to an occupied cell)
 /// standing for the surface patch of the wall or furniture behind it.
@@ -520,8 +520,8 @@ pub struct CoverageResult {
     pub n_uncoverable: usize,
     /// Indices of the uncoverable targets.
     pub uncoverable: Vec<u32>,
-    /// Not covered yet, and left out of this generation by the caller (given up on, or near a
-    /// frontier, see [`near_frontiers`]).
+    /// Not covered yet, and left out of this generation by the caller (given up on, or already
+    /// assigned to a current viewpoint when V_c is extended).
     pub n_excluded: usize,
     /// Viewpoints of the greedy cover (reductions, greedy, redundancy elimination).
     pub greedy_count: usize,
@@ -662,25 +662,6 @@ pub fn coverage_viewpoints_with(
         exact_count,
         complete: n_coverable == 0,
     })
-}
-
-/// Marks the targets within `radius_m` of a frontier cell. Next to a frontier the map is still
-/// growing: a cover chosen now sees such a target from where the map already reaches, and the
-/// robot exploring past it, or the next generation with the places beyond it known, does
-/// better. `radius_m` 0 marks none.
-pub fn near_frontiers(targets: &CoverageTargets, clusters: &[FrontierCluster], radius_m: f64) -> Vec<bool> {
-    let g = &targets.geometry;
-    if radius_m <= 0.0 || clusters.is_empty() {
-        return vec![false; targets.len()];
-    }
-    let mut frontier = vec![false; g.n_cells()];
-    for &cell in clusters.iter().flat_map(|c| &c.cells) {
-        if let Some(f) = frontier.get_mut(cell) {
-            *f = true;
-        }
-    }
-    let dist = distance_transform(g, &frontier);
-    targets.targets.iter().map(|t| f64::from(dist[t.cell]) <= radius_m).collect()
 }
 
 /// For targets no candidate sees, tries placeable reachable cells along the target's normal
@@ -902,50 +883,6 @@ mod tests {
     }
 
     #[test]
-    fn targets_near_a_frontier_wait_for_a_later_generation() {
-        let cfg = ViewpointConfig::default();
-        let mut grid = room(false);
-        let g = grid.geometry;
-        // The room's east part (from x = 4 m) is not yet known: a frontier runs along x = 3.95 m.
-        for i in 0..g.n_cells() {
-            if g.cell(i).0 >= 80 {
-                grid.cells[i] = vantage_grid::occupancy::UNKNOWN;
-            }
-        }
-        let view = MapView::new(&grid, &cfg).expect("view");
-        let targets = CoverageTargets::extract(&view);
-        let clusters = crate::frontiers(&grid, &cfg);
-        assert!(!clusters.is_empty());
-        let deferred = near_frontiers(&targets, &clusters, 2.0);
-        // Exactly the targets within 2 m of the frontier (column 79) wait.
-        for (t, d) in targets.targets.iter().zip(&deferred) {
-            let from_frontier_m = (79.0 - g.cell(t.cell).0 as f64) * g.resolution_m;
-            if (from_frontier_m - 2.0).abs() > 0.06 {
-                assert_eq!(*d, from_frontier_m < 2.0, "target at {:?}", t.pos);
-            }
-        }
-        assert!(near_frontiers(&targets, &clusters, 0.0).iter().all(|d| !d));
-        assert!(near_frontiers(&targets, &[], 2.0).iter().all(|d| !d));
-
-        let field = view.distance_field(g.cell_center(20, 20));
-        let state = CoverageState::new(g);
-        let layers = coverage_layers(&view, &cfg);
-        let result = coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &deferred, &cfg).expect("same");
-        let n_deferred = deferred.iter().filter(|d| **d).count();
-        assert!(n_deferred > 0 && result.n_excluded == n_deferred);
-        assert_eq!(result.n_targets, result.n_covered + result.n_coverable + result.n_uncoverable + n_deferred);
-        for v in &result.viewpoints {
-            assert!(v.targets.iter().all(|&k| !deferred[k as usize]), "a viewpoint for a deferred target");
-        }
-        assert!(result.uncoverable.iter().all(|&k| !deferred[k as usize]));
-        // Without the mask the same targets are covered in this generation.
-        let all = coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &[], &cfg).expect("same");
-        assert_eq!(all.n_excluded, 0);
-        assert!(all.n_coverable > result.n_coverable);
-        assert!(coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &[true], &cfg).is_err());
-    }
-
-    #[test]
     fn a_wider_match_counts_targets_a_few_cells_from_a_seen_one() {
         let g = GridGeometry::new(0.05, [0.0, 0.0], 40, 40);
         let cfg = ViewpointConfig::default();
@@ -1017,5 +954,31 @@ mod tests {
         }
         let done = coverage_viewpoints(&view, &field, &targets, &all, &cfg).expect("same grid");
         assert!(done.complete && done.viewpoints.is_empty() && done.n_covered == done.n_targets);
+    }
+    #[test]
+    fn excluded_targets_get_no_viewpoint_and_are_counted_apart() {
+        let cfg = ViewpointConfig::default();
+        let grid = room(false);
+        let g = grid.geometry;
+        let view = MapView::new(&grid, &cfg).expect("view");
+        let targets = CoverageTargets::extract(&view);
+        // The targets in the room's east half are left out (as given-up ones would be).
+        let excluded: Vec<bool> = targets.targets.iter().map(|t| t.pos[0] > 4.0).collect();
+        let field = view.distance_field(g.cell_center(20, 20));
+        let state = CoverageState::new(g);
+        let layers = coverage_layers(&view, &cfg);
+        let result = coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &excluded, &cfg).expect("same");
+        let n_excluded = excluded.iter().filter(|d| **d).count();
+        assert!(n_excluded > 0 && result.n_excluded == n_excluded);
+        assert_eq!(result.n_targets, result.n_covered + result.n_coverable + result.n_uncoverable + n_excluded);
+        for v in &result.viewpoints {
+            assert!(v.targets.iter().all(|&k| !excluded[k as usize]), "a viewpoint for an excluded target");
+        }
+        assert!(result.uncoverable.iter().all(|&k| !excluded[k as usize]));
+        // Without the mask the same targets are covered in this generation.
+        let all = coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &[], &cfg).expect("same");
+        assert_eq!(all.n_excluded, 0);
+        assert!(all.n_coverable > result.n_coverable);
+        assert!(coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &[true], &cfg).is_err());
     }
 }

@@ -7,62 +7,76 @@
 //! for; uncoverable targets purple; V_e magenta; low-confidence objects light blue, their
 //! verification disks cyan outlines, V_v cyan with lines to their objects; the robot orange-red.
 
-use crate::coverage::{CoverageLayers, coverage_layers, coverage_viewpoints_with, near_frontiers};
-use crate::frontier::{exploration_viewpoint, frontier_cells, frontiers};
-use crate::verification::verification_viewpoints;
+use crate::coverage::{CoverageLayers, coverage_layers};
+use crate::frontier::{frontier_cells, frontiers};
 use crate::{
-    CoverageResult, CoverageState, CoverageTargets, ExplorationResult, FrontierCluster, LowConfidenceObject, MapView,
-    VerificationResult, ViewpointConfig, ViewpointError,
+    CoverageResult, CoverageTargets, FrontierCluster, Generator, GeneratorInput, LowConfidenceObject, MapView,
+    ObjectReport, PublishedSets, ViewpointConfig, ViewpointError, ViewpointKind,
 };
 use std::path::Path;
+use vantage_geometry::Pose2;
 use vantage_grid::Grid;
 
 /// Everything [`draw_png`] draws.
 #[derive(Debug, Clone)]
 pub struct InspectionLayers {
+    /// The map as the generator sees it (cropped to its known part).
     pub view: MapView,
     pub robot: [f64; 2],
     pub frontier_cells: Vec<usize>,
     pub clusters: Vec<FrontierCluster>,
-    pub exploration: ExplorationResult,
     pub coverage_layers: CoverageLayers,
     pub targets: CoverageTargets,
-    pub coverage: CoverageResult,
+    /// The V_c generation behind the published V_c: candidates, solver figures, uncoverable
+    /// targets.
+    pub coverage: Option<CoverageResult>,
+    /// The objects still to verify.
     pub objects: Vec<LowConfidenceObject>,
-    pub verification: VerificationResult,
+    /// What the generator publishes.
+    pub sets: PublishedSets,
 }
 
-/// Runs every generator on `grid` for a robot at `robot` with nothing covered yet.
+impl InspectionLayers {
+    /// The published viewpoints of one kind.
+    pub fn viewpoints(&self, kind: ViewpointKind) -> impl Iterator<Item = &crate::Viewpoint> {
+        self.sets.viewpoints.iter().filter(move |v| v.kind == kind)
+    }
+}
+
+/// What a run's generator publishes when it gets `grid` with the robot at `robot` and these
+/// objects: one [`Generator`] step, and, when the free area is under th_f (so the paper's
+/// trigger does not fire), a regeneration of V_c and V_v. Nothing is covered yet.
 pub fn inspect(
     grid: &Grid<i8>,
-    objects: &[LowConfidenceObject],
+    objects: &[ObjectReport],
     robot: [f64; 2],
     cfg: &ViewpointConfig,
 ) -> Result<InspectionLayers, ViewpointError> {
-    let view = MapView::new(grid, cfg)?;
-    let field = view.distance_field(robot);
-    let cells = frontier_cells(grid, cfg);
-    let clusters = frontiers(grid, cfg);
-    let exploration = exploration_viewpoint(&view, &field, &clusters, cfg)?;
-    let layers = coverage_layers(&view, cfg);
-    let targets = CoverageTargets::extract(&view);
-    let state = CoverageState::new(view.geometry);
-    // As the generator process does: while exploring, targets near frontiers wait.
-    let deferred =
-        if exploration.complete { Vec::new() } else { near_frontiers(&targets, &clusters, cfg.defer_near_frontier_m) };
-    let coverage = coverage_viewpoints_with(&view, &field, &targets, &state, &layers, &deferred, cfg)?;
-    let verification = verification_viewpoints(&view, &field, objects, cfg)?;
+    let mut generator = Generator::new(cfg)?;
+    let input = GeneratorInput {
+        grid: Some(grid.clone()),
+        objects: Some(objects.to_vec()),
+        robot: Some(Pose2 { x: robot[0], y: robot[1], yaw: 0.0 }),
+        ..GeneratorInput::default()
+    };
+    let mut out = generator.step(&input)?;
+    if generator.last_coverage().is_none() {
+        out = generator.regenerate(robot)?;
+    }
+    let sets = out.sets.ok_or(ViewpointError::Mismatch("a step with a new grid publishes"))?;
+    let (Some(cropped), Some(view), Some(targets)) = (generator.grid(), generator.view(), generator.targets()) else {
+        return Err(ViewpointError::Mismatch("a step with a new grid keeps it"));
+    };
     Ok(InspectionLayers {
-        view,
+        view: view.clone(),
         robot,
-        frontier_cells: cells,
-        clusters,
-        exploration,
-        coverage_layers: layers,
-        targets,
-        coverage,
-        objects: objects.to_vec(),
-        verification,
+        frontier_cells: frontier_cells(cropped, cfg),
+        clusters: frontiers(cropped, cfg),
+        coverage_layers: coverage_layers(view, cfg),
+        targets: targets.clone(),
+        coverage: generator.last_coverage().cloned(),
+        objects: generator.low_confidence().to_vec(),
+        sets,
     })
 }
 
@@ -226,25 +240,29 @@ pub fn render(layers: &InspectionLayers, scale: usize) -> Image {
         }
     }
     let dot = |k: i64| (k * s as i64 / 2).max(k.min(2));
-    for v in &layers.coverage.viewpoints {
+    for v in layers.viewpoints(ViewpointKind::Coverage) {
         let a = px(v.pos);
         for &t in &v.targets {
-            img.line(a, px(layers.targets.targets[t as usize].pos), COVER_LINE);
+            img.line(a, px(t), COVER_LINE);
         }
     }
-    for &k in &layers.coverage.uncoverable {
-        let (x, y) = px(layers.targets.targets[k as usize].pos);
-        img.disk(x, y, dot(1), UNCOVERABLE);
-    }
-    for c in &layers.coverage.candidates {
-        let (x, y) = px(c.pos);
-        img.disk(x, y, dot(2), CANDIDATE);
+    if let Some(coverage) = &layers.coverage {
+        for &k in &coverage.uncoverable {
+            if let Some(t) = layers.targets.targets.get(k as usize) {
+                let (x, y) = px(t.pos);
+                img.disk(x, y, dot(1), UNCOVERABLE);
+            }
+        }
+        for c in &coverage.candidates {
+            let (x, y) = px(c.pos);
+            img.disk(x, y, dot(2), CANDIDATE);
+        }
     }
     for &j in &layers.coverage_layers.junctions {
         let (x, y) = px(g.index_center(j));
         img.disk(x, y, dot(1), JUNCTION);
     }
-    for v in &layers.coverage.viewpoints {
+    for v in layers.viewpoints(ViewpointKind::Coverage) {
         let (x, y) = px(v.pos);
         img.disk(x, y, dot(4), VC);
     }
@@ -252,9 +270,9 @@ pub fn render(layers: &InspectionLayers, scale: usize) -> Image {
         let (x, y) = px(o.position);
         img.circle(x, y, (o.verify_distance_m / g.resolution_m * s as f64).round() as i64, DISK);
     }
-    for v in &layers.verification.viewpoints {
+    for v in layers.viewpoints(ViewpointKind::Verification) {
         let a = px(v.pos);
-        for id in &v.object_ids {
+        for id in &v.objects {
             if let Some(o) = layers.objects.iter().find(|o| o.id == *id) {
                 img.line(a, px(o.position), DISK);
             }
@@ -265,8 +283,8 @@ pub fn render(layers: &InspectionLayers, scale: usize) -> Image {
         let (x, y) = px(o.position);
         img.disk(x, y, dot(3), OBJECT);
     }
-    if let Some(ve) = &layers.exploration.ve {
-        let (x, y) = px(ve.pos);
+    for v in layers.viewpoints(ViewpointKind::Exploration) {
+        let (x, y) = px(v.pos);
         img.disk(x, y, dot(5), VE);
     }
     let (x, y) = px(layers.robot);
@@ -303,17 +321,21 @@ mod tests {
     #[test]
     fn inspection_draws_every_layer() {
         let cfg = ViewpointConfig::default();
-        let objects = [LowConfidenceObject {
+        let objects = [ObjectReport {
             id: 1,
             position: [1.75, 1.75],
-            verify_distance_m: 3.0,
+            low_confidence: true,
+            verified: false,
+            verify_distance_m: Some(3.0),
             seen_from_rad: None,
-            avoid: None,
         }];
         let layers = inspect(&map(), &objects, [1.0, 3.0], &cfg).expect("layers");
-        assert!(layers.exploration.ve.is_some());
-        assert!(!layers.coverage.viewpoints.is_empty());
-        assert_eq!(layers.verification.viewpoints.len(), 1);
+        assert_eq!(layers.viewpoints(ViewpointKind::Exploration).count(), 1);
+        assert!(layers.viewpoints(ViewpointKind::Coverage).count() > 0);
+        assert_eq!(layers.viewpoints(ViewpointKind::Verification).count(), 1);
+        // The generator's view of the map: cropped to its known part and 20 cells of unknown,
+        // which on this map is the whole of it.
+        assert_eq!(layers.view.geometry, map().geometry);
         let img = render(&layers, 2);
         assert_eq!((img.width, img.height), (240, 160));
         let has = |c: Rgb| img.rgb.chunks(3).any(|p| p == c);

@@ -13,14 +13,17 @@
 //! - [`verification_viewpoints`]: V_v, one viewpoint per group of low-confidence objects whose
 //!   verification disks share a reachable, placeable point in line of sight of each.
 //! - [`Regenerator`]: which sets to regenerate on a grid update or a new object, and why.
-//! - [`inspect`] and [`draw_png`]: all of it on one map, drawn.
+//! - [`Generator`]: all of the above as one state machine over a tick's inputs (grid, camera
+//!   frames, objects, the planner's target, the navigator's report), with every rule of what is
+//!   settled, retried and given up; the process only converts messages for it.
+//! - [`inspect`] and [`draw_png`]: what the generator publishes for one map, drawn.
 //!
-//! Architecture invariant: pure computation on plain data. No IPC, no clock, no threads, no
-//! message types (the trigger bits mirror `vantage_msg::viewpoint_trigger` by value); every
-//! random draw comes from a generator seeded by the configuration. The only I/O is writing a
-//! PNG ([`draw_png`] for the inspection command, `Image::write_png` for the launcher's
-//! `mission.png`). (The process's loop in `node.rs` is not part of the library; it runs the
-//! frontier search on a second thread.)
+//! Architecture invariant: pure computation on plain data. No IPC, no clock, no message types
+//! (the trigger bits mirror `vantage_msg::viewpoint_trigger` by value); every random draw comes
+//! from a generator seeded by the configuration; the one thread is a scoped one that finds the
+//! frontiers while the distance field is computed. The only I/O is writing a PNG
+//! ([`draw_png`] for the inspection command, `Image::write_png` for the launcher's
+//! `mission.png`).
 
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
@@ -28,6 +31,7 @@ mod config;
 pub mod coverage;
 mod draw;
 pub mod frontier;
+mod generator;
 mod map;
 pub mod setcover;
 pub mod skeleton;
@@ -38,11 +42,15 @@ pub use config::ViewpointConfig;
 pub use coverage::{
     CameraView, CandidateKind, CoverageCandidate, CoverageLayers, CoverageResult, CoverageState, CoverageTarget,
     CoverageTargets, CoverageViewpoint, coverage_candidates, coverage_layers, coverage_viewpoints,
-    coverage_viewpoints_with, informative_band, near_frontiers, target_visible, visibility,
+    coverage_viewpoints_with, informative_band, target_visible, visibility,
 };
 pub use draw::{Image, InspectionLayers, draw_png, inspect, render};
 pub use frontier::{
     ExplorationCandidate, ExplorationResult, FrontierCluster, exploration_viewpoint, frontier_cells, frontiers,
+};
+pub use generator::{
+    CameraFrame, CoverageCause, Event, Generator, GeneratorInput, GeneratorOutput, NavReport, ObjectReport,
+    PublishedSets, Settled, TRIGGER_NAMES, TourTarget, Viewpoint, ViewpointKind,
 };
 pub use map::{DistanceField, MapView, headings_towards, occupancy_from_reachable, sector_headings};
 pub use setcover::{
@@ -70,6 +78,9 @@ pub enum ViewpointError {
     /// Inputs computed on different grids were combined (a programming error in the caller).
     #[error("inputs do not belong together: {0}")]
     Mismatch(&'static str),
+    /// A computation on a helper thread panicked.
+    #[error("{0} panicked")]
+    Panicked(&'static str),
     /// Writing the inspection image failed.
     #[error("cannot write {}: {source}", path.display())]
     Io { path: std::path::PathBuf, source: std::io::Error },

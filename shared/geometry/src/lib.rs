@@ -7,7 +7,7 @@
 use std::f64::consts::PI;
 
 /// A planar rigid transform: the pose of a robot or a sensor in the map frame.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Pose2 {
     pub x: f64,
     pub y: f64,

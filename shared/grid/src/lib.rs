@@ -87,7 +87,7 @@ pub(crate) const STEPS8: [(isize, isize, f64); 8] = [
 
 /// Where a grid lies: `width x height` square cells of `resolution_m`, cell `(0, 0)` with its
 /// lower-left corner at `origin`, rows from the bottom (y grows with the row).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GridGeometry {
     pub resolution_m: f64,
     pub origin: [f64; 2],
@@ -172,7 +172,7 @@ impl GridGeometry {
 }
 
 /// Values on a grid, row-major from the bottom row.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Grid<T> {
     pub geometry: GridGeometry,
     pub cells: Vec<T>,
