@@ -1,11 +1,11 @@
 //! The generator's configuration: paper values as defaults, every one configurable from TOML.
 
 use crate::ViewpointError;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// Everything the viewpoint generators read. Unknown keys are errors; missing keys take the
 /// defaults below (the paper's values where the paper gives one).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ViewpointConfig {
     /// Occupancy values at or below this are free (ROS default 25 of 100).

@@ -250,6 +250,20 @@ pub struct GeneratorOutput {
     pub events: Vec<Event>,
 }
 
+/// The name of the generator's recorded input stream (`vantage_record`).
+pub const STREAM: &str = "viewpoints";
+/// Its format version: bump it whenever [`Recorded`] or a type inside it changes.
+pub const STREAM_VERSION: u32 = 1;
+
+/// One record of the generator's stream: first its configuration, then one step per tick, its
+/// input and what it returned. Replaying the inputs through a new [`Generator`] must give the
+/// same outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Recorded {
+    Config(ViewpointConfig),
+    Step { input: GeneratorInput, output: GeneratorOutput },
+}
+
 /// The trigger names, in bit order, as the process reports their counts.
 pub const TRIGGER_NAMES: [&str; 5] =
     ["grid_update", "free_area_growth", "exploration_complete", "new_low_confidence_object", "new_area"];

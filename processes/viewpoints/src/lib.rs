@@ -50,7 +50,7 @@ pub use frontier::{
 };
 pub use generator::{
     CameraFrame, CoverageCause, Event, Generator, GeneratorInput, GeneratorOutput, NavReport, ObjectReport,
-    PublishedSets, Settled, TRIGGER_NAMES, TourTarget, Viewpoint, ViewpointKind,
+    PublishedSets, Recorded, STREAM, STREAM_VERSION, Settled, TRIGGER_NAMES, TourTarget, Viewpoint, ViewpointKind,
 };
 pub use map::{DistanceField, MapView, headings_towards, occupancy_from_reachable, sector_headings};
 pub use setcover::{

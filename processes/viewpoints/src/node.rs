@@ -1,20 +1,34 @@
 //! The viewpoint generator's loop: messages in, converted for [`Generator::step`], its sets out.
 //! Every decision is the library's; this file converts and logs.
 
+use std::path::Path;
 use vantage_detector::ClassTable;
 use vantage_msg::services::{DEPTH, GRID, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS};
 use vantage_msg::{MAX_VIEWPOINT_HEADINGS, Viewpoint as ViewpointMsg, nav_state, object_flags, viewpoint_kind};
+use vantage_record::StreamWriter;
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
-    CameraFrame, Generator, GeneratorInput, NavReport, ObjectReport, Settled, TourTarget, Viewpoint, ViewpointConfig,
-    ViewpointKind,
+    CameraFrame, Generator, GeneratorInput, NavReport, ObjectReport, Recorded, STREAM, STREAM_VERSION, Settled,
+    TourTarget, Viewpoint, ViewpointConfig, ViewpointKind,
 };
+
+/// The environment variable naming the folder that recorded input streams go to.
+const RECORD_ENV: &str = "VANTAGE_RECORD_INPUTS";
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut cfg: ViewpointConfig = args.load_config()?;
     cfg.seed = args.stream_seed(5);
     let mut generator = Generator::new(&cfg)?;
+    // With VANTAGE_RECORD_INPUTS=DIR, every step goes to DIR/viewpoints.stream for replay tests.
+    let mut recording = match std::env::var_os(RECORD_ENV) {
+        Some(dir) => {
+            let mut w = StreamWriter::create(&Path::new(&dir).join("viewpoints.stream"), STREAM, STREAM_VERSION)?;
+            w.write(&Recorded::Config(cfg.clone()))?;
+            Some(w)
+        }
+        None => None,
+    };
     let classes = ClassTable::builtin()?;
     let mut tracker = PoseTracker::new(200);
 
@@ -111,7 +125,14 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 m.n_objects_unverifiable = sets.n_objects_unverifiable;
             })?;
         }
+        if let Some(w) = &mut recording {
+            w.write(&Recorded::Step { input, output })?;
+        }
         if tick.shutdown {
+            if let Some(w) = recording.take() {
+                let n = w.n_records();
+                eprintln!("viewpoints: {n} records in {}", w.finish()?.display());
+            }
             for (name, n) in generator.trigger_counts() {
                 stage.report_extra(&format!("trigger_{name}"), n as f64);
             }
