@@ -3,7 +3,7 @@
 use crate::recorder::{GridSnapshot, TrajectoryRow};
 use serde::Serialize;
 use vantage_grid::occupancy::{CellState, classify};
-use vantage_msg::pose_source;
+use vantage_msg::{ObjectFlags, PoseSource, UnknownCode};
 use vantage_world::GroundTruthGrid;
 
 /// Cells at or below this value are free, at or above [`OCCUPIED_AT`] occupied (ROS defaults).
@@ -77,7 +77,7 @@ pub fn slam_section(
     rows: &[TrajectoryRow],
     grid: Option<&GridSnapshot>,
     truth: &GroundTruthGrid,
-    source: Option<u8>,
+    source: Option<Result<PoseSource, UnknownCode>>,
 ) -> Option<SlamSection> {
     let with_estimate: Vec<&TrajectoryRow> = rows.iter().filter(|r| r.estimate.is_some()).collect();
     if with_estimate.is_empty() && grid.is_none() {
@@ -90,12 +90,10 @@ pub fn slam_section(
     let odo: Vec<f64> = with_estimate.iter().filter_map(|r| err(r, r.odometry)).collect();
     Some(SlamSection {
         pose_source: match source {
-            Some(pose_source::GROUND_TRUTH) => "ground_truth",
-            Some(pose_source::ODOMETRY) => "odometry",
-            Some(_) => "slam",
-            None => "none",
-        }
-        .to_string(),
+            Some(Ok(source)) => source.name().to_string(),
+            Some(Err(e)) => format!("unknown ({})", e.code),
+            None => "none".to_string(),
+        },
         n_estimates: est.len(),
         ate_rmse_m: rmse(&est),
         odometry_ate_rmse_m: rmse(&odo),
@@ -110,23 +108,26 @@ pub fn slam_section(
 /// The fused objects of an `ObjectMap` message as the detector library's objects, for scoring
 /// and for `semantic_map.json` (the message carries only confirmed objects).
 pub fn semantic_objects(objects: &[vantage_msg::MapObject]) -> Vec<vantage_detector::SemanticObject> {
-    use vantage_msg::object_flags::{LOW_CONFIDENCE, VERIFIED};
     objects
         .iter()
-        .map(|o| vantage_detector::SemanticObject {
-            id: o.id,
-            class_id: o.class_id,
-            position_m: o.position_m,
-            n_observations: o.n_observations,
-            best_confidence: o.best_confidence,
-            first_confidence: o.first_confidence,
-            low_confidence: o.flags & LOW_CONFIDENCE != 0,
-            verified: o.flags & VERIFIED != 0,
-            first_seen_ns: o.first_seen_ns,
-            verified_ns: (o.flags & VERIFIED != 0).then_some(o.verified_ns),
-            status: vantage_detector::ObjectStatus::Confirmed,
-            // The message carries only the bearing; scoring does not need the place.
-            seen_from_m: [o.position_m[0], o.position_m[1]],
+        .map(|o| {
+            let flags = ObjectFlags::from_bits_truncate(o.flags);
+            let verified = flags.contains(ObjectFlags::VERIFIED);
+            vantage_detector::SemanticObject {
+                id: o.id,
+                class_id: o.class_id,
+                position_m: o.position_m,
+                n_observations: o.n_observations,
+                best_confidence: o.best_confidence,
+                first_confidence: o.first_confidence,
+                low_confidence: flags.contains(ObjectFlags::LOW_CONFIDENCE),
+                verified,
+                first_seen_ns: o.first_seen_ns,
+                verified_ns: verified.then_some(o.verified_ns),
+                status: vantage_detector::ObjectStatus::Confirmed,
+                // The message carries only the bearing; scoring does not need the place.
+                seen_from_m: [o.position_m[0], o.position_m[1]],
+            }
         })
         .collect()
 }
@@ -163,7 +164,7 @@ mod tests {
         let rows =
             [row(0, [0.0, 0.0], Some([0.3, 0.4])), row(1, [1.0, 0.0], None), row(2, [2.0, 0.0], Some([2.0, 0.0]))];
         let truth = GroundTruthGrid::rasterize(&vantage_world::Environment::builtin("A").expect("A"), 0.05, 0.3);
-        let s = slam_section(&rows, None, &truth, Some(pose_source::SLAM)).expect("section");
+        let s = slam_section(&rows, None, &truth, Some(Ok(PoseSource::Slam))).expect("section");
         assert_eq!(s.n_estimates, 2);
         assert!((s.ate_rmse_m.expect("ate") - (0.25f64 / 2.0).sqrt()).abs() < 1e-12);
         assert!((s.odometry_ate_rmse_m.expect("odo") - 1.0).abs() < 1e-12);

@@ -11,7 +11,10 @@ use std::sync::{Arc, Mutex};
 use vantage_msg::services::{
     CONTACT, DEPTH, GRID, GROUND_TRUTH, MISSION, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS,
 };
-use vantage_msg::{MapObject, MissionState, Pose2Msg, StageReport, ViewpointSets, nav_state, stop_reason};
+use vantage_msg::{
+    MapObject, MissionState, NavState, Pose2Msg, PoseSource, StageReport, StopReason, UnknownCode, ViewpointKind,
+    ViewpointSets,
+};
 use vantage_runtime::convert::{camera_pose, pose_from_msg};
 use vantage_runtime::{RunControl, Stage, StageArgs};
 
@@ -96,14 +99,14 @@ impl ViewpointsSummary {
 /// default `reached_radius_m`.
 const REACHED_RADIUS_M: f64 = 1.0;
 
-/// A tour target the navigator reported as reached (`nav_state::ARRIVED`), or that was replaced
+/// A tour target the navigator reported as reached ([`NavState::Arrived`]), or that was replaced
 /// while the robot was within [`REACHED_RADIUS_M`] of it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VisitedViewpoint {
     /// The target's `Tour::target_seq`: each is recorded once.
     pub target_seq: u64,
-    /// One of `vantage_msg::viewpoint_kind`.
-    pub kind: u8,
+    /// `None` for a kind code this build does not know.
+    pub kind: Option<ViewpointKind>,
     pub position_m: [f64; 2],
     /// When the navigator reported the arrival.
     pub time_s: f64,
@@ -117,7 +120,7 @@ pub struct Recording {
     pub last_tick: u64,
     pub sim_time_s: f64,
     /// The stop reason the recorder asked for, if it asked.
-    pub stop_reason: Option<u32>,
+    pub stop_reason: Option<StopReason>,
     pub mission: Option<MissionState>,
     pub report: StageReport,
     /// The last grid, if a mapping stage published one.
@@ -126,8 +129,9 @@ pub struct Recording {
     pub objects: Option<Vec<MapObject>>,
     /// Per environment object: did the camera see it (see [`SEEN_MIN_PIXELS`])?
     pub seen_by_camera: Vec<bool>,
-    /// The pose source of the estimates (`vantage_msg::pose_source`), if any arrived.
-    pub pose_source: Option<u8>,
+    /// The pose source of the estimates, if any arrived: `Err` of a code this build does not
+    /// know.
+    pub pose_source: Option<Result<PoseSource, UnknownCode>>,
     /// The ground-truth surfaces and which the camera saw.
     pub surfaces: Option<SurfaceCoverage>,
     /// The last viewpoint sets, if a viewpoint generator published any.
@@ -171,7 +175,7 @@ pub fn run(
     let mut est_by_stamp: BTreeMap<u64, Pose2Msg> = BTreeMap::new();
     let mut last_gt: Option<Pose2Msg> = None;
     // Each tour target by its sequence number: kind and position.
-    let mut targets_by_seq: BTreeMap<u64, (u8, [f64; 2])> = BTreeMap::new();
+    let mut targets_by_seq: BTreeMap<u64, (Option<ViewpointKind>, [f64; 2])> = BTreeMap::new();
     let keep_waiting = || !abort.load(Ordering::Relaxed);
     while let Some(tick) = stage.next_tick_while(&keep_waiting)? {
         for s in odometry.take(&tick)? {
@@ -179,7 +183,7 @@ pub fn run(
         }
         for s in estimates.take(&tick)? {
             est_by_stamp.insert(s.payload().header.stamp_ns, s.payload().pose);
-            rec.pose_source = Some(s.payload().source);
+            rec.pose_source = Some(s.payload().source());
         }
         for frame in depth.take(&tick)? {
             pixel_counts.iter_mut().for_each(|c| *c = 0);
@@ -267,12 +271,12 @@ pub fn run(
             rec.tour_seen = true;
             rec.target_m = (t.has_target != 0).then_some([t.target.x_m, t.target.y_m]);
             if t.has_target != 0 {
-                targets_by_seq.insert(t.target_seq, (t.target.kind, [t.target.x_m, t.target.y_m]));
+                targets_by_seq.insert(t.target_seq, (t.target.kind().ok(), [t.target.x_m, t.target.y_m]));
             }
         }
         for n in nav_statuses.take(&tick)? {
             let n = n.payload();
-            if n.state != nav_state::ARRIVED || rec.visited.iter().any(|v| v.target_seq == n.target_seq) {
+            if n.state() != Ok(NavState::Arrived) || rec.visited.iter().any(|v| v.target_seq == n.target_seq) {
                 continue;
             }
             if let Some(&(kind, position_m)) = targets_by_seq.get(&n.target_seq) {
@@ -291,14 +295,14 @@ pub fn run(
         }
         if rec.stop_reason.is_none() && !tick.shutdown {
             let reason = if rec.mission.is_some_and(|m| m.done != 0) {
-                Some(stop_reason::MISSION_DONE)
+                Some(StopReason::MissionDone)
             } else if tick.time_s() + 1e-9 >= config.max_sim_time_s {
-                Some(stop_reason::TIME_LIMIT)
+                Some(StopReason::TimeLimit)
             } else {
                 None
             };
             if let Some(reason) = reason {
-                control.stop(reason)?;
+                control.stop(reason.code())?;
                 rec.stop_reason = Some(reason);
             }
         }

@@ -6,7 +6,7 @@ use crate::recorder::ViewpointsSummary;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
-use vantage_msg::{LatencySummary, MissionState, StageReport, mission_phase, termination};
+use vantage_msg::{LatencySummary, MissionPhase, MissionState, StageReport, Termination, UnknownCode};
 
 /// Writes `content` to `path` through a temporary file in the same folder and a rename, so that
 /// a reader never sees half a file and an earlier version survives a crash.
@@ -160,29 +160,9 @@ pub fn message_counts(reports: &[StageReport]) -> BTreeMap<String, u64> {
     counts
 }
 
-/// `termination` of a [`MissionState`] by name.
-pub fn termination_name(code: u32) -> String {
-    match code {
-        termination::RUNNING => "running".into(),
-        termination::COMPLETED => "completed".into(),
-        termination::TIME_LIMIT => "time_limit".into(),
-        termination::NO_REACHABLE_GOAL => "no_reachable_goal".into(),
-        other => format!("unknown ({other})"),
-    }
-}
-
-/// `phase` of a [`MissionState`] by name.
-pub fn phase_name(phase: u8) -> String {
-    match phase {
-        mission_phase::STARTING => "starting".into(),
-        mission_phase::EXPLORING => "exploring".into(),
-        mission_phase::COVERING => "covering".into(),
-        mission_phase::VERIFYING => "verifying".into(),
-        mission_phase::INTEGRATED => "integrated".into(),
-        mission_phase::ROUTE => "route".into(),
-        mission_phase::DONE => "done".into(),
-        other => format!("unknown ({other})"),
-    }
+/// The name of a known code, or `unknown (<code>)`.
+fn name_or_unknown(name: Result<&'static str, UnknownCode>) -> String {
+    name.map_or_else(|e| format!("unknown ({})", e.code), str::to_string)
 }
 
 /// Viewpoints reached, by kind.
@@ -223,9 +203,9 @@ impl MissionSection {
     pub fn from_state(m: &MissionState) -> Self {
         let [target_reached, set_changed, target_dropped, retry] = m.n_replans_by_trigger;
         MissionSection {
-            termination: termination_name(m.termination),
+            termination: name_or_unknown(m.termination().map(Termination::name)),
             completed: m.completed != 0,
-            phase: phase_name(m.phase),
+            phase: name_or_unknown(m.phase().map(MissionPhase::name)),
             viewpoints_visited: ViewpointCounts {
                 exploration: m.n_reached[0],
                 coverage: m.n_reached[1],
@@ -286,10 +266,10 @@ mod tests {
     #[test]
     fn mission_section_names_the_termination_and_splits_the_counters() {
         let state = MissionState {
-            phase: mission_phase::DONE,
+            phase: MissionPhase::Done.code(),
             done: 1,
             completed: 1,
-            termination: termination::COMPLETED,
+            termination: Termination::Completed.code(),
             n_replans: 12,
             n_reached: [3, 5, 2, 0],
             n_dropped: 1,
@@ -310,11 +290,13 @@ mod tests {
                 "replans": {"total": 12, "target_reached": 7, "set_changed": 3, "target_dropped": 1, "retry": 1},
             })
         );
-        let running = MissionState { termination: termination::RUNNING, phase: mission_phase::INTEGRATED, ..state };
+        let running =
+            MissionState { termination: Termination::Running.code(), phase: MissionPhase::Integrated.code(), ..state };
         let value = serde_json::to_value(MissionSection::from_state(&running)).expect("json");
         assert_eq!((&value["termination"], &value["phase"]), (&json!("running"), &json!("integrated")));
-        assert_eq!(termination_name(termination::TIME_LIMIT), "time_limit");
-        assert_eq!(termination_name(termination::NO_REACHABLE_GOAL), "no_reachable_goal");
+        let unknown = MissionState { termination: 9, phase: 200, ..state };
+        let section = MissionSection::from_state(&unknown);
+        assert_eq!((section.termination.as_str(), section.phase.as_str()), ("unknown (9)", "unknown (200)"));
     }
 
     #[test]

@@ -17,7 +17,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use vantage_msg::{LAUNCHER_STAGE_ID, stop_reason};
+use vantage_msg::{LAUNCHER_STAGE_ID, StopReason};
 use vantage_runtime::{RunControl, StageArgs, cleanup_run};
 use vantage_world::{Environment, GroundTruthGrid};
 
@@ -263,7 +263,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
                     "[vantage] interrupted: stopping the run (processes still running in {INTERRUPT_GRACE_S} s are killed)"
                 );
                 interrupted_at = Some(Instant::now());
-                control.stop(stop_reason::INTERRUPTED)?;
+                control.stop(StopReason::Interrupted.code())?;
             }
             if interrupted_at.is_some_and(|t| t.elapsed().as_secs_f64() > INTERRUPT_GRACE_S) {
                 failure = Some(format!(
@@ -420,13 +420,12 @@ fn build_report(
     prefix: &str,
 ) -> RunReport {
     let termination = if failure.is_some() {
-        "process_failed"
+        StopReason::ProcessFailed.name()
     } else if interrupted {
-        "interrupted"
+        StopReason::Interrupted.name()
     } else {
         match rec.and_then(|r| r.stop_reason) {
-            Some(stop_reason::MISSION_DONE) => "mission_done",
-            Some(stop_reason::TIME_LIMIT) => "time_limit",
+            Some(reason @ (StopReason::MissionDone | StopReason::TimeLimit)) => reason.name(),
             _ => "unknown",
         }
     };

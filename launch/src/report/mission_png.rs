@@ -10,7 +10,7 @@ use crate::recorder::{GridSnapshot, Recording};
 use std::path::Path;
 use vantage_grid::occupancy::{CellState, classify};
 use vantage_grid::{Grid, GridGeometry};
-use vantage_msg::object_flags;
+use vantage_msg::ObjectFlags;
 use vantage_viewpoints::Image;
 
 type Rgb = [u8; 3];
@@ -71,7 +71,7 @@ impl<'a> MissionPicture<'a> {
             .flatten()
             .map(|o| PictureObject {
                 position_m: [o.position_m[0], o.position_m[1]],
-                verified: o.flags & object_flags::VERIFIED != 0,
+                verified: ObjectFlags::from_bits_truncate(o.flags).contains(ObjectFlags::VERIFIED),
             })
             .collect();
         Some(MissionPicture {
@@ -162,7 +162,7 @@ mod tests {
     use super::*;
     use crate::recorder::{TrajectoryRow, ViewpointsSummary, VisitedViewpoint};
     use vantage_grid::occupancy;
-    use vantage_msg::{MapObject, Pose2Msg};
+    use vantage_msg::{MapObject, Pose2Msg, ViewpointKind};
 
     /// A 6 x 4 m room seen whole inside a larger unknown grid: its walls occupied, a strip of
     /// its east side unknown.
@@ -207,10 +207,15 @@ mod tests {
             grid: Some(room()),
             tour_seen: true,
             viewpoints: Some(ViewpointsSummary { viewpoints_m: vec![[4.5, 2.5], [1.0, 2.5]], ..Default::default() }),
-            visited: vec![VisitedViewpoint { target_seq: 1, kind: 2, position_m: [1.5, 0.5], time_s: 3.0 }],
+            visited: vec![VisitedViewpoint {
+                target_seq: 1,
+                kind: Some(ViewpointKind::Coverage),
+                position_m: [1.5, 0.5],
+                time_s: 3.0,
+            }],
             target_m: Some([4.5, 2.5]),
             objects: Some(vec![
-                MapObject { position_m: [2.0, 2.0, 0.5], flags: object_flags::VERIFIED, ..Default::default() },
+                MapObject { position_m: [2.0, 2.0, 0.5], flags: ObjectFlags::VERIFIED.bits(), ..Default::default() },
                 MapObject { position_m: [1.0, 1.5, 0.5], ..Default::default() },
             ]),
             ..Default::default()

@@ -4,7 +4,7 @@
 
 use vantage_detector::{Camera, Detector, DetectorConfig, FrameView, SemanticMap};
 use vantage_msg::services::{DEPTH, MISSION, OBJECTS, ODOMETRY, POSE_ESTIMATE};
-use vantage_msg::{MAX_OBJECTS, MapObject, mission_phase, object_flags};
+use vantage_msg::{MAX_OBJECTS, MapObject, MissionPhase, ObjectFlags};
 use vantage_runtime::convert::{camera_pose, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 
@@ -35,8 +35,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         // A sequential mission verifies only after its geometric mapping (paper 6.2).
         if let Some(m) = missions.latest(tick)? {
-            let phase = m.payload().phase;
-            let mapping = phase == mission_phase::EXPLORING || phase == mission_phase::COVERING;
+            let mapping = matches!(m.payload().phase(), Ok(MissionPhase::Exploring | MissionPhase::Covering));
             map.set_verifying(config.verify_while_mapping || !mapping);
         }
         let mut changed = false;
@@ -82,8 +81,12 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     *dst = MapObject {
                         id: o.id,
                         class_id: o.class_id,
-                        flags: if o.low_confidence { object_flags::LOW_CONFIDENCE } else { 0 }
-                            | if o.verified { object_flags::VERIFIED } else { 0 },
+                        flags: {
+                            let mut flags = ObjectFlags::EMPTY;
+                            flags.set(ObjectFlags::LOW_CONFIDENCE, o.low_confidence);
+                            flags.set(ObjectFlags::VERIFIED, o.verified);
+                            flags.bits()
+                        },
                         position_m: o.position_m,
                         best_confidence: o.best_confidence,
                         first_confidence: o.first_confidence,

@@ -5,7 +5,7 @@ use std::path::Path;
 use vantage_driver::{DriverConfig, RouteFollower, parse_route_csv};
 use vantage_geometry::Pose2;
 use vantage_msg::services::{CMD_VEL, GROUND_TRUTH, MISSION};
-use vantage_msg::{mission_phase, termination};
+use vantage_msg::{MissionPhase, Termination};
 use vantage_runtime::{Stage, StageArgs};
 use vantage_world::Environment;
 
@@ -37,10 +37,10 @@ pub fn run(args: &StageArgs, route_file: Option<&Path>) -> anyhow::Result<()> {
             m.angular_radps = cmd.angular_radps;
         })?;
         mission.publish(tick, gt.header.publish_ns, |m| {
-            m.phase = if cmd.done { mission_phase::DONE } else { mission_phase::ROUTE };
+            m.phase = if cmd.done { MissionPhase::Done } else { MissionPhase::Route }.code();
             m.done = u8::from(cmd.done);
             m.completed = u8::from(cmd.done);
-            m.termination = if cmd.done { termination::COMPLETED } else { termination::RUNNING };
+            m.termination = if cmd.done { Termination::Completed } else { Termination::Running }.code();
             m.n_reached[3] = cmd.n_reached as u32;
         })?;
         Ok(())

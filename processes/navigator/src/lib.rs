@@ -48,26 +48,11 @@ pub use config::{ConfigError, NavigatorConfig};
 // The types of the API, so that callers need not depend on the crates that define them.
 pub use vantage_geometry::Pose2;
 pub use vantage_grid::{Grid, GridGeometry};
+pub use vantage_vocab::NavState;
 
 use costmap::CostMap;
 use follow::{Desired, Track, TurnLatch, pursue, turn_rate};
 use vantage_geometry::{normalize_angle, point_distance};
-
-/// Navigator states, the values of `vantage_msg::planning::nav_state` (mirrored here so that
-/// the library does not depend on the message crate; a test pins them).
-pub mod nav_state {
-    /// No goal.
-    pub const IDLE: u8 = 0;
-    /// Driving to the goal (or waiting for a map to plan on).
-    pub const DRIVING: u8 = 1;
-    /// At the goal, turning through its headings.
-    pub const TURNING: u8 = 2;
-    pub const ARRIVED: u8 = 3;
-    /// No path to the goal (or to a passable cell near it).
-    pub const UNREACHABLE: u8 = 4;
-    /// No progress even after a replan.
-    pub const STUCK: u8 = 5;
-}
 
 /// A target: where to go and the headings (radians, map frame) to turn to there.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,8 +74,7 @@ pub struct Goal {
 pub struct NavOutput {
     /// `(linear_mps, angular_radps)`, within the velocity and acceleration limits.
     pub cmd: (f64, f64),
-    /// One of [`nav_state`].
-    pub state: u8,
+    pub state: NavState,
     /// The new path when the navigator (re)planned this tick; `Some` of an empty path when it
     /// dropped its path (blocked, unreachable).
     pub path: Option<Vec<[f64; 2]>>,
@@ -215,15 +199,14 @@ impl Navigator {
         self.drive.track.as_ref().map(|t| t.points.as_slice())
     }
 
-    /// One of [`nav_state`].
-    pub fn state(&self) -> u8 {
+    pub fn state(&self) -> NavState {
         match self.phase {
-            Phase::Idle => nav_state::IDLE,
-            Phase::Driving => nav_state::DRIVING,
-            Phase::Turning(_) => nav_state::TURNING,
-            Phase::Arrived => nav_state::ARRIVED,
-            Phase::Unreachable => nav_state::UNREACHABLE,
-            Phase::Stuck => nav_state::STUCK,
+            Phase::Idle => NavState::Idle,
+            Phase::Driving => NavState::Driving,
+            Phase::Turning(_) => NavState::Turning,
+            Phase::Arrived => NavState::Arrived,
+            Phase::Unreachable => NavState::Unreachable,
+            Phase::Stuck => NavState::Stuck,
         }
     }
 
@@ -239,8 +222,8 @@ impl Navigator {
                 self.drive_step(&pose, time_s, &mut path_out);
             }
             match self.state() {
-                nav_state::DRIVING => self.follow(&pose),
-                nav_state::TURNING => self.turn_step(&pose, time_s),
+                NavState::Driving => self.follow(&pose),
+                NavState::Turning => self.turn_step(&pose, time_s),
                 _ => Desired::Stop,
             }
         };

@@ -4,7 +4,7 @@
 
 use vantage_grid::occupancy::crop_to_known;
 use vantage_msg::services::{CMD_VEL, GRID, NAV_STATUS, ODOMETRY, PATH, POSE_ESTIMATE, TOUR};
-use vantage_msg::{MAX_PATH_POINTS, MAX_VIEWPOINT_HEADINGS, viewpoint_kind};
+use vantage_msg::{MAX_PATH_POINTS, MAX_VIEWPOINT_HEADINGS, ViewpointKind};
 use vantage_navigator::{Goal, Navigator, NavigatorConfig};
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg, pose_to_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
@@ -32,7 +32,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
 
     let mut tracker = PoseTracker::new(ODOM_HISTORY);
     let mut source_ns = 0;
-    let mut last_logged = (u64::MAX, u8::MAX);
+    let mut last_logged = None;
     stage.run_loop(|_, tick| {
         for o in odometry.take(tick)? {
             tracker.add_odometry(o.payload().header.stamp_ns, pose_from_msg(&o.payload().pose));
@@ -56,7 +56,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     seq: t.target_seq,
                     position: [t.target.x_m, t.target.y_m],
                     headings: t.target.headings_rad[..n].iter().map(|h| f64::from(*h)).collect(),
-                    approach: t.target.kind == viewpoint_kind::EXPLORATION,
+                    approach: t.target.kind() == Ok(ViewpointKind::Exploration),
                 });
             } else {
                 navigator.clear_goal();
@@ -64,13 +64,13 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         let Some(pose) = tracker.pose_now() else { return Ok(()) };
         let out = navigator.tick(pose, tick.time_s());
-        if (out.goal_seq, out.state) != last_logged {
-            last_logged = (out.goal_seq, out.state);
+        if Some((out.goal_seq, out.state)) != last_logged {
+            last_logged = Some((out.goal_seq, out.state));
             eprintln!(
                 "navigator: t = {:.1} s  goal {} state {} at ({:.2}, {:.2})",
                 tick.time_s(),
                 out.goal_seq,
-                out.state,
+                out.state.code(),
                 pose.x,
                 pose.y
             );
@@ -93,7 +93,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         status_out.publish(tick, source, |m| {
             m.target_seq = out.goal_seq;
-            m.state = out.state;
+            m.state = out.state.code();
             m.pose = pose_to_msg(&pose);
             m.n_replans = out.n_replans;
         })?;

@@ -36,7 +36,7 @@ fn run(
     let mut t = 0.0;
     let mut out = nav.tick(pose, t);
     while t < max_s {
-        if matches!(out.state, nav_state::ARRIVED | nav_state::UNREACHABLE | nav_state::STUCK) {
+        if out.state.is_final() {
             break;
         }
         let (v, w) = out.cmd;
@@ -47,27 +47,6 @@ fn run(
         out = nav.tick(pose, t);
     }
     (pose, out, t)
-}
-
-#[test]
-fn nav_states_match_the_message_constants() {
-    assert_eq!(nav_state::IDLE, vantage_msg::nav_state::IDLE);
-    assert_eq!(nav_state::DRIVING, vantage_msg::nav_state::DRIVING);
-    assert_eq!(nav_state::TURNING, vantage_msg::nav_state::TURNING);
-    assert_eq!(nav_state::ARRIVED, vantage_msg::nav_state::ARRIVED);
-    assert_eq!(nav_state::UNREACHABLE, vantage_msg::nav_state::UNREACHABLE);
-    assert_eq!(nav_state::STUCK, vantage_msg::nav_state::STUCK);
-    assert_eq!(
-        [
-            nav_state::IDLE,
-            nav_state::DRIVING,
-            nav_state::TURNING,
-            nav_state::ARRIVED,
-            nav_state::UNREACHABLE,
-            nav_state::STUCK
-        ],
-        [0, 1, 2, 3, 4, 5]
-    );
 }
 
 #[test]
@@ -89,7 +68,7 @@ fn default_config_is_valid_and_parses_from_toml_with_unknown_keys_rejected() {
 fn without_a_goal_the_navigator_is_idle_and_still() {
     let mut nav = Navigator::new(&NavigatorConfig::default());
     let out = nav.tick(Pose2::new(1.0, 1.0, 0.0), 0.0);
-    assert_eq!((out.state, out.cmd, out.goal_seq), (nav_state::IDLE, (0.0, 0.0), 0));
+    assert_eq!((out.state, out.cmd, out.goal_seq), (NavState::Idle, (0.0, 0.0), 0));
 }
 
 #[test]
@@ -97,7 +76,7 @@ fn without_a_map_the_navigator_waits() {
     let mut nav = Navigator::new(&NavigatorConfig::default());
     nav.set_goal(Goal { seq: 1, position: [3.0, 1.0], headings: vec![], approach: false });
     let out = nav.tick(Pose2::new(1.0, 1.0, 0.0), 0.0);
-    assert_eq!((out.state, out.cmd, out.goal_seq), (nav_state::DRIVING, (0.0, 0.0), 1));
+    assert_eq!((out.state, out.cmd, out.goal_seq), (NavState::Driving, (0.0, 0.0), 1));
 }
 
 #[test]
@@ -109,21 +88,21 @@ fn reaches_a_goal_behind_a_block_and_turns_to_its_headings() {
     let headings = vec![1.5, -2.0];
     nav.set_goal(Goal { seq: 7, position: [5.0, 2.0], headings: headings.clone(), approach: false });
     let mut seen = Vec::new();
-    let mut last_state = nav_state::DRIVING;
+    let mut last_state = NavState::Driving;
     let mut turning_at = Vec::new();
     let cm = CostMap::build(&grid, 1, &cfg);
     let mut pose = Pose2::new(1.0, 2.0, 0.0);
     let mut t = 0.0;
     for _ in 0..2000 {
         let out = nav.tick(pose, t);
-        if out.state == nav_state::TURNING {
+        if out.state == NavState::Turning {
             turning_at.push(pose.yaw);
         }
         if out.state != last_state {
             seen.push(out.state);
             last_state = out.state;
         }
-        if out.state == nav_state::ARRIVED {
+        if out.state == NavState::Arrived {
             break;
         }
         assert!(cm.dist_at([pose.x, pose.y]) > cfg.robot_radius_m + 0.05, "too close at {pose:?}");
@@ -132,7 +111,7 @@ fn reaches_a_goal_behind_a_block_and_turns_to_its_headings() {
         pose = Pose2::new(pose.x + v * DT * yaw.cos(), pose.y + v * DT * yaw.sin(), pose.yaw + w * DT);
         t += DT;
     }
-    assert_eq!(seen, vec![nav_state::TURNING, nav_state::ARRIVED], "at {pose:?} after {t} s");
+    assert_eq!(seen, vec![NavState::Turning, NavState::Arrived], "at {pose:?} after {t} s");
     assert!((pose.x - 5.0).hypot(pose.y - 2.0) <= cfg.goal_tolerance_m + 0.05, "{pose:?}");
     for h in headings {
         let tol = cfg.heading_tolerance_deg.to_radians();
@@ -161,7 +140,7 @@ fn headings_dropped_while_turning_are_not_turned_to() {
             nav.set_goal(goal(vec![0.5, -1.0]));
         }
     });
-    assert_eq!(out.state, nav_state::ARRIVED, "{pose:?}");
+    assert_eq!(out.state, NavState::Arrived, "{pose:?}");
     let tol = cfg.heading_tolerance_deg.to_radians();
     assert!(yaws.iter().any(|y| normalize_angle(y - 0.5).abs() <= tol), "0.5 kept");
     assert!(yaws.iter().any(|y| normalize_angle(y + 1.0).abs() <= tol), "-1.0 taken");
@@ -178,12 +157,12 @@ fn an_exploration_goal_out_of_reach_is_approached_then_reported_unreachable() {
     nav.set_goal(Goal { seq: 1, position: [6.5, 2.0], headings: vec![0.0], approach: true });
     let mut states = Vec::new();
     let (pose, out, _) = run(&mut nav, Pose2::new(1.0, 2.0, 0.0), 60.0, |nav, _, _| states.push(nav.state()));
-    assert_eq!(out.state, nav_state::UNREACHABLE, "{pose:?}");
-    assert!(states.contains(&nav_state::DRIVING) && !states.contains(&nav_state::TURNING), "{states:?}");
+    assert_eq!(out.state, NavState::Unreachable, "{pose:?}");
+    assert!(states.contains(&NavState::Driving) && !states.contains(&NavState::Turning), "{states:?}");
     assert!(pose.x > 4.0 && pose.x < 5.0, "stopped before the wall: {pose:?}");
     // Already as near as it gets: unreachable at once.
     nav.set_goal(Goal { seq: 2, position: [6.5, 2.0], headings: vec![0.0], approach: true });
-    assert_eq!(nav.tick(pose, 60.0).state, nav_state::UNREACHABLE);
+    assert_eq!(nav.tick(pose, 60.0).state, NavState::Unreachable);
 }
 
 #[test]
@@ -200,12 +179,12 @@ fn a_goal_in_a_closed_room_is_unreachable() {
     nav.set_map(&grid, 1);
     nav.set_goal(Goal { seq: 1, position: [4.8, 1.8], headings: vec![0.0], approach: false });
     let out = nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.0);
-    assert_eq!(out.state, nav_state::UNREACHABLE);
+    assert_eq!(out.state, NavState::Unreachable);
     assert_eq!(out.cmd, (0.0, 0.0));
     // It stays unreachable until a new goal comes.
-    assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.05).state, nav_state::UNREACHABLE);
+    assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.05).state, NavState::Unreachable);
     nav.set_goal(Goal { seq: 2, position: [2.0, 3.0], headings: vec![], approach: false });
-    assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.1).state, nav_state::DRIVING);
+    assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.1).state, NavState::Driving);
 }
 
 #[test]
@@ -214,17 +193,17 @@ fn a_goal_deep_inside_an_obstacle_is_unreachable_and_one_near_its_edge_is_not() 
     let mut nav = Navigator::new(&NavigatorConfig::default());
     nav.set_map(&grid, 1);
     nav.set_goal(Goal { seq: 1, position: [3.5, 2.0], headings: vec![], approach: false });
-    assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.0).state, nav_state::UNREACHABLE);
+    assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.0).state, NavState::Unreachable);
     // 0.1 m inside the block's edge: the nearest passable cell is 0.47 m away.
     nav.set_goal(Goal { seq: 2, position: [2.6, 2.0], headings: vec![], approach: false });
     let out = nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.05);
-    assert_eq!(out.state, nav_state::DRIVING);
+    assert_eq!(out.state, NavState::Driving);
     let path = out.path.expect("planned");
     let end = path[path.len() - 1];
     assert!((end[0] - 2.6).hypot(end[1] - 2.0) <= 0.5, "{end:?}");
     // And a goal outside the grid.
     nav.set_goal(Goal { seq: 3, position: [30.0, 2.0], headings: vec![], approach: false });
-    assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.1).state, nav_state::UNREACHABLE);
+    assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.1).state, NavState::Unreachable);
 }
 
 #[test]
@@ -242,7 +221,7 @@ fn replans_when_a_new_obstacle_blocks_the_path() {
         }
         min_dist = min_dist.min(cm.dist_at([pose.x, pose.y]));
     });
-    assert_eq!(out.state, nav_state::ARRIVED, "at {pose:?} after {t} s");
+    assert_eq!(out.state, NavState::Arrived, "at {pose:?} after {t} s");
     assert_eq!(out.n_replans, 1);
     // The path it followed avoids the block.
     assert!(min_dist > cfg.robot_radius_m + cfg.guard_margin_m, "{min_dist}");
@@ -281,11 +260,11 @@ fn a_robot_that_makes_no_progress_replans_once_then_reports_stuck() {
     while t < 60.0 {
         let out = nav.tick(pose, t);
         n_paths += usize::from(out.path.as_ref().is_some_and(|p| !p.is_empty()));
-        if out.state == nav_state::STUCK {
+        if out.state == NavState::Stuck {
             stuck_at = Some((t, out.n_replans));
             break;
         }
-        assert_eq!(out.state, nav_state::DRIVING);
+        assert_eq!(out.state, NavState::Driving);
         t += DT;
     }
     let (t, n_replans) = stuck_at.expect("stuck reported");
@@ -294,7 +273,7 @@ fn a_robot_that_makes_no_progress_replans_once_then_reports_stuck() {
     assert!(t > 2.0 * cfg.stuck_window_s && t < 2.0 * cfg.stuck_window_s + 1.0, "{t}");
     // Stuck holds the robot still.
     let out = nav.tick(pose, t + DT);
-    assert_eq!(out.state, nav_state::STUCK);
+    assert_eq!(out.state, NavState::Stuck);
 }
 
 #[test]
@@ -311,14 +290,14 @@ fn replans_on_a_map_that_keeps_changing_do_not_hide_a_robot_that_does_not_move()
     for k in 0..2000u64 {
         nav.set_map(if k % 2 == 0 { &north } else { &south }, k + 1);
         let o = nav.tick(pose, t);
-        if o.state != nav_state::DRIVING {
+        if o.state != NavState::Driving {
             out = Some((o, t));
             break;
         }
         t += DT;
     }
     let (o, t) = out.expect("a terminal state");
-    assert_eq!(o.state, nav_state::STUCK);
+    assert_eq!(o.state, NavState::Stuck);
     assert!(o.n_replans > 100, "{}", o.n_replans);
     assert!(t < 2.0 * cfg.stuck_window_s + 1.0, "{t}");
 }
@@ -335,7 +314,7 @@ fn a_goal_that_gets_cut_off_while_driving_becomes_unreachable_after_the_wait() {
             nav.set_map(&wall, 2);
         }
     });
-    assert_eq!(out.state, nav_state::UNREACHABLE);
+    assert_eq!(out.state, NavState::Unreachable);
     assert!(t >= 1.0 + cfg.blocked_wait_s && t < 1.5 + cfg.blocked_wait_s, "{t}");
 }
 
@@ -351,7 +330,7 @@ fn a_robot_close_to_a_wall_first_turns_away_then_escapes() {
     nav.set_goal(Goal { seq: 1, position: [2.0, 3.0], headings: vec![], approach: false });
     let mut min_dist = f64::INFINITY;
     let (pose, out, _) = run(&mut nav, start, 30.0, |_, _, pose| min_dist = min_dist.min(cm.dist_at([pose.x, pose.y])));
-    assert_eq!(out.state, nav_state::ARRIVED, "{pose:?}");
+    assert_eq!(out.state, NavState::Arrived, "{pose:?}");
     assert!(min_dist > 0.25);
 }
 

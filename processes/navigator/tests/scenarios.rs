@@ -6,7 +6,7 @@ use vantage_geometry::{Pose2, normalize_angle};
 use vantage_grid::occupancy::UNKNOWN;
 use vantage_grid::occupancy::{FREE, OCCUPIED};
 use vantage_grid::{Grid, GridGeometry, dijkstra, inflate, trace_line};
-use vantage_navigator::{Goal, NavOutput, Navigator, NavigatorConfig, nav_state};
+use vantage_navigator::{Goal, NavOutput, NavState, Navigator, NavigatorConfig};
 use vantage_sim::{Sim, SimConfig, VelocityCmd};
 use vantage_world::{Environment, Footprint, GroundTruthGrid};
 
@@ -35,9 +35,9 @@ fn estimate(truth: Pose2, t: f64) -> Pose2 {
     )
 }
 
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct Leg {
-    final_state: u8,
+    final_state: NavState,
     time_s: f64,
     distance_m: f64,
     collisions: u32,
@@ -57,7 +57,15 @@ fn drive(
     mut on_tick: impl FnMut(&mut Navigator, &Pose2),
 ) -> Leg {
     let start = sim.state();
-    let mut leg = Leg { min_clearance_m: f64::INFINITY, ..Leg::default() };
+    let mut leg = Leg {
+        final_state: NavState::Idle,
+        time_s: 0.0,
+        distance_m: 0.0,
+        collisions: 0,
+        min_clearance_m: f64::INFINITY,
+        turning_yaws: Vec::new(),
+        last: None,
+    };
     let mut seen = std::collections::VecDeque::from([start.ground_truth, start.ground_truth]);
     let mut prev = start.ground_truth;
     loop {
@@ -68,10 +76,10 @@ fn drive(
         seen.push_back(truth);
         let old = seen.pop_front().unwrap_or(truth);
         let out = nav.tick(estimate(old, now.time_s), now.time_s);
-        if out.state == nav_state::TURNING {
+        if out.state == NavState::Turning {
             leg.turning_yaws.push(truth.yaw);
         }
-        let done = matches!(out.state, nav_state::ARRIVED | nav_state::UNREACHABLE | nav_state::STUCK);
+        let done = out.state.is_final();
         leg.final_state = out.state;
         let cmd = VelocityCmd { linear_mps: out.cmd.0, angular_radps: out.cmd.1 };
         leg.last = Some(out);
@@ -117,7 +125,7 @@ fn reaches_a_goal_around_an_obstacle_and_turns_to_its_headings() {
         "around the cabinet: {:.1} s, {:.2} m, min clearance {:.3} m, end {end:?}",
         leg.time_s, leg.distance_m, leg.min_clearance_m
     );
-    assert_eq!(leg.final_state, nav_state::ARRIVED);
+    assert_eq!(leg.final_state, NavState::Arrived);
     assert_eq!(leg.collisions, 0);
     assert!((end.x - 7.0).hypot(end.y - 2.5) <= cfg.goal_tolerance_m + 0.05, "{end:?}");
     // Around, not through: the cabinet spans y 1.7-3.3 and the straight line is y = 2.5.
@@ -150,7 +158,7 @@ fn replans_around_an_obstacle_the_map_learns_about_on_the_way() {
     });
     let last = leg.last.as_ref().expect("ticked");
     eprintln!("replanned: {:.1} s, {:.2} m, {} replans", leg.time_s, leg.distance_m, last.n_replans);
-    assert_eq!(leg.final_state, nav_state::ARRIVED);
+    assert_eq!(leg.final_state, NavState::Arrived);
     assert_eq!(leg.collisions, 0);
     assert!(last.n_replans >= 1);
     assert!(first_path.is_some_and(|p| p.iter().all(|q| (q[1] - 2.5).abs() < 0.05)), "the first path was straight");
@@ -212,7 +220,7 @@ fn random_goals(env_name: &str, n_goals: usize, min_clearance_m: f64, seed: u64)
             "{env_name} goal {k} at ({:.2}, {:.2}): state {} after {:.1} s, {:.1} m, {} collisions, min clearance {:.3} m",
             goal[0], goal[1], leg.final_state, leg.time_s, leg.distance_m, leg.collisions, leg.min_clearance_m
         );
-        assert_eq!(leg.final_state, nav_state::ARRIVED, "{env_name} goal {k} {goal:?}, robot at {end:?}");
+        assert_eq!(leg.final_state, NavState::Arrived, "{env_name} goal {k} {goal:?}, robot at {end:?}");
         let slack = if far_from_inflation(&passable, &g, goal) { 0.06 } else { cfg.goal_search_radius_m };
         assert!((end.x - goal[0]).hypot(end.y - goal[1]) <= cfg.goal_tolerance_m + slack);
         time_s += leg.time_s;
@@ -336,8 +344,8 @@ fn drives_to_goals_in_a_map_that_grows_on_the_way_in_environment_a() {
         time_s += leg.time_s;
         distance_m += leg.distance_m;
         collisions += leg.collisions;
-        n_arrived += usize::from(leg.final_state == nav_state::ARRIVED);
-        n_unreachable += usize::from(leg.final_state == nav_state::UNREACHABLE);
+        n_arrived += usize::from(leg.final_state == NavState::Arrived);
+        n_unreachable += usize::from(leg.final_state == NavState::Unreachable);
         n_replans = leg.last.as_ref().map_or(n_replans, |o| o.n_replans);
     }
     let known = map.known.cells.iter().filter(|c| **c != UNKNOWN).count() as f64 * g.resolution_m * g.resolution_m;

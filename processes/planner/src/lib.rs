@@ -20,8 +20,8 @@ pub use paths::{
     CostModel, EuclideanCost, GridCost, LazyGridCost, PathCostConfig, passable_from_occupancy, path_distance_matrix,
 };
 pub use strategy::{
-    Candidate, Counters, Kind, NavOutcome, NavReport, Planner, PlannerConfig, PlannerInput, PlannerOutput, SetStatus,
-    Strategy, Target, Trigger, codes,
+    Candidate, Counters, MissionPhase, NavOutcome, NavReport, NavState, Planner, PlannerConfig, PlannerInput,
+    PlannerOutput, SetStatus, Strategy, Target, Termination, Trigger, ViewpointKind,
 };
 pub use tsp::{
     DistanceMatrix, Tour, held_karp, nearest_neighbour, or_opt, place_urgent_early, solve_closed, solve_open, two_opt,

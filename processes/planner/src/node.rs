@@ -5,9 +5,7 @@ use vantage_grid::occupancy::crop_to_known;
 use vantage_msg::services::{GRID, MISSION, NAV_STATUS, POSE_ESTIMATE, TOUR, VIEWPOINTS};
 use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, Viewpoint, ViewpointSets};
 use vantage_planner::paths::{CostModel, EuclideanCost, LazyGridCost};
-use vantage_planner::strategy::{
-    Candidate, Kind, NavOutcome, NavReport, Planner, PlannerConfig, PlannerInput, SetStatus,
-};
+use vantage_planner::strategy::{Candidate, NavOutcome, NavReport, Planner, PlannerConfig, PlannerInput, SetStatus};
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{Stage, StageArgs};
 
@@ -20,7 +18,7 @@ fn candidates(sets: &ViewpointSets) -> Vec<Candidate> {
         .filter_map(|v| {
             Some(Candidate {
                 id: v.id,
-                kind: Kind::from_code(v.kind)?,
+                kind: v.kind().ok()?,
                 position: [v.x_m, v.y_m],
                 headings_rad: v.headings_rad[..usize::from(v.n_headings).min(MAX_VIEWPOINT_HEADINGS)].to_vec(),
                 object_ids: v.object_ids[..usize::from(v.n_objects).min(MAX_VIEWPOINT_HEADINGS)].to_vec(),
@@ -97,8 +95,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         if let Some(n) = nav.latest(tick)? {
             let n = n.payload();
-            nav_report =
-                NavOutcome::from_nav_state(n.state).map(|outcome| NavReport { target_seq: n.target_seq, outcome });
+            nav_report = n
+                .state()
+                .ok()
+                .and_then(NavOutcome::from_nav_state)
+                .map(|outcome| NavReport { target_seq: n.target_seq, outcome });
         }
         let Some(robot) = robot else { return Ok(()) };
         let euclidean = EuclideanCost;
@@ -129,7 +130,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 t.candidate.position[1],
                 out.tour.len(),
                 out.tour_length_m,
-                out.phase
+                out.phase.code()
             );
         }
         if out.target.is_none() && !out.done && had_target {
@@ -148,7 +149,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             eprintln!(
                 "planner: t = {:.1} s  mission over: termination {}, completed {}",
                 tick.time_s(),
-                out.termination,
+                out.termination.code(),
                 out.completed
             );
         }
@@ -167,10 +168,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             }
         })?;
         mission_out.publish(tick, source, |m| {
-            m.phase = out.phase;
+            m.phase = out.phase.code();
             m.done = u8::from(out.done);
             m.completed = u8::from(out.completed);
-            m.termination = out.termination;
+            m.termination = out.termination.code();
             m.n_replans = out.counters.n_replans;
             m.n_reached[..3].copy_from_slice(&out.counters.n_reached);
             m.n_dropped = out.counters.n_dropped;

@@ -12,41 +12,7 @@ use std::collections::HashSet;
 use std::fmt;
 use std::str::FromStr;
 use vantage_geometry::{Pose2, point_distance};
-
-/// The numeric codes of the IPC messages, mirrored here so that the library needs no IPC crate;
-/// a unit test pins them and the planner process converts with them.
-pub mod codes {
-    /// `vantage_msg::planning::mission_phase`.
-    pub mod mission_phase {
-        pub const STARTING: u8 = 0;
-        pub const EXPLORING: u8 = 1;
-        pub const COVERING: u8 = 2;
-        pub const VERIFYING: u8 = 3;
-        pub const INTEGRATED: u8 = 4;
-        pub const DONE: u8 = 6;
-    }
-    /// `vantage_msg::planning::termination`.
-    pub mod termination {
-        pub const RUNNING: u32 = 0;
-        pub const COMPLETED: u32 = 1;
-        pub const TIME_LIMIT: u32 = 2;
-        pub const NO_REACHABLE_GOAL: u32 = 3;
-    }
-    /// `vantage_msg::planning::viewpoint_kind`.
-    pub mod viewpoint_kind {
-        pub const EXPLORATION: u8 = 1;
-        pub const COVERAGE: u8 = 2;
-        pub const VERIFICATION: u8 = 3;
-    }
-    /// `vantage_msg::planning::nav_state`.
-    pub mod nav_state {
-        pub const ARRIVED: u8 = 3;
-        pub const UNREACHABLE: u8 = 4;
-        pub const STUCK: u8 = 5;
-    }
-}
-
-use codes::{mission_phase, termination};
+pub use vantage_vocab::{MissionPhase, NavState, Termination, ViewpointKind};
 
 /// The mission strategies of the paper's Table 3.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -105,54 +71,12 @@ impl FromStr for Strategy {
     }
 }
 
-/// The kind of a viewpoint.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Kind {
-    /// V_e.
-    Exploration,
-    /// V_c.
-    Coverage,
-    /// V_v.
-    Verification,
-}
-
-impl Kind {
-    pub const ALL: [Kind; 3] = [Kind::Exploration, Kind::Coverage, Kind::Verification];
-
-    /// The position in per-kind counters.
-    pub fn index(self) -> usize {
-        match self {
-            Kind::Exploration => 0,
-            Kind::Coverage => 1,
-            Kind::Verification => 2,
-        }
-    }
-
-    /// From a `viewpoint_kind` code.
-    pub fn from_code(code: u8) -> Option<Kind> {
-        match code {
-            codes::viewpoint_kind::EXPLORATION => Some(Kind::Exploration),
-            codes::viewpoint_kind::COVERAGE => Some(Kind::Coverage),
-            codes::viewpoint_kind::VERIFICATION => Some(Kind::Verification),
-            _ => None,
-        }
-    }
-
-    pub fn code(self) -> u8 {
-        match self {
-            Kind::Exploration => codes::viewpoint_kind::EXPLORATION,
-            Kind::Coverage => codes::viewpoint_kind::COVERAGE,
-            Kind::Verification => codes::viewpoint_kind::VERIFICATION,
-        }
-    }
-}
-
 /// A viewpoint offered by the generator.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Candidate {
     /// Stable while the viewpoint exists; new viewpoints get new ids.
     pub id: u32,
-    pub kind: Kind,
+    pub kind: ViewpointKind,
     /// Map frame, metres.
     pub position: [f64; 2],
     /// The headings the robot turns to at the viewpoint: towards the coverage targets, or
@@ -173,11 +97,11 @@ pub struct SetStatus {
 }
 
 impl SetStatus {
-    fn kind_complete(&self, kind: Kind) -> bool {
+    fn kind_complete(&self, kind: ViewpointKind) -> bool {
         match kind {
-            Kind::Exploration => self.exploration_complete,
-            Kind::Coverage => self.coverage_complete,
-            Kind::Verification => self.verification_complete,
+            ViewpointKind::Exploration => self.exploration_complete,
+            ViewpointKind::Coverage => self.coverage_complete,
+            ViewpointKind::Verification => self.verification_complete,
         }
     }
 }
@@ -194,14 +118,14 @@ pub enum NavOutcome {
 }
 
 impl NavOutcome {
-    /// From a `nav_state` code; states that are not an outcome (idle, driving, turning) are
+    /// From a navigator state; states that are not an outcome (idle, driving, turning) are
     /// `None`.
-    pub fn from_nav_state(state: u8) -> Option<NavOutcome> {
+    pub fn from_nav_state(state: NavState) -> Option<NavOutcome> {
         match state {
-            codes::nav_state::ARRIVED => Some(NavOutcome::Arrived),
-            codes::nav_state::UNREACHABLE => Some(NavOutcome::Unreachable),
-            codes::nav_state::STUCK => Some(NavOutcome::Stuck),
-            _ => None,
+            NavState::Arrived => Some(NavOutcome::Arrived),
+            NavState::Unreachable => Some(NavOutcome::Unreachable),
+            NavState::Stuck => Some(NavOutcome::Stuck),
+            NavState::Idle | NavState::Driving | NavState::Turning => None,
         }
     }
 }
@@ -246,10 +170,10 @@ impl Trigger {
 #[serde(default, deny_unknown_fields)]
 pub struct PlannerConfig {
     pub strategy: Strategy,
-    /// The mission ends (not completed, `TIME_LIMIT`) at this simulated time.
+    /// The mission ends (not completed, [`Termination::TimeLimit`]) at this simulated time.
     pub time_limit_s: f64,
     /// With nothing left to visit while the generator still reports work to do, the mission
-    /// ends (`NO_REACHABLE_GOAL`) after this long.
+    /// ends ([`Termination::NoReachableGoal`]) after this long.
     pub no_goal_grace_s: f64,
     /// Without a target, the planner re-solves at most this often even when nothing changed
     /// (the robot or the map may have moved).
@@ -344,12 +268,12 @@ pub struct Target {
 /// Counts for the run's report.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Counters {
-    /// Targets reached, by [`Kind::index`].
+    /// Targets reached, by [`ViewpointKind::index`].
     pub n_reached: [u32; 3],
     /// Targets dropped as unreachable or stuck.
     pub n_dropped: u32,
     /// Targets that left the sets before the robot reached them (and were not within
-    /// [`PlannerConfig::reached_radius_m`]), by [`Kind::index`].
+    /// [`PlannerConfig::reached_radius_m`]), by [`ViewpointKind::index`].
     pub n_left: [u32; 3],
     /// Tour re-solves, in total and by [`Trigger::index`].
     pub n_replans: u32,
@@ -359,8 +283,7 @@ pub struct Counters {
 /// One tick's output.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerOutput {
-    /// One of [`codes::mission_phase`].
-    pub phase: u8,
+    pub phase: MissionPhase,
     /// The tour from the robot, in order (the target first).
     pub tour: Vec<Candidate>,
     /// The tour's travel cost from the robot, metres.
@@ -370,15 +293,15 @@ pub struct PlannerOutput {
     pub replanned: Option<Trigger>,
     pub done: bool,
     pub completed: bool,
-    /// One of [`codes::termination`].
-    pub termination: u32,
+    /// [`Termination::Running`] until `done`.
+    pub termination: Termination,
     pub counters: Counters,
 }
 
 /// A spot: a kind and a position.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Spot {
-    kind: Kind,
+    kind: ViewpointKind,
     position: [f64; 2],
     count: u32,
 }
@@ -399,7 +322,7 @@ pub struct Planner {
     planned: Option<(u64, SetStatus)>,
     last_solve_s: f64,
     /// Ids never offered again: reached or dropped.
-    excluded_ids: HashSet<(Kind, u32)>,
+    excluded_ids: HashSet<(ViewpointKind, u32)>,
     /// Dropped spots: never offered again.
     blacklist: Vec<Spot>,
     /// Reached spots with their visit counts.
@@ -407,8 +330,8 @@ pub struct Planner {
     idle_since_s: Option<f64>,
     /// Since when each completion flag (exploration, coverage, verification) has been set.
     flag_since_s: [Option<f64>; 3],
-    /// The `termination` code once the mission is over.
-    finished: Option<u32>,
+    /// Why the mission ended, once it is over.
+    finished: Option<Termination>,
     counters: Counters,
 }
 
@@ -474,24 +397,25 @@ impl Planner {
     }
 
     /// The phase and the kinds the tour may hold.
-    fn phase_and_kinds(&self, status: &SetStatus) -> (u8, Vec<Kind>) {
+    fn phase_and_kinds(&self, status: &SetStatus) -> (MissionPhase, Vec<ViewpointKind>) {
         if !status.generated {
-            return (mission_phase::STARTING, Vec::new());
+            return (MissionPhase::Starting, Vec::new());
         }
         let strategy = self.config.strategy;
-        let wanted: Vec<Kind> = Kind::ALL
-            .into_iter()
-            .filter(|k| *k != Kind::Verification || strategy.verifies())
+        let wanted: Vec<ViewpointKind> = ViewpointKind::ALL
+            .iter()
+            .copied()
+            .filter(|k| *k != ViewpointKind::Verification || strategy.verifies())
             .filter(|k| !status.kind_complete(*k))
             .collect();
         if strategy.is_integrated() {
-            return (mission_phase::INTEGRATED, wanted);
+            return (MissionPhase::Integrated, wanted);
         }
         match wanted.first() {
-            Some(Kind::Exploration) => (mission_phase::EXPLORING, vec![Kind::Exploration]),
-            Some(Kind::Coverage) => (mission_phase::COVERING, vec![Kind::Coverage]),
-            Some(Kind::Verification) => (mission_phase::VERIFYING, vec![Kind::Verification]),
-            None => (mission_phase::DONE, Vec::new()),
+            Some(ViewpointKind::Exploration) => (MissionPhase::Exploring, vec![ViewpointKind::Exploration]),
+            Some(ViewpointKind::Coverage) => (MissionPhase::Covering, vec![ViewpointKind::Coverage]),
+            Some(ViewpointKind::Verification) => (MissionPhase::Verifying, vec![ViewpointKind::Verification]),
+            None => (MissionPhase::Done, Vec::new()),
         }
     }
 
@@ -533,7 +457,7 @@ impl Planner {
                 self.counters.n_dropped += 1;
                 // A frontier is the generator's to offer again (under a new id) once the map
                 // has grown; other viewpoints are blacklisted where they were.
-                if reached.kind != Kind::Exploration {
+                if reached.kind != ViewpointKind::Exploration {
                     self.blacklist.push(Spot { kind: reached.kind, position: reached.position, count: 0 });
                 }
                 Some(Trigger::TargetDropped)
@@ -577,7 +501,7 @@ impl Planner {
     /// when none is reachable, the tour is the nearest one alone (the navigator decides).
     /// With `commit`, a still eligible and reachable current target stays first and only the
     /// rest of the tour is re-solved.
-    fn solve(&mut self, input: &PlannerInput<'_>, kinds: &[Kind], commit: Option<(Kind, u32)>) {
+    fn solve(&mut self, input: &PlannerInput<'_>, kinds: &[ViewpointKind], commit: Option<(ViewpointKind, u32)>) {
         let eligible: Vec<&Candidate> =
             input.candidates.iter().filter(|c| kinds.contains(&c.kind) && !self.blacklisted(c)).collect();
         let mut points = Vec::with_capacity(eligible.len() + 1);
@@ -608,7 +532,7 @@ impl Planner {
         let mut tour = solve_open(&m);
         if self.config.strategy.is_integrated() {
             let urgent: Vec<bool> =
-                nodes.iter().map(|&j| j != 0 && eligible[j - 1].kind == Kind::Exploration).collect();
+                nodes.iter().map(|&j| j != 0 && eligible[j - 1].kind == ViewpointKind::Exploration).collect();
             tour.length = place_urgent_early(&m, &mut tour.order, &urgent, self.config.exploration_delay_weight);
         }
         let first_leg = if start == 0 { 0.0 } else { full.get(0, start) };
@@ -639,16 +563,16 @@ impl Planner {
         self.target = Some(Target { seq: self.last_seq, candidate: first.clone() });
     }
 
-    fn output(&self, phase: u8, replanned: Option<Trigger>) -> PlannerOutput {
+    fn output(&self, phase: MissionPhase, replanned: Option<Trigger>) -> PlannerOutput {
         match self.finished {
             Some(reason) => PlannerOutput {
-                phase: mission_phase::DONE,
+                phase: MissionPhase::Done,
                 tour: Vec::new(),
                 tour_length_m: 0.0,
                 target: None,
                 replanned,
                 done: true,
-                completed: reason == termination::COMPLETED,
+                completed: reason == Termination::Completed,
                 termination: reason,
                 counters: self.counters,
             },
@@ -660,13 +584,13 @@ impl Planner {
                 replanned,
                 done: false,
                 completed: false,
-                termination: termination::RUNNING,
+                termination: Termination::Running,
                 counters: self.counters,
             },
         }
     }
 
-    fn finish(&mut self, reason: u32) {
+    fn finish(&mut self, reason: Termination) {
         self.finished = Some(reason);
         self.target = None;
         self.tour.clear();
@@ -677,19 +601,19 @@ impl Planner {
     /// the tour when the target was reached or dropped or a set changed, and pick the target.
     pub fn update(&mut self, input: &PlannerInput<'_>) -> PlannerOutput {
         if self.finished.is_some() {
-            return self.output(mission_phase::DONE, None);
+            return self.output(MissionPhase::Done, None);
         }
         let report_trigger = self.handle_report(input.nav);
         self.note_target_gone(input);
         self.refresh_target(input);
         let status = self.phase_status(input.status, input.time_s);
         if self.is_complete(&status) {
-            self.finish(termination::COMPLETED);
-            return self.output(mission_phase::DONE, None);
+            self.finish(Termination::Completed);
+            return self.output(MissionPhase::Done, None);
         }
         if input.time_s >= self.config.time_limit_s {
-            self.finish(termination::TIME_LIMIT);
-            return self.output(mission_phase::DONE, None);
+            self.finish(Termination::TimeLimit);
+            return self.output(MissionPhase::Done, None);
         }
         let (phase, kinds) = self.phase_and_kinds(&status);
         let set_changed = self.planned != Some((input.sets_version, status));
@@ -739,8 +663,8 @@ impl Planner {
         } else {
             let since = *self.idle_since_s.get_or_insert(input.time_s);
             if input.time_s - since >= self.config.no_goal_grace_s {
-                self.finish(termination::NO_REACHABLE_GOAL);
-                return self.output(mission_phase::DONE, trigger);
+                self.finish(Termination::NoReachableGoal);
+                return self.output(MissionPhase::Done, trigger);
             }
         }
         self.output(phase, trigger)
@@ -752,30 +676,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn codes_match_the_message_constants() {
-        use codes::*;
+    fn only_the_final_nav_states_are_outcomes() {
+        let outcomes: Vec<(NavState, NavOutcome)> =
+            NavState::ALL.iter().filter_map(|&s| NavOutcome::from_nav_state(s).map(|o| (s, o))).collect();
         assert_eq!(
+            outcomes,
             [
-                mission_phase::STARTING,
-                mission_phase::EXPLORING,
-                mission_phase::COVERING,
-                mission_phase::VERIFYING,
-                mission_phase::INTEGRATED,
-                mission_phase::DONE
-            ],
-            [0, 1, 2, 3, 4, 6]
+                (NavState::Arrived, NavOutcome::Arrived),
+                (NavState::Unreachable, NavOutcome::Unreachable),
+                (NavState::Stuck, NavOutcome::Stuck)
+            ]
         );
-        assert_eq!(
-            [termination::RUNNING, termination::COMPLETED, termination::TIME_LIMIT, termination::NO_REACHABLE_GOAL],
-            [0, 1, 2, 3]
-        );
-        assert_eq!([viewpoint_kind::EXPLORATION, viewpoint_kind::COVERAGE, viewpoint_kind::VERIFICATION], [1, 2, 3]);
-        assert_eq!([nav_state::ARRIVED, nav_state::UNREACHABLE, nav_state::STUCK], [3, 4, 5]);
-        for k in Kind::ALL {
-            assert_eq!(Kind::from_code(k.code()), Some(k));
-        }
-        assert_eq!(Kind::from_code(0), None);
-        assert_eq!(NavOutcome::from_nav_state(1), None);
     }
 
     #[test]

@@ -6,7 +6,6 @@
 use anyhow::Context;
 use std::collections::BTreeMap;
 use vantage_geometry::Pose2;
-use vantage_msg::pose_source;
 use vantage_msg::services::{DEPTH, GRID, GROUND_TRUTH, ODOMETRY, POSE_ESTIMATE, SCAN};
 use vantage_runtime::convert::{camera_pose, pose_from_msg, pose_to_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
@@ -84,9 +83,10 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
                 m.pose = pose_to_msg(&pose);
                 m.covariance = step.covariance;
                 m.source = match source {
-                    PoseSource::Slam => pose_source::SLAM,
-                    PoseSource::GroundTruth => pose_source::GROUND_TRUTH,
-                };
+                    PoseSource::Slam => vantage_msg::PoseSource::Slam,
+                    PoseSource::GroundTruth => vantage_msg::PoseSource::GroundTruth,
+                }
+                .code();
             })?;
         }
         for f in frames.take(tick)? {

@@ -3,6 +3,7 @@
 
 use crate::header::{Header, impl_message};
 use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
+use vantage_vocab::{StopReason, UnknownCode};
 
 /// How the simulated clock advances.
 pub mod clock_mode {
@@ -36,19 +37,6 @@ pub mod control_command {
     pub const STOP: u32 = 2;
 }
 
-/// Why a run was stopped.
-pub mod stop_reason {
-    pub const NONE: u32 = 0;
-    /// The mission (or the driver's route) is done.
-    pub const MISSION_DONE: u32 = 1;
-    /// The simulated-time limit was reached.
-    pub const TIME_LIMIT: u32 = 2;
-    /// The user interrupted the run.
-    pub const INTERRUPTED: u32 = 3;
-    /// A process died.
-    pub const PROCESS_FAILED: u32 = 4;
-}
-
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
 #[type_name("vantage::msg::Control/v1")]
 #[repr(C)]
@@ -56,7 +44,7 @@ pub struct Control {
     pub header: Header,
     /// One of [`control_command`].
     pub command: u32,
-    /// One of [`stop_reason`] for a stop.
+    /// A [`StopReason`] code for a stop.
     pub reason: u32,
     /// Bit `i` set: the stage with id `i` takes part in the lockstep.
     pub participants_mask: u64,
@@ -64,6 +52,13 @@ pub struct Control {
     pub mode: u8,
     pub reserved: [u8; 7],
     pub real_time_factor: f64,
+}
+
+impl Control {
+    /// The `reason` field as a [`StopReason`].
+    pub fn reason(&self) -> Result<StopReason, UnknownCode> {
+        StopReason::try_from(self.reason)
+    }
 }
 
 /// What a [`StageAck`] acknowledges.

@@ -7,6 +7,10 @@
 //! the occupancy grid) derive `PlacementDefault` so that a publisher can initialise them in
 //! shared memory without building them on the stack first.
 //!
+//! Codes and bit sets (phases, states, kinds, terminations, triggers, flags) are defined once, in
+//! `vantage-vocab`, and re-exported here; the messages carry them as raw integers, and each such
+//! field has a typed accessor of the same name (`MissionState::phase()`).
+//!
 //! Units are in the field names (`_m`, `_rad`, `_ns`, `_mps`). Poses are in the map frame (x, y
 //! in metres, yaw in radians counter-clockwise from +x).
 //!
@@ -28,6 +32,10 @@ pub use planning::*;
 pub use robot::*;
 pub use sensors::*;
 pub use services::Topic;
+pub use vantage_vocab::{
+    MissionPhase, NavState, ObjectFlags, PoseSource, StopReason, Termination, UnknownBits, UnknownCode, ViewpointKind,
+    ViewpointTriggers,
+};
 
 /// Re-exported so that users of this crate can name the traits the messages implement.
 pub use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};

@@ -2,16 +2,7 @@
 
 use crate::header::{Header, Pose2Msg, impl_message};
 use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
-
-/// Where a pose estimate comes from.
-pub mod pose_source {
-    /// Scan matching against the map (the normal case).
-    pub const SLAM: u8 = 0;
-    /// The simulator's ground truth, passed through for ablations.
-    pub const GROUND_TRUTH: u8 = 1;
-    /// Odometry alone.
-    pub const ODOMETRY: u8 = 2;
-}
+use vantage_vocab::{ObjectFlags, PoseSource, UnknownBits, UnknownCode};
 
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
 #[type_name("vantage::msg::PoseEstimate/v1")]
@@ -21,9 +12,16 @@ pub struct PoseEstimate {
     pub pose: Pose2Msg,
     /// Row-major 3x3 covariance of (x, y, yaw).
     pub covariance: [f64; 9],
-    /// One of [`pose_source`].
+    /// A [`PoseSource`] code.
     pub source: u8,
     pub reserved: [u8; 7],
+}
+
+impl PoseEstimate {
+    /// The `source` field as a [`PoseSource`].
+    pub fn source(&self) -> Result<PoseSource, UnknownCode> {
+        PoseSource::try_from(self.source)
+    }
 }
 
 /// The most cells a grid can carry: 1200 x 1200, a 60 m x 60 m building at 0.05 m.
@@ -64,12 +62,13 @@ impl OccupancyGrid {
 /// The most objects an object map can carry.
 pub const MAX_OBJECTS: usize = 256;
 
-/// Flags of a [`MapObject`].
+/// The bits of [`ObjectFlags`] as constants: kept until processes/viewpoints moves to
+/// vantage-vocab.
 pub mod object_flags {
-    /// The first observation was below the confidence threshold: the object needs verification.
-    pub const LOW_CONFIDENCE: u16 = 1;
-    /// Some observation reached the confidence threshold.
-    pub const VERIFIED: u16 = 2;
+    use vantage_vocab::ObjectFlags;
+
+    pub const LOW_CONFIDENCE: u16 = ObjectFlags::LOW_CONFIDENCE.bits();
+    pub const VERIFIED: u16 = ObjectFlags::VERIFIED.bits();
 }
 
 /// One fused object of the semantic map.
@@ -80,7 +79,7 @@ pub struct MapObject {
     pub id: u32,
     /// COCO class id, 0..80.
     pub class_id: u16,
-    /// Bits of [`object_flags`].
+    /// [`ObjectFlags`] bits.
     pub flags: u16,
     pub position_m: [f64; 3],
     pub best_confidence: f32,
@@ -92,6 +91,13 @@ pub struct MapObject {
     pub first_seen_ns: u64,
     /// Simulated time of verification, 0 while unverified.
     pub verified_ns: u64,
+}
+
+impl MapObject {
+    /// The `flags` field as [`ObjectFlags`].
+    pub fn flags(&self) -> Result<ObjectFlags, UnknownBits> {
+        ObjectFlags::try_from(self.flags)
+    }
 }
 
 /// The detector's fused object map.

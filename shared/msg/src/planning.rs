@@ -2,15 +2,16 @@
 
 use crate::header::{Header, Pose2Msg, impl_message};
 use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
+use vantage_vocab::{MissionPhase, NavState, Termination, UnknownBits, UnknownCode, ViewpointKind, ViewpointTriggers};
 
-/// The kind of a viewpoint.
+/// The codes of [`ViewpointKind`] as constants: kept until processes/viewpoints moves to
+/// vantage-vocab.
 pub mod viewpoint_kind {
-    /// V_e: the exploration viewpoint (a frontier).
-    pub const EXPLORATION: u8 = 1;
-    /// V_c: a coverage viewpoint (sees informative-region targets).
-    pub const COVERAGE: u8 = 2;
-    /// V_v: a verification viewpoint (near low-confidence objects).
-    pub const VERIFICATION: u8 = 3;
+    use vantage_vocab::ViewpointKind;
+
+    pub const EXPLORATION: u8 = ViewpointKind::Exploration.code();
+    pub const COVERAGE: u8 = ViewpointKind::Coverage.code();
+    pub const VERIFICATION: u8 = ViewpointKind::Verification.code();
 }
 
 /// The most headings a viewpoint can ask for, and the most objects it can verify.
@@ -22,7 +23,7 @@ pub const MAX_VIEWPOINT_HEADINGS: usize = 8;
 pub struct Viewpoint {
     /// Stable while the viewpoint exists; new viewpoints get new ids.
     pub id: u32,
-    /// One of [`viewpoint_kind`].
+    /// A [`ViewpointKind`] code.
     pub kind: u8,
     pub n_headings: u8,
     pub n_objects: u8,
@@ -38,19 +39,23 @@ pub struct Viewpoint {
     pub reserved2: u32,
 }
 
-/// Which regeneration rule fired (bits).
+impl Viewpoint {
+    /// The `kind` field as a [`ViewpointKind`].
+    pub fn kind(&self) -> Result<ViewpointKind, UnknownCode> {
+        ViewpointKind::try_from(self.kind)
+    }
+}
+
+/// The bits of [`ViewpointTriggers`] as constants: kept until processes/viewpoints moves to
+/// vantage-vocab.
 pub mod viewpoint_trigger {
-    /// V_e: the grid was updated.
-    pub const GRID_UPDATE: u32 = 1;
-    /// V_c: the free area grew by more than th_f since the last generation.
-    pub const FREE_AREA_GROWTH: u32 = 2;
-    /// V_c: exploration is complete.
-    pub const EXPLORATION_COMPLETE: u32 = 4;
-    /// V_v: a new low-confidence object was detected.
-    pub const NEW_LOW_CONFIDENCE_OBJECT: u32 = 8;
-    /// V_c extended: while exploring, the free area grew by more than the generator's
-    /// `incremental_growth_m2` since the last V_c generation or extension.
-    pub const NEW_AREA: u32 = 16;
+    use vantage_vocab::ViewpointTriggers;
+
+    pub const GRID_UPDATE: u32 = ViewpointTriggers::GRID_UPDATE.bits();
+    pub const FREE_AREA_GROWTH: u32 = ViewpointTriggers::FREE_AREA_GROWTH.bits();
+    pub const EXPLORATION_COMPLETE: u32 = ViewpointTriggers::EXPLORATION_COMPLETE.bits();
+    pub const NEW_LOW_CONFIDENCE_OBJECT: u32 = ViewpointTriggers::NEW_LOW_CONFIDENCE_OBJECT.bits();
+    pub const NEW_AREA: u32 = ViewpointTriggers::NEW_AREA.bits();
 }
 
 /// The most viewpoints of all kinds in one set message.
@@ -61,7 +66,7 @@ pub const MAX_VIEWPOINTS: usize = 512;
 #[repr(C)]
 pub struct ViewpointSets {
     pub header: Header,
-    /// Bits of [`viewpoint_trigger`] that caused this publication.
+    /// The [`ViewpointTriggers`] bits that caused this publication.
     pub triggers: u32,
     pub n_viewpoints: u32,
     /// Grows by one per change of any set.
@@ -86,6 +91,11 @@ impl ViewpointSets {
     pub fn viewpoints(&self) -> &[Viewpoint] {
         &self.viewpoints[..(self.n_viewpoints as usize).min(MAX_VIEWPOINTS)]
     }
+
+    /// The `triggers` field as [`ViewpointTriggers`].
+    pub fn triggers(&self) -> Result<ViewpointTriggers, UnknownBits> {
+        ViewpointTriggers::try_from(self.triggers)
+    }
 }
 
 /// The planner's tour over the current viewpoints and its first element, the target.
@@ -106,41 +116,20 @@ pub struct Tour {
     pub stops: [Viewpoint; MAX_VIEWPOINTS],
 }
 
-/// Mission phases.
-pub mod mission_phase {
-    pub const STARTING: u8 = 0;
-    pub const EXPLORING: u8 = 1;
-    pub const COVERING: u8 = 2;
-    pub const VERIFYING: u8 = 3;
-    /// Exploration, coverage and verification together (the integrated strategy).
-    pub const INTEGRATED: u8 = 4;
-    /// The test driver follows its waypoint route.
-    pub const ROUTE: u8 = 5;
-    pub const DONE: u8 = 6;
-}
-
-/// Why a mission ended.
-pub mod termination {
-    pub const RUNNING: u32 = 0;
-    pub const COMPLETED: u32 = 1;
-    pub const TIME_LIMIT: u32 = 2;
-    pub const NO_REACHABLE_GOAL: u32 = 3;
-}
-
 /// The mission's state, published by the planner (or the test driver) every tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
 #[type_name("vantage::msg::MissionState/v2")]
 #[repr(C)]
 pub struct MissionState {
     pub header: Header,
-    /// One of [`mission_phase`].
+    /// A [`MissionPhase`] code.
     pub phase: u8,
     /// 1 once the mission is over; the launcher then stops the run.
     pub done: u8,
     /// 1 when it ended because everything was done.
     pub completed: u8,
     pub reserved: u8,
-    /// One of [`termination`].
+    /// A [`Termination`] code.
     pub termination: u32,
     pub n_replans: u32,
     /// Targets (viewpoints or waypoints) reached so far, by kind: exploration, coverage,
@@ -156,6 +145,18 @@ pub struct MissionState {
     /// verified on the way.
     pub n_left: [u32; 3],
     pub reserved2: u32,
+}
+
+impl MissionState {
+    /// The `phase` field as a [`MissionPhase`].
+    pub fn phase(&self) -> Result<MissionPhase, UnknownCode> {
+        MissionPhase::try_from(self.phase)
+    }
+
+    /// The `termination` field as a [`Termination`].
+    pub fn termination(&self) -> Result<Termination, UnknownCode> {
+        Termination::try_from(self.termination)
+    }
 }
 
 /// The most points of a path.
@@ -181,14 +182,17 @@ impl PlannedPath {
     }
 }
 
-/// Navigator states.
+/// The codes of [`NavState`] as constants: kept until processes/viewpoints moves to
+/// vantage-vocab.
 pub mod nav_state {
-    pub const IDLE: u8 = 0;
-    pub const DRIVING: u8 = 1;
-    pub const TURNING: u8 = 2;
-    pub const ARRIVED: u8 = 3;
-    pub const UNREACHABLE: u8 = 4;
-    pub const STUCK: u8 = 5;
+    use vantage_vocab::NavState;
+
+    pub const IDLE: u8 = NavState::Idle.code();
+    pub const DRIVING: u8 = NavState::Driving.code();
+    pub const TURNING: u8 = NavState::Turning.code();
+    pub const ARRIVED: u8 = NavState::Arrived.code();
+    pub const UNREACHABLE: u8 = NavState::Unreachable.code();
+    pub const STUCK: u8 = NavState::Stuck.code();
 }
 
 /// The navigator's report on the current target.
@@ -198,12 +202,19 @@ pub mod nav_state {
 pub struct NavStatus {
     pub header: Header,
     pub target_seq: u64,
-    /// One of [`nav_state`].
+    /// A [`NavState`] code.
     pub state: u8,
     pub reserved: [u8; 7],
     pub pose: Pose2Msg,
     pub n_replans: u32,
     pub reserved2: u32,
+}
+
+impl NavStatus {
+    /// The `state` field as a [`NavState`].
+    pub fn state(&self) -> Result<NavState, UnknownCode> {
+        NavState::try_from(self.state)
+    }
 }
 
 impl_message!(ViewpointSets, Tour, MissionState, PlannedPath, NavStatus);

@@ -87,3 +87,37 @@ fn fixed_strings_round_trip_and_truncate() {
     let t: [u8; 4] = fixed_str("navigator");
     assert_eq!(read_fixed_str(&t), "navi");
 }
+
+#[test]
+fn typed_accessors_read_the_raw_fields_and_reject_unknown_codes() {
+    for &kind in ViewpointKind::ALL {
+        assert_eq!(Viewpoint { kind: kind.code(), ..Default::default() }.kind(), Ok(kind));
+    }
+    assert!(Viewpoint::default().kind().is_err(), "kind 0 is no viewpoint kind");
+    for &phase in MissionPhase::ALL {
+        for &termination in Termination::ALL {
+            let m = MissionState { phase: phase.code(), termination: termination.code(), ..Default::default() };
+            assert_eq!((m.phase(), m.termination()), (Ok(phase), Ok(termination)));
+        }
+    }
+    for &state in NavState::ALL {
+        assert_eq!(NavStatus { state: state.code(), ..Default::default() }.state(), Ok(state));
+    }
+    assert_eq!(
+        NavStatus { state: u8::MAX, ..Default::default() }.state(),
+        Err(UnknownCode { vocabulary: "NavState", code: 255 })
+    );
+    let flags = ObjectFlags::LOW_CONFIDENCE | ObjectFlags::VERIFIED;
+    assert_eq!(MapObject { flags: flags.bits(), ..Default::default() }.flags(), Ok(flags));
+}
+
+#[test]
+fn per_kind_counters_have_a_slot_per_viewpoint_kind() {
+    let m = MissionState::default();
+    // `n_reached` has one more slot, for the test driver's route waypoints.
+    assert_eq!(m.n_reached.len(), ViewpointKind::ALL.len() + 1);
+    assert_eq!(m.n_left.len(), ViewpointKind::ALL.len());
+    let mut indices: Vec<usize> = ViewpointKind::ALL.iter().map(|k| k.index()).collect();
+    indices.dedup();
+    assert!(indices.iter().all(|&i| i < m.n_left.len()) && indices.len() == m.n_left.len());
+}

@@ -112,7 +112,7 @@ impl RunControl {
         self.send(control_command::START, 0, mask, lockstep, real_time_factor)
     }
 
-    /// Asks the clock to end the run with one of `vantage_msg::stop_reason`.
+    /// Asks the clock to end the run with a `vantage_msg::StopReason` code.
     pub fn stop(&mut self, reason: u32) -> Result<(), StageError> {
         self.send(control_command::STOP, reason, 0, true, 0.0)
     }

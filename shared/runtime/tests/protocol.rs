@@ -197,7 +197,7 @@ fn round_trip_all() {
     });
     round_trip(&mut stage, &VIEWPOINTS, |m| {
         m.n_viewpoints = 2;
-        m.viewpoints[1].kind = viewpoint_kind::VERIFICATION;
+        m.viewpoints[1].kind = ViewpointKind::Verification.code();
         m.viewpoints[1].headings_rad[7] = 1.5;
     });
     round_trip(&mut stage, &TOUR, |m| {
@@ -210,6 +210,6 @@ fn round_trip_all() {
         m.n_points = 2;
         m.points[1] = [3.0, 4.0];
     });
-    round_trip(&mut stage, &NAV_STATUS, |m| m.state = nav_state::UNREACHABLE);
+    round_trip(&mut stage, &NAV_STATUS, |m| m.state = NavState::Unreachable.code());
     drop(stage);
 }

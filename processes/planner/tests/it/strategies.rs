@@ -4,13 +4,12 @@
 
 use vantage_geometry::Pose2;
 use vantage_grid::{Grid, GridGeometry, occupancy};
-use vantage_planner::codes::{mission_phase, termination};
 use vantage_planner::{
-    Candidate, CostModel, EuclideanCost, GridCost, Kind, NavOutcome, NavReport, PathCostConfig, Planner, PlannerConfig,
-    PlannerInput, PlannerOutput, SetStatus, Strategy, Trigger,
+    Candidate, CostModel, EuclideanCost, GridCost, MissionPhase, NavOutcome, NavReport, PathCostConfig, Planner,
+    PlannerConfig, PlannerInput, PlannerOutput, SetStatus, Strategy, Termination, Trigger, ViewpointKind,
 };
 
-fn vp(id: u32, kind: Kind, x: f64, y: f64) -> Candidate {
+fn vp(id: u32, kind: ViewpointKind, x: f64, y: f64) -> Candidate {
     Candidate { id, kind, position: [x, y], headings_rad: vec![0.5], object_ids: Vec::new() }
 }
 
@@ -133,16 +132,20 @@ fn config(strategy: Strategy) -> PlannerConfig {
 fn scenario() -> Script {
     Script::new(
         vec![
-            vp(1, Kind::Exploration, 10.0, 0.0),
-            vp(2, Kind::Exploration, 20.0, 0.0),
-            vp(3, Kind::Exploration, 30.0, 0.0),
+            vp(1, ViewpointKind::Exploration, 10.0, 0.0),
+            vp(2, ViewpointKind::Exploration, 20.0, 0.0),
+            vp(3, ViewpointKind::Exploration, 30.0, 0.0),
         ],
-        vec![vp(10, Kind::Coverage, 1.0, 1.0), vp(11, Kind::Coverage, 12.0, 1.0), vp(12, Kind::Coverage, 25.0, -1.0)],
-        vec![vp(20, Kind::Verification, 5.0, 0.5), vp(21, Kind::Verification, 22.0, 0.5)],
+        vec![
+            vp(10, ViewpointKind::Coverage, 1.0, 1.0),
+            vp(11, ViewpointKind::Coverage, 12.0, 1.0),
+            vp(12, ViewpointKind::Coverage, 25.0, -1.0),
+        ],
+        vec![vp(20, ViewpointKind::Verification, 5.0, 0.5), vp(21, ViewpointKind::Verification, 22.0, 0.5)],
     )
 }
 
-fn target_kinds(run: &Run) -> Vec<Kind> {
+fn target_kinds(run: &Run) -> Vec<ViewpointKind> {
     let mut kinds = Vec::new();
     let mut last_seq = 0;
     for out in &run.outputs {
@@ -163,26 +166,26 @@ fn seq_explores_then_covers_then_verifies() {
     for (out, status) in run.outputs.iter().zip(&run.statuses) {
         if let Some(t) = &out.target {
             if !status.exploration_complete {
-                assert_eq!(t.candidate.kind, Kind::Exploration, "coverage or verification before exploration");
-                assert_eq!(out.phase, mission_phase::EXPLORING);
-                assert!(out.tour.iter().all(|c| c.kind == Kind::Exploration));
+                assert_eq!(t.candidate.kind, ViewpointKind::Exploration, "coverage or verification before exploration");
+                assert_eq!(out.phase, MissionPhase::Exploring);
+                assert!(out.tour.iter().all(|c| c.kind == ViewpointKind::Exploration));
             } else if !status.coverage_complete {
-                assert_eq!(t.candidate.kind, Kind::Coverage);
-                assert_eq!(out.phase, mission_phase::COVERING);
+                assert_eq!(t.candidate.kind, ViewpointKind::Coverage);
+                assert_eq!(out.phase, MissionPhase::Covering);
             } else {
-                assert_eq!(t.candidate.kind, Kind::Verification);
-                assert_eq!(out.phase, mission_phase::VERIFYING);
+                assert_eq!(t.candidate.kind, ViewpointKind::Verification);
+                assert_eq!(out.phase, MissionPhase::Verifying);
             }
         }
     }
-    use Kind::*;
+    use ViewpointKind::*;
     assert_eq!(
         target_kinds(&run),
         vec![Exploration, Exploration, Exploration, Coverage, Coverage, Coverage, Verification, Verification]
     );
     let last = run.outputs.last().expect("ran");
     assert!(last.done && last.completed);
-    assert_eq!((last.phase, last.termination), (mission_phase::DONE, termination::COMPLETED));
+    assert_eq!((last.phase, last.termination), (MissionPhase::Done, Termination::Completed));
     assert_eq!(last.counters.n_reached, [3, 3, 2]);
     assert_eq!(last.counters.n_dropped, 0);
 }
@@ -192,23 +195,24 @@ fn int_mixes_kinds_in_one_tour_from_the_robot() {
     let mut script = scenario();
     let run = run(&config(Strategy::Int), &mut script, &EuclideanCost, &always_arrive, 100);
     let first = &run.outputs[0];
-    assert_eq!(first.phase, mission_phase::INTEGRATED);
+    assert_eq!(first.phase, MissionPhase::Integrated);
     // The first tour holds all three kinds and starts with the viewpoint next to the robot.
-    for kind in Kind::ALL {
+    for &kind in ViewpointKind::ALL {
         assert!(first.tour.iter().any(|c| c.kind == kind), "{kind:?} missing from the tour");
     }
     assert_eq!(first.target.as_ref().map(|t| t.candidate.id), Some(10));
     assert_eq!(first.replanned, Some(Trigger::SetChanged));
     // Coverage and verification happen while exploration is still going on.
     let mixed = run.outputs.iter().zip(&run.statuses).any(|(out, status)| {
-        !status.exploration_complete && out.target.as_ref().is_some_and(|t| t.candidate.kind != Kind::Exploration)
+        !status.exploration_complete
+            && out.target.as_ref().is_some_and(|t| t.candidate.kind != ViewpointKind::Exploration)
     });
     assert!(mixed);
     let kinds = target_kinds(&run);
     assert_eq!(kinds.len(), 8);
-    assert_ne!(kinds[..3], [Kind::Exploration; 3]);
+    assert_ne!(kinds[..3], [ViewpointKind::Exploration; 3]);
     let last = run.outputs.last().expect("ran");
-    assert!(last.completed && last.termination == termination::COMPLETED);
+    assert!(last.completed && last.termination == Termination::Completed);
     assert_eq!(last.counters.n_reached, [3, 3, 2]);
     assert!(last.counters.n_replans_by_trigger[Trigger::TargetReached.index()] >= 7);
     // Over the same viewpoints the integrated tour travels less than the sequential one.
@@ -239,20 +243,20 @@ fn geo_strategies_never_target_verification_viewpoints() {
         let mut script = scenario();
         let run = run(&config(strategy), &mut script, &EuclideanCost, &always_arrive, 100);
         for out in &run.outputs {
-            assert!(out.tour.iter().all(|c| c.kind != Kind::Verification), "{strategy}");
-            assert!(out.target.as_ref().is_none_or(|t| t.candidate.kind != Kind::Verification), "{strategy}");
+            assert!(out.tour.iter().all(|c| c.kind != ViewpointKind::Verification), "{strategy}");
+            assert!(out.target.as_ref().is_none_or(|t| t.candidate.kind != ViewpointKind::Verification), "{strategy}");
         }
         let last = run.outputs.last().expect("ran");
         // Complete although the verification viewpoints were never visited.
         assert!(last.completed, "{strategy}");
         assert!(!script.status().verification_complete);
         assert_eq!(last.counters.n_reached, [3, 3, 0], "{strategy}");
-        let phases: Vec<u8> = run.outputs.iter().map(|o| o.phase).collect();
+        let phases: Vec<MissionPhase> = run.outputs.iter().map(|o| o.phase).collect();
         if strategy == Strategy::SeqGeo {
-            assert!(phases.contains(&mission_phase::EXPLORING) && phases.contains(&mission_phase::COVERING));
-            assert!(!phases.contains(&mission_phase::VERIFYING));
+            assert!(phases.contains(&MissionPhase::Exploring) && phases.contains(&MissionPhase::Covering));
+            assert!(!phases.contains(&MissionPhase::Verifying));
         } else {
-            assert!(phases[..phases.len() - 1].iter().all(|p| *p == mission_phase::INTEGRATED));
+            assert!(phases[..phases.len() - 1].iter().all(|p| *p == MissionPhase::Integrated));
         }
     }
 }
@@ -262,7 +266,7 @@ fn a_dropped_target_is_never_picked_again() {
     // Coverage viewpoint 11 cannot be reached; the generator keeps offering it and re-creates it
     // nearby under a new id.
     let mut script = scenario();
-    script.coverage.push(vp(13, Kind::Coverage, 12.1, 1.1));
+    script.coverage.push(vp(13, ViewpointKind::Coverage, 12.1, 1.1));
     let nav_rule = |c: &Candidate| if c.id == 11 || c.id == 13 { NavOutcome::Unreachable } else { NavOutcome::Arrived };
     let run = run(&config(Strategy::Int), &mut script, &EuclideanCost, &nav_rule, 60);
     let targeted: Vec<u32> = run.outputs.iter().filter_map(|o| o.target.as_ref().map(|t| t.candidate.id)).collect();
@@ -274,7 +278,7 @@ fn a_dropped_target_is_never_picked_again() {
     assert_eq!(last.counters.n_dropped, 1);
     // Coverage can never complete: once nothing else is left the mission ends without a goal.
     assert!(last.done && !last.completed);
-    assert_eq!(last.termination, termination::NO_REACHABLE_GOAL);
+    assert_eq!(last.termination, Termination::NoReachableGoal);
     assert_eq!(last.counters.n_reached, [3, 2, 2]);
 }
 
@@ -286,7 +290,7 @@ fn the_time_limit_ends_the_mission_unfinished() {
     assert_eq!(run.outputs.len(), 5);
     let last = run.outputs.last().expect("ran");
     assert!(last.done && !last.completed);
-    assert_eq!((last.phase, last.termination), (mission_phase::DONE, termination::TIME_LIMIT));
+    assert_eq!((last.phase, last.termination), (MissionPhase::Done, Termination::TimeLimit));
     assert!(last.target.is_none() && last.tour.is_empty());
 }
 
@@ -304,7 +308,7 @@ fn nothing_happens_before_the_generator_has_published() {
     };
     for _ in 0..3 {
         let out = planner.update(&input);
-        assert_eq!(out.phase, mission_phase::STARTING);
+        assert_eq!(out.phase, MissionPhase::Starting);
         assert!(!out.done && out.target.is_none() && out.replanned.is_none());
     }
 }
@@ -315,7 +319,7 @@ fn the_target_seq_changes_only_with_the_target_and_stale_reports_are_ignored() {
     let mut planner = Planner::new(&PlannerConfig { commit_to_target: false, ..config(Strategy::Int) });
     let status = SetStatus { generated: true, ..SetStatus::default() };
     let robot = Pose2::default();
-    let mut c = vec![vp(1, Kind::Exploration, 5.0, 0.0), vp(2, Kind::Coverage, 9.0, 0.0)];
+    let mut c = vec![vp(1, ViewpointKind::Exploration, 5.0, 0.0), vp(2, ViewpointKind::Coverage, 9.0, 0.0)];
     let step = |planner: &mut Planner, c: &[Candidate], version: u64, time_s: f64, nav: Option<NavReport>| {
         planner.update(&PlannerInput {
             time_s,
@@ -330,7 +334,7 @@ fn the_target_seq_changes_only_with_the_target_and_stale_reports_are_ignored() {
     let out = step(&mut planner, &c, 1, 0.0, None);
     let seq = out.target.as_ref().map(|t| t.seq).expect("a target");
     // V_e moves a little under a new id: the same target, the same seq, the new position.
-    c[0] = vp(3, Kind::Exploration, 5.1, 0.1);
+    c[0] = vp(3, ViewpointKind::Exploration, 5.1, 0.1);
     let out = step(&mut planner, &c, 2, 1.0, None);
     let t = out.target.expect("a target");
     assert_eq!((t.seq, t.candidate.id, out.replanned), (seq, 3, Some(Trigger::SetChanged)));
@@ -341,7 +345,7 @@ fn the_target_seq_changes_only_with_the_target_and_stale_reports_are_ignored() {
     let out = step(&mut planner, &c, 2, 3.0, stale);
     assert_eq!((out.replanned, out.counters.n_reached), (None, [0, 0, 0]));
     // A new, nearer viewpoint becomes the target under a new seq.
-    c.push(vp(4, Kind::Verification, 1.0, 0.0));
+    c.push(vp(4, ViewpointKind::Verification, 1.0, 0.0));
     let out = step(&mut planner, &c, 3, 4.0, None);
     let t = out.target.expect("a target");
     assert_eq!((t.seq, t.candidate.id), (seq + 1, 4));
@@ -364,7 +368,7 @@ fn a_viewpoint_the_generator_keeps_recreating_is_visited_at_most_revisit_limit_t
     let mut nav = None;
     for tick in 0..20u32 {
         // The same spot under a new id at every tick.
-        let c = vec![vp(100 + tick, Kind::Exploration, 2.0, 0.0)];
+        let c = vec![vp(100 + tick, ViewpointKind::Exploration, 2.0, 0.0)];
         let out = planner.update(&PlannerInput {
             time_s: f64::from(tick),
             robot: Pose2::new(2.0, 0.0, 0.0),
@@ -377,7 +381,7 @@ fn a_viewpoint_the_generator_keeps_recreating_is_visited_at_most_revisit_limit_t
         reached = out.counters.n_reached[0];
         nav = out.target.map(|t| NavReport { target_seq: t.seq, outcome: NavOutcome::Arrived });
         if out.done {
-            assert_eq!(out.termination, termination::NO_REACHABLE_GOAL);
+            assert_eq!(out.termination, Termination::NoReachableGoal);
             break;
         }
     }
@@ -413,7 +417,11 @@ fn path_costs_pick_the_viewpoint_nearer_by_path_and_skip_unreachable_ones() {
     assert!((m.get(0, 2) - 2.0).abs() < 0.1);
     assert!(m.get(0, 3).is_infinite());
     // Through the wall (2 m) is nearer than back (2 m + a little), but the path is 9 m.
-    let c = vec![vp(1, Kind::Coverage, 6.0, 1.0), vp(2, Kind::Coverage, 1.9, 1.0), vp(3, Kind::Coverage, 8.5, 1.5)];
+    let c = vec![
+        vp(1, ViewpointKind::Coverage, 6.0, 1.0),
+        vp(2, ViewpointKind::Coverage, 1.9, 1.0),
+        vp(3, ViewpointKind::Coverage, 8.5, 1.5),
+    ];
     let mut planner = Planner::new(&config(Strategy::Int));
     let status = SetStatus { generated: true, exploration_complete: true, ..SetStatus::default() };
     let out = planner.update(&PlannerInput {
@@ -436,14 +444,14 @@ fn path_costs_pick_the_viewpoint_nearer_by_path_and_skip_unreachable_ones() {
 fn a_set_change_keeps_the_committed_target_and_reorders_the_rest() {
     let mut planner = Planner::new(&config(Strategy::Int));
     let status = SetStatus { generated: true, ..SetStatus::default() };
-    let mut c = vec![vp(1, Kind::Exploration, 5.0, 0.0), vp(2, Kind::Coverage, 9.0, 0.0)];
+    let mut c = vec![vp(1, ViewpointKind::Exploration, 5.0, 0.0), vp(2, ViewpointKind::Coverage, 9.0, 0.0)];
     let mut step = |c: &[Candidate], version: u64, time_s: f64| {
         update_at(&mut planner, time_s, Pose2::default(), c, version, status)
     };
     let first = step(&c, 1, 0.0).target.expect("a target");
     assert_eq!(first.candidate.id, 1);
     // A nearer viewpoint appears: the robot keeps going to its target; the newcomer joins the tour.
-    c.push(vp(4, Kind::Verification, 1.0, 0.0));
+    c.push(vp(4, ViewpointKind::Verification, 1.0, 0.0));
     let out = step(&c, 2, 1.0);
     let t = out.target.expect("a target");
     assert_eq!((t.seq, t.candidate.id, out.replanned), (first.seq, 1, Some(Trigger::SetChanged)));
@@ -459,7 +467,7 @@ fn a_set_change_keeps_the_committed_target_and_reorders_the_rest() {
 fn the_target_takes_the_generators_fewer_headings_without_a_replan() {
     let mut planner = Planner::new(&config(Strategy::Int));
     let status = SetStatus { generated: true, ..SetStatus::default() };
-    let mut c = vec![vp(2, Kind::Coverage, 3.0, 0.0), vp(3, Kind::Coverage, 9.0, 0.0)];
+    let mut c = vec![vp(2, ViewpointKind::Coverage, 3.0, 0.0), vp(3, ViewpointKind::Coverage, 9.0, 0.0)];
     c[0].headings_rad = vec![0.5, 2.0, -1.0];
     let first = update_at(&mut planner, 0.0, Pose2::default(), &c, 1, status).target.expect("a target");
     assert_eq!((first.candidate.id, first.candidate.headings_rad.len()), (2, 3));
@@ -477,8 +485,11 @@ fn with_nothing_reachable_the_nearest_viewpoint_goes_to_the_navigator_which_sett
     // planner hands the nearer one to the navigator; reported unreachable, it is dropped and the
     // other one follows, and then nothing is left.
     let cost = walled_room();
-    let mut script =
-        Script::new(Vec::new(), vec![vp(1, Kind::Coverage, 8.5, 1.5), vp(2, Kind::Coverage, 8.0, 1.0)], Vec::new());
+    let mut script = Script::new(
+        Vec::new(),
+        vec![vp(1, ViewpointKind::Coverage, 8.5, 1.5), vp(2, ViewpointKind::Coverage, 8.0, 1.0)],
+        Vec::new(),
+    );
     let unreachable = |_: &Candidate| NavOutcome::Unreachable;
     let run = run(&config(Strategy::Int), &mut script, &cost, &unreachable, 20);
     let mut targets: Vec<u32> = run.outputs.iter().filter_map(|o| o.target.as_ref().map(|t| t.candidate.id)).collect();
@@ -486,7 +497,7 @@ fn with_nothing_reachable_the_nearest_viewpoint_goes_to_the_navigator_which_sett
     assert_eq!(targets, vec![2, 1]);
     let last = run.outputs.last().expect("outputs");
     assert_eq!(last.counters.n_dropped, 2);
-    assert!(last.done && !last.completed && last.termination == termination::NO_REACHABLE_GOAL, "{last:?}");
+    assert!(last.done && !last.completed && last.termination == Termination::NoReachableGoal, "{last:?}");
 }
 
 #[test]
@@ -496,7 +507,7 @@ fn a_target_that_leaves_the_sets_near_the_robot_counts_as_reached() {
     let mut step = |c: &[Candidate], version: u64, robot: Pose2| {
         update_at(&mut planner, version as f64, robot, c, version, status)
     };
-    let c = vec![vp(1, Kind::Exploration, 5.0, 0.0), vp(2, Kind::Verification, 9.0, 0.0)];
+    let c = vec![vp(1, ViewpointKind::Exploration, 5.0, 0.0), vp(2, ViewpointKind::Verification, 9.0, 0.0)];
     let first = step(&c, 1, Pose2::default()).target.expect("a target");
     assert_eq!(first.candidate.id, 1);
     // The frontier goes while the robot is 0.6 m from it: reached, before the navigator said so.
@@ -511,9 +522,9 @@ fn a_target_that_leaves_the_sets_near_the_robot_counts_as_reached() {
     assert_eq!(out.counters.n_reached, [1, 0, 0]);
     assert_eq!(out.counters.n_left, [0, 0, 1]);
     // A frontier that moves on (a new one far from the old) leaves the old one behind.
-    let out = step(&[vp(3, Kind::Exploration, 12.0, 0.0)], 4, Pose2::new(6.0, 0.0, 0.0));
+    let out = step(&[vp(3, ViewpointKind::Exploration, 12.0, 0.0)], 4, Pose2::new(6.0, 0.0, 0.0));
     assert_eq!(out.target.expect("a target").candidate.id, 3);
-    let out = step(&[vp(4, Kind::Exploration, 15.0, 0.0)], 5, Pose2::new(7.0, 0.0, 0.0));
+    let out = step(&[vp(4, ViewpointKind::Exploration, 15.0, 0.0)], 5, Pose2::new(7.0, 0.0, 0.0));
     assert_eq!(out.target.expect("a target").candidate.id, 4);
     assert_eq!((out.counters.n_reached, out.counters.n_left), ([1, 0, 0], [1, 0, 1]));
 }
@@ -521,8 +532,8 @@ fn a_target_that_leaves_the_sets_near_the_robot_counts_as_reached() {
 #[test]
 fn a_moment_of_exploration_complete_changes_nothing_and_a_reopened_frontier_is_explored_again() {
     let mut planner = Planner::new(&config(Strategy::Seq));
-    let cover = vp(10, Kind::Coverage, 3.0, 0.0);
-    let frontier = vp(1, Kind::Exploration, -4.0, 0.0);
+    let cover = vp(10, ViewpointKind::Coverage, 3.0, 0.0);
+    let frontier = vp(1, ViewpointKind::Exploration, -4.0, 0.0);
     let explored = SetStatus { generated: true, exploration_complete: true, ..SetStatus::default() };
     let reopened = SetStatus { exploration_complete: false, ..explored };
     let mut step = |c: &[Candidate], version: u64, status: SetStatus| {
@@ -530,16 +541,16 @@ fn a_moment_of_exploration_complete_changes_nothing_and_a_reopened_frontier_is_e
     };
     // A moment of "exploration complete" does not end the exploring phase...
     let out = step(&[frontier.clone(), cover.clone()], 1, explored);
-    assert_eq!(out.phase, mission_phase::EXPLORING);
+    assert_eq!(out.phase, MissionPhase::Exploring);
     let out = step(&[frontier.clone(), cover.clone()], 2, reopened);
-    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (mission_phase::EXPLORING, Some(1)));
+    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (MissionPhase::Exploring, Some(1)));
     // ...once it has held for phase_settle_s (5 s), covering begins...
     for version in 3..9 {
         step(std::slice::from_ref(&cover), version, explored);
     }
     let out = step(std::slice::from_ref(&cover), 9, explored);
-    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (mission_phase::COVERING, Some(10)));
+    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (MissionPhase::Covering, Some(10)));
     // ...and a frontier that opens again is explored again.
     let out = step(&[frontier, cover], 10, reopened);
-    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (mission_phase::EXPLORING, Some(1)));
+    assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (MissionPhase::Exploring, Some(1)));
 }
