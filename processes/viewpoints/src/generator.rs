@@ -9,14 +9,16 @@
 //! can do. The rules that are not in the paper are documented where they are decided.
 
 use crate::{
-    CameraView, CoverageResult, CoverageState, CoverageTargets, DistanceField, FrontierCluster, LowConfidenceObject,
-    MapView, Regenerator, Triggers, ViewpointConfig, ViewpointError, coverage_layers, coverage_viewpoints_with,
-    crop_to_known, exploration_viewpoint, frontiers, headings_towards, trigger, verification_viewpoints,
+    COVERAGE_TRIGGERS, CameraView, CoverageResult, CoverageState, CoverageTargets, DistanceField, FrontierCluster,
+    LowConfidenceObject, MapView, Regenerator, ViewpointConfig, ViewpointError, coverage_layers,
+    coverage_viewpoints_with, crop_to_known, exploration_viewpoint, frontiers, headings_towards,
+    verification_viewpoints,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use vantage_geometry::{Pose2, point_distance};
 use vantage_grid::Grid;
+pub use vantage_vocab::{NavState, ViewpointKind, ViewpointTriggers};
 
 /// Cells of unknown margin kept around the known part of the map.
 const CROP_MARGIN_CELLS: usize = 20;
@@ -43,23 +45,6 @@ const SAME_VE_M: f64 = 1.0;
 /// Without `cover_while_driving`, a frame covers targets only when the robot moved slower than
 /// this since the previous frame.
 const STANDING_SPEED_MPS: f64 = 0.05;
-
-/// The kind of a viewpoint.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum ViewpointKind {
-    Exploration,
-    Coverage,
-    Verification,
-}
-
-/// What the navigator reports about a target once it is done with it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Settled {
-    /// At the viewpoint (and turned to its headings).
-    Reached,
-    /// No path to it, or no progress towards it.
-    GaveUp,
-}
 
 /// One camera frame, at the robot's estimated pose at its stamp.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -96,12 +81,12 @@ pub struct TourTarget {
     pub pos: [f64; 2],
 }
 
-/// The navigator's latest report, when it is an outcome.
+/// The navigator's latest report.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NavReport {
     /// The target it is about ([`TourTarget::seq`]).
     pub target_seq: u64,
-    pub outcome: Settled,
+    pub state: NavState,
 }
 
 /// What arrived in one tick. Everything is optional: a tick may bring nothing new.
@@ -117,7 +102,7 @@ pub struct GeneratorInput {
     pub objects: Option<Vec<ObjectReport>>,
     /// The planner's latest target, when it published one.
     pub target: Option<TourTarget>,
-    /// The navigator's latest outcome, when its latest report is one.
+    /// The navigator's latest report, when a new one came.
     pub nav: Option<NavReport>,
     /// The robot's estimated pose now.
     pub robot: Option<Pose2>,
@@ -140,8 +125,8 @@ pub struct Viewpoint {
 /// The sets and figures to publish.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PublishedSets {
-    /// The trigger bits that fired this tick ([`crate::trigger`]).
-    pub triggers: u32,
+    /// The regeneration rules that fired this tick.
+    pub triggers: ViewpointTriggers,
     /// V_e, then V_c, then V_v.
     pub viewpoints: Vec<Viewpoint>,
     /// Bumped on every material change (a viewpoint appeared or went, a generation ran, a flag
@@ -253,7 +238,7 @@ pub struct GeneratorOutput {
 /// The name of the generator's recorded input stream (`vantage_record`).
 pub const STREAM: &str = "viewpoints";
 /// Its format version: bump it whenever [`Recorded`] or a type inside it changes.
-pub const STREAM_VERSION: u32 = 1;
+pub const STREAM_VERSION: u32 = 2;
 
 /// One record of the generator's stream: first its configuration, then one step per tick, its
 /// input and what it returned. Replaying the inputs through a new [`Generator`] must give the
@@ -263,10 +248,6 @@ pub enum Recorded {
     Config(ViewpointConfig),
     Step { input: GeneratorInput, output: GeneratorOutput },
 }
-
-/// The trigger names, in bit order, as the process reports their counts.
-pub const TRIGGER_NAMES: [&str; 5] =
-    ["grid_update", "free_area_growth", "exploration_complete", "new_low_confidence_object", "new_area"];
 
 /// The current sets and what the generator concluded about their targets.
 #[derive(Debug, Default)]
@@ -318,7 +299,8 @@ pub struct Generator {
     last_frame: Option<(u64, Pose2)>,
     next_id: u32,
     version: u64,
-    triggers_fired: [u64; 5],
+    /// How often each trigger fired, in the order of `ViewpointTriggers::ALL`.
+    triggers_fired: Vec<u64>,
     /// The last V_c generation's result, for inspection.
     last_coverage: Option<CoverageResult>,
 }
@@ -326,7 +308,7 @@ pub struct Generator {
 /// What a step has decided so far about publishing.
 #[derive(Debug, Default)]
 struct StepFlags {
-    triggers: u32,
+    triggers: ViewpointTriggers,
     /// Publish.
     changed: bool,
     /// A set changed in a way the planner re-plans for: bumps the version.
@@ -354,14 +336,18 @@ impl Generator {
             last_frame: None,
             next_id: 1,
             version: 0,
-            triggers_fired: [0; 5],
+            triggers_fired: vec![0; ViewpointTriggers::ALL.len()],
             last_coverage: None,
         })
     }
 
-    /// How often each trigger fired, by [`TRIGGER_NAMES`].
-    pub fn trigger_counts(&self) -> [(&'static str, u64); 5] {
-        std::array::from_fn(|i| (TRIGGER_NAMES[i], self.triggers_fired[i]))
+    /// How often each trigger fired, by name.
+    pub fn trigger_counts(&self) -> Vec<(&'static str, u64)> {
+        ViewpointTriggers::ALL
+            .iter()
+            .filter_map(|t| t.names().next())
+            .zip(self.triggers_fired.iter().copied())
+            .collect()
     }
 
     /// The current map (cropped to its known part), once a grid came.
@@ -394,10 +380,13 @@ impl Generator {
     /// A run never calls this; it is for inspecting what the generator would publish for a
     /// map on which the paper's triggers have not fired (less than th_f of free area).
     pub fn regenerate(&mut self, robot: [f64; 2]) -> Result<GeneratorOutput, ViewpointError> {
-        let coverage =
-            if self.sets.exploration_complete { trigger::EXPLORATION_COMPLETE } else { trigger::FREE_AREA_GROWTH };
+        let coverage = if self.sets.exploration_complete {
+            ViewpointTriggers::EXPLORATION_COMPLETE
+        } else {
+            ViewpointTriggers::FREE_AREA_GROWTH
+        };
         let mut flags = StepFlags {
-            triggers: coverage | trigger::NEW_LOW_CONFIDENCE_OBJECT,
+            triggers: coverage | ViewpointTriggers::NEW_LOW_CONFIDENCE_OBJECT,
             changed: true,
             material: true,
             ..StepFlags::default()
@@ -439,12 +428,12 @@ impl Generator {
         }
         if let Some(robot) = input.robot
             && self.map.is_some()
-            && (flags.grid_updated || flags.triggers != 0 || self.retry_verification)
+            && (flags.grid_updated || !flags.triggers.is_empty() || self.retry_verification)
         {
             self.generate([robot.x, robot.y], &mut flags, &mut events)?;
         }
-        for (i, n) in self.triggers_fired.iter_mut().enumerate() {
-            *n += u64::from(flags.triggers & (1 << i) != 0);
+        for (n, t) in self.triggers_fired.iter_mut().zip(ViewpointTriggers::ALL) {
+            *n += u64::from(flags.triggers.contains(*t));
         }
         if flags.material {
             self.version += 1;
@@ -512,7 +501,7 @@ impl Generator {
         }
         self.sets.vv.retain(|vp| !vp.objects.is_empty());
         flags.material |= self.sets.vv.len() != before;
-        flags.triggers |= self.regen.on_objects(&open).0;
+        flags.triggers |= self.regen.on_objects(&open);
     }
 
     /// A target the navigator reached or could not reach is settled here too, so that the
@@ -523,7 +512,7 @@ impl Generator {
     /// normally covered its targets already.
     fn settle(&mut self, nav: NavReport, flags: &mut StepFlags, events: &mut Vec<Event>) {
         let Some(target) = self.target else { return };
-        if nav.target_seq != target.seq || target.seq <= self.handled_seq {
+        if !nav.state.is_final() || nav.target_seq != target.seq || target.seq <= self.handled_seq {
             return;
         }
         self.handled_seq = target.seq;
@@ -533,7 +522,7 @@ impl Generator {
                 // Out of the navigator's reach: set aside until the map has grown (a frontier seen
                 // through a narrow fan of rays is often behind a throat that widens once the robot
                 // sees more), then offered again under a new id.
-                let reached = nav.outcome == Settled::Reached;
+                let reached = nav.state == NavState::Arrived;
                 events.push(Event::FrontierSettled { pos: target.pos, reached });
                 if reached {
                     self.book.visited.push(target.pos);
@@ -617,8 +606,8 @@ impl Generator {
         if let Some(clusters) = &clusters {
             self.update_exploration(v, &field, clusters, robot, flags, events)?;
         }
-        let extend = Triggers(flags.triggers).coverage_extension();
-        if Triggers(flags.triggers).coverage() || extend {
+        let extend = flags.triggers.contains(ViewpointTriggers::NEW_AREA);
+        if flags.triggers.intersects(COVERAGE_TRIGGERS) || extend {
             let Some(state) = &self.coverage else { return Ok(()) };
             let cause = if extend {
                 CoverageCause::Extension
@@ -642,7 +631,7 @@ impl Generator {
             self.last_coverage = Some(r);
             flags.material = true;
         }
-        if Triggers(flags.triggers).verification() || self.retry_verification {
+        if flags.triggers.contains(ViewpointTriggers::NEW_LOW_CONFIDENCE_OBJECT) || self.retry_verification {
             self.retry_verification = false;
             self.generate_verification(v, &field)?;
             flags.material = true;
@@ -730,7 +719,7 @@ impl Generator {
         flags.material |= complete != self.sets.exploration_complete || new_id != old_id;
         self.sets.exploration_complete = complete;
         self.sets.ve = new_ve;
-        flags.triggers |= self.regen.on_grid_update(v.free_area_m2(), complete).0;
+        flags.triggers |= self.regen.on_grid_update(v.free_area_m2(), complete);
         flags.changed = true;
         Ok(())
     }

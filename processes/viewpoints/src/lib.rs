@@ -19,7 +19,7 @@
 //! - [`inspect`] and [`draw_png`]: what the generator publishes for one map, drawn.
 //!
 //! Architecture invariant: pure computation on plain data. No IPC, no clock, no message types
-//! (the trigger bits mirror `vantage_msg::viewpoint_trigger` by value); every random draw comes
+//! (the codes are `vantage_vocab`'s); every random draw comes
 //! from a generator seeded by the configuration; the one thread is a scoped one that finds the
 //! frontiers while the distance field is computed. The only I/O is writing a PNG
 //! ([`draw_png`] for the inspection command, `Image::write_png` for the launcher's
@@ -49,15 +49,15 @@ pub use frontier::{
     ExplorationCandidate, ExplorationResult, FrontierCluster, exploration_viewpoint, frontier_cells, frontiers,
 };
 pub use generator::{
-    CameraFrame, CoverageCause, Event, Generator, GeneratorInput, GeneratorOutput, NavReport, ObjectReport,
-    PublishedSets, Recorded, STREAM, STREAM_VERSION, Settled, TRIGGER_NAMES, TourTarget, Viewpoint, ViewpointKind,
+    CameraFrame, CoverageCause, Event, Generator, GeneratorInput, GeneratorOutput, NavReport, NavState, ObjectReport,
+    PublishedSets, Recorded, STREAM, STREAM_VERSION, TourTarget, Viewpoint, ViewpointKind, ViewpointTriggers,
 };
 pub use map::{DistanceField, MapView, headings_towards, occupancy_from_reachable, sector_headings};
 pub use setcover::{
     ExactBudget, ExactStats, exact_set_cover, exact_set_cover_stats, greedy_set_cover, plain_greedy_set_cover,
 };
 pub use skeleton::{junctions, skeleton};
-pub use timing::{Regenerator, Triggers, trigger};
+pub use timing::{COVERAGE_TRIGGERS, Regenerator};
 pub use vantage_grid::occupancy::crop_to_known;
 pub use verification::{
     LowConfidenceObject, VerificationResult, VerificationViewpoint, verification_viewpoints, verifying_cells,

@@ -4,13 +4,13 @@
 use std::path::Path;
 use vantage_detector::ClassTable;
 use vantage_msg::services::{DEPTH, GRID, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS};
-use vantage_msg::{MAX_VIEWPOINT_HEADINGS, Viewpoint as ViewpointMsg, nav_state, object_flags, viewpoint_kind};
+use vantage_msg::{MAX_VIEWPOINT_HEADINGS, ObjectFlags, Viewpoint as ViewpointMsg};
 use vantage_record::StreamWriter;
 use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
-    CameraFrame, Generator, GeneratorInput, NavReport, ObjectReport, Recorded, STREAM, STREAM_VERSION, Settled,
-    TourTarget, Viewpoint, ViewpointConfig, ViewpointKind,
+    CameraFrame, Generator, GeneratorInput, NavReport, ObjectReport, Recorded, STREAM, STREAM_VERSION, TourTarget,
+    Viewpoint, ViewpointConfig,
 };
 
 /// The environment variable naming the folder that recorded input streams go to.
@@ -74,8 +74,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             let reports = o.payload().objects().iter().map(|o| ObjectReport {
                 id: o.id,
                 position: [o.position_m[0], o.position_m[1]],
-                low_confidence: o.flags & object_flags::LOW_CONFIDENCE != 0,
-                verified: o.flags & object_flags::VERIFIED != 0,
+                low_confidence: ObjectFlags::from_bits_truncate(o.flags).contains(ObjectFlags::LOW_CONFIDENCE),
+                verified: ObjectFlags::from_bits_truncate(o.flags).contains(ObjectFlags::VERIFIED),
                 verify_distance_m: classes.d_verify_m(o.class_id),
                 seen_from_rad: Some(f64::from(o.seen_from_rad)),
             });
@@ -85,7 +85,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             && t.payload().has_target != 0
         {
             let t = t.payload();
-            input.target = kind_from_code(t.target.kind).map(|kind| TourTarget {
+            input.target = t.target.kind().ok().map(|kind| TourTarget {
                 seq: t.target_seq,
                 kind,
                 pos: [t.target.x_m, t.target.y_m],
@@ -93,12 +93,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         if let Some(n) = nav.latest(tick)? {
             let n = n.payload();
-            let outcome = match n.state {
-                nav_state::ARRIVED => Some(Settled::Reached),
-                nav_state::UNREACHABLE | nav_state::STUCK => Some(Settled::GaveUp),
-                _ => None,
-            };
-            input.nav = outcome.map(|outcome| NavReport { target_seq: n.target_seq, outcome });
+            input.nav = n.state().ok().map(|state| NavReport { target_seq: n.target_seq, state });
         }
         input.robot = tracker.pose_now();
 
@@ -108,7 +103,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         if let Some(sets) = &output.sets {
             out.publish(tick, source_ns, |m| {
-                m.triggers = sets.triggers;
+                m.triggers = sets.triggers.bits();
                 let mut n = 0;
                 for (dst, p) in m.viewpoints.iter_mut().zip(&sets.viewpoints) {
                     *dst = to_msg(p);
@@ -141,23 +136,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     })
 }
 
-fn kind_from_code(code: u8) -> Option<ViewpointKind> {
-    match code {
-        viewpoint_kind::EXPLORATION => Some(ViewpointKind::Exploration),
-        viewpoint_kind::COVERAGE => Some(ViewpointKind::Coverage),
-        viewpoint_kind::VERIFICATION => Some(ViewpointKind::Verification),
-        _ => None,
-    }
-}
-
 fn to_msg(p: &Viewpoint) -> ViewpointMsg {
     let mut v = ViewpointMsg {
         id: p.id,
-        kind: match p.kind {
-            ViewpointKind::Exploration => viewpoint_kind::EXPLORATION,
-            ViewpointKind::Coverage => viewpoint_kind::COVERAGE,
-            ViewpointKind::Verification => viewpoint_kind::VERIFICATION,
-        },
+        kind: p.kind.code(),
         x_m: p.pos[0],
         y_m: p.pos[1],
         n_headings: p.headings_rad.len().min(MAX_VIEWPOINT_HEADINGS) as u8,

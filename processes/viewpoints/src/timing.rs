@@ -12,63 +12,11 @@
 //! - V_v whenever a low-confidence object id that was never seen before is reported.
 
 use std::collections::BTreeSet;
+use vantage_vocab::ViewpointTriggers;
 
-/// The trigger bits, equal to `vantage_msg::viewpoint_trigger` (the library does not depend on
-/// the message crate; a test pins the values).
-pub mod trigger {
-    /// V_e: the grid was updated.
-    pub const GRID_UPDATE: u32 = 1;
-    /// V_c: the free area grew by more than th_f since the last generation.
-    pub const FREE_AREA_GROWTH: u32 = 2;
-    /// V_c: exploration is complete.
-    pub const EXPLORATION_COMPLETE: u32 = 4;
-    /// V_v: a new low-confidence object was detected.
-    pub const NEW_LOW_CONFIDENCE_OBJECT: u32 = 8;
-    /// V_c is extended: the free area grew by more than `incremental_growth_m2` since the last
-    /// V_c generation, while exploring.
-    pub const NEW_AREA: u32 = 16;
-}
-
-/// A set of fired trigger bits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Triggers(pub u32);
-
-impl Triggers {
-    pub fn contains(self, bits: u32) -> bool {
-        self.0 & bits == bits
-    }
-
-    pub fn is_empty(self) -> bool {
-        self.0 == 0
-    }
-
-    /// V_e must be regenerated.
-    pub fn exploration(self) -> bool {
-        self.0 & trigger::GRID_UPDATE != 0
-    }
-
-    /// V_c must be regenerated.
-    pub fn coverage(self) -> bool {
-        self.0 & (trigger::FREE_AREA_GROWTH | trigger::EXPLORATION_COMPLETE) != 0
-    }
-
-    /// V_c must be extended with viewpoints for the targets none of the current ones is for.
-    pub fn coverage_extension(self) -> bool {
-        self.0 & trigger::NEW_AREA != 0
-    }
-
-    /// V_v must be regenerated.
-    pub fn verification(self) -> bool {
-        self.0 & trigger::NEW_LOW_CONFIDENCE_OBJECT != 0
-    }
-}
-
-impl std::ops::BitOr for Triggers {
-    type Output = Triggers;
-    fn bitor(self, rhs: Triggers) -> Triggers {
-        Triggers(self.0 | rhs.0)
-    }
-}
+/// The triggers that regenerate V_c.
+pub const COVERAGE_TRIGGERS: ViewpointTriggers =
+    ViewpointTriggers::FREE_AREA_GROWTH.union(ViewpointTriggers::EXPLORATION_COMPLETE);
 
 /// The regeneration timing.
 #[derive(Debug, Clone, PartialEq)]
@@ -119,45 +67,45 @@ impl Regenerator {
     /// A fired V_c trigger records the area as the new baseline. Otherwise, while exploring,
     /// V_c is extended when the area grew by more than the incremental growth since the last
     /// generation or extension.
-    pub fn on_grid_update(&mut self, free_area_m2: f64, exploration_complete: bool) -> Triggers {
-        let mut bits = trigger::GRID_UPDATE;
+    pub fn on_grid_update(&mut self, free_area_m2: f64, exploration_complete: bool) -> ViewpointTriggers {
+        let mut bits = ViewpointTriggers::GRID_UPDATE;
         let growth = free_area_m2 - self.area_at_last_coverage_m2;
         if growth > self.free_area_growth_m2 {
-            bits |= trigger::FREE_AREA_GROWTH;
+            bits |= ViewpointTriggers::FREE_AREA_GROWTH;
         }
         if exploration_complete
             && !self.exploration_complete
             && (!self.completed_once || growth > self.recompletion_growth_m2)
         {
-            bits |= trigger::EXPLORATION_COMPLETE;
+            bits |= ViewpointTriggers::EXPLORATION_COMPLETE;
         }
         self.completed_once |= exploration_complete;
         self.exploration_complete = exploration_complete;
-        if bits == trigger::GRID_UPDATE
+        if bits == ViewpointTriggers::GRID_UPDATE
             && !exploration_complete
             && self.incremental_growth_m2 > 0.0
             && free_area_m2 - self.area_at_last_extension_m2 > self.incremental_growth_m2
         {
-            bits |= trigger::NEW_AREA;
+            bits |= ViewpointTriggers::NEW_AREA;
         }
-        let fired = Triggers(bits);
-        if fired.coverage() {
+        let fired = bits;
+        if fired.intersects(COVERAGE_TRIGGERS) {
             self.area_at_last_coverage_m2 = free_area_m2;
             self.n_coverage_generations += 1;
         }
-        if fired.coverage() || fired.coverage_extension() {
+        if fired.intersects(COVERAGE_TRIGGERS.union(ViewpointTriggers::NEW_AREA)) {
             self.area_at_last_extension_m2 = free_area_m2;
         }
         fired
     }
 
     /// The current low-confidence objects: V_v when any id was not reported before.
-    pub fn on_objects(&mut self, low_confidence_ids: &[u32]) -> Triggers {
+    pub fn on_objects(&mut self, low_confidence_ids: &[u32]) -> ViewpointTriggers {
         let mut new = false;
         for &id in low_confidence_ids {
             new |= self.seen_objects.insert(id);
         }
-        Triggers(if new { trigger::NEW_LOW_CONFIDENCE_OBJECT } else { 0 })
+        if new { ViewpointTriggers::NEW_LOW_CONFIDENCE_OBJECT } else { ViewpointTriggers::EMPTY }
     }
 
     /// The free area at the last V_c generation.
@@ -175,54 +123,63 @@ mod tests {
     use super::*;
 
     #[test]
-    fn trigger_bits_equal_the_message_crates() {
-        assert_eq!(trigger::GRID_UPDATE, 1);
-        assert_eq!(trigger::FREE_AREA_GROWTH, 2);
-        assert_eq!(trigger::EXPLORATION_COMPLETE, 4);
-        assert_eq!(trigger::NEW_LOW_CONFIDENCE_OBJECT, 8);
-        assert_eq!(trigger::NEW_AREA, 16);
-    }
-
-    #[test]
     fn coverage_is_extended_between_generations_while_exploring() {
         let mut r = Regenerator::new(100.0, 5.0).with_incremental_growth(25.0);
-        assert!(!r.on_grid_update(25.0, false).coverage_extension(), "exactly 25 m² is not more");
+        assert!(!r.on_grid_update(25.0, false).contains(ViewpointTriggers::NEW_AREA), "exactly 25 m² is not more");
         let t = r.on_grid_update(26.0, false);
-        assert_eq!(t, Triggers(trigger::GRID_UPDATE | trigger::NEW_AREA));
-        assert!(!t.coverage());
-        assert!(!r.on_grid_update(50.0, false).coverage_extension(), "growth counts from the last extension");
-        assert!(r.on_grid_update(52.0, false).coverage_extension());
+        assert_eq!(t, ViewpointTriggers::GRID_UPDATE | ViewpointTriggers::NEW_AREA);
+        assert!(!t.intersects(COVERAGE_TRIGGERS));
+        assert!(
+            !r.on_grid_update(50.0, false).contains(ViewpointTriggers::NEW_AREA),
+            "growth counts from the last extension"
+        );
+        assert!(r.on_grid_update(52.0, false).contains(ViewpointTriggers::NEW_AREA));
         let t = r.on_grid_update(101.0, false);
-        assert_eq!(t, Triggers(trigger::GRID_UPDATE | trigger::FREE_AREA_GROWTH), "a generation, not both");
-        assert!(!r.on_grid_update(120.0, false).coverage_extension(), "a generation is a new baseline too");
+        assert_eq!(t, ViewpointTriggers::GRID_UPDATE | ViewpointTriggers::FREE_AREA_GROWTH, "a generation, not both");
+        assert!(
+            !r.on_grid_update(120.0, false).contains(ViewpointTriggers::NEW_AREA),
+            "a generation is a new baseline too"
+        );
         let t = r.on_grid_update(140.0, true);
-        assert_eq!(t, Triggers(trigger::GRID_UPDATE | trigger::EXPLORATION_COMPLETE));
-        assert!(!r.on_grid_update(170.0, true).coverage_extension(), "not once exploration is complete");
+        assert_eq!(t, ViewpointTriggers::GRID_UPDATE | ViewpointTriggers::EXPLORATION_COMPLETE);
+        assert!(
+            !r.on_grid_update(170.0, true).contains(ViewpointTriggers::NEW_AREA),
+            "not once exploration is complete"
+        );
         assert_eq!(r.n_coverage_generations(), 2);
         let mut off = Regenerator::new(100.0, 5.0);
-        assert!(!off.on_grid_update(60.0, false).coverage_extension(), "off by default");
+        assert!(!off.on_grid_update(60.0, false).contains(ViewpointTriggers::NEW_AREA), "off by default");
     }
 
     #[test]
     fn coverage_regenerates_after_more_than_th_f_of_growth_and_on_completion() {
         let mut r = Regenerator::new(100.0, 5.0);
         let t = r.on_grid_update(40.0, false);
-        assert_eq!(t, Triggers(trigger::GRID_UPDATE));
-        assert!(t.exploration() && !t.coverage());
-        assert!(!r.on_grid_update(100.0, false).coverage(), "exactly th_f is not more than th_f");
+        assert_eq!(t, ViewpointTriggers::GRID_UPDATE);
+        assert!(t.contains(ViewpointTriggers::GRID_UPDATE) && !t.intersects(COVERAGE_TRIGGERS));
+        assert!(!r.on_grid_update(100.0, false).intersects(COVERAGE_TRIGGERS), "exactly th_f is not more than th_f");
         let t = r.on_grid_update(100.5, false);
-        assert!(t.contains(trigger::FREE_AREA_GROWTH | trigger::GRID_UPDATE));
+        assert!(t.contains(ViewpointTriggers::FREE_AREA_GROWTH | ViewpointTriggers::GRID_UPDATE));
         assert_eq!(r.area_at_last_coverage_m2(), 100.5);
-        assert!(!r.on_grid_update(190.0, false).coverage(), "growth counts from the last generation");
-        assert!(r.on_grid_update(201.0, false).contains(trigger::FREE_AREA_GROWTH));
+        assert!(
+            !r.on_grid_update(190.0, false).intersects(COVERAGE_TRIGGERS),
+            "growth counts from the last generation"
+        );
+        assert!(r.on_grid_update(201.0, false).contains(ViewpointTriggers::FREE_AREA_GROWTH));
         let t = r.on_grid_update(205.0, true);
-        assert_eq!(t, Triggers(trigger::GRID_UPDATE | trigger::EXPLORATION_COMPLETE));
+        assert_eq!(t, ViewpointTriggers::GRID_UPDATE | ViewpointTriggers::EXPLORATION_COMPLETE);
         assert_eq!(r.area_at_last_coverage_m2(), 205.0);
-        assert!(!r.on_grid_update(206.0, true).coverage(), "once per completion");
+        assert!(!r.on_grid_update(206.0, true).intersects(COVERAGE_TRIGGERS), "once per completion");
         r.on_grid_update(206.0, false);
-        assert!(!r.on_grid_update(209.0, true).coverage(), "a frontier that flickered shut again: 4 m² of growth");
+        assert!(
+            !r.on_grid_update(209.0, true).intersects(COVERAGE_TRIGGERS),
+            "a frontier that flickered shut again: 4 m² of growth"
+        );
         r.on_grid_update(209.0, false);
-        assert!(r.on_grid_update(211.0, true).contains(trigger::EXPLORATION_COMPLETE), "completed again after 6 m²");
+        assert!(
+            r.on_grid_update(211.0, true).contains(ViewpointTriggers::EXPLORATION_COMPLETE),
+            "completed again after 6 m²"
+        );
         assert_eq!(r.n_coverage_generations(), 4);
     }
 
@@ -230,9 +187,9 @@ mod tests {
     fn verification_regenerates_on_every_new_low_confidence_object() {
         let mut r = Regenerator::new(100.0, 5.0);
         assert!(r.on_objects(&[]).is_empty());
-        assert!(r.on_objects(&[3, 5]).verification());
+        assert!(r.on_objects(&[3, 5]).contains(ViewpointTriggers::NEW_LOW_CONFIDENCE_OBJECT));
         assert!(r.on_objects(&[5, 3]).is_empty());
         assert!(r.on_objects(&[5]).is_empty(), "a verified object leaving is not new");
-        assert_eq!(r.on_objects(&[5, 9]), Triggers(trigger::NEW_LOW_CONFIDENCE_OBJECT));
+        assert_eq!(r.on_objects(&[5, 9]), ViewpointTriggers::NEW_LOW_CONFIDENCE_OBJECT);
     }
 }

@@ -26,7 +26,7 @@ fn two_rooms_mission_replays_step_for_step() {
         if let Some(sets) = &replayed.sets {
             n_published += 1;
             for v in &sets.viewpoints {
-                kinds_seen[v.kind as usize] = true;
+                kinds_seen[v.kind.index()] = true;
             }
             last = Some(sets.clone());
         }

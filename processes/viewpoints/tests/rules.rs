@@ -7,7 +7,7 @@ use vantage_geometry::Pose2;
 use vantage_grid::occupancy::{FREE, OCCUPIED, UNKNOWN};
 use vantage_grid::{Grid, GridGeometry};
 use vantage_viewpoints::{
-    Event, Generator, GeneratorInput, GeneratorOutput, NavReport, ObjectReport, PublishedSets, Settled, TourTarget,
+    Event, Generator, GeneratorInput, GeneratorOutput, NavReport, NavState, ObjectReport, PublishedSets, TourTarget,
     Viewpoint, ViewpointConfig, ViewpointKind,
 };
 
@@ -50,10 +50,10 @@ fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 /// The navigator settles the target `seq` at `vp`.
-fn settle(vp: &Viewpoint, seq: u64, outcome: Settled, robot: Option<Pose2>) -> GeneratorInput {
+fn settle(vp: &Viewpoint, seq: u64, state: NavState, robot: Option<Pose2>) -> GeneratorInput {
     GeneratorInput {
         target: Some(TourTarget { seq, kind: vp.kind, pos: vp.pos }),
-        nav: Some(NavReport { target_seq: seq, outcome }),
+        nav: Some(NavReport { target_seq: seq, state }),
         robot,
         ..GeneratorInput::default()
     }
@@ -77,7 +77,7 @@ fn a_frontier_the_navigator_gave_up_on_comes_back_under_a_new_id_once_the_map_gr
     let ve = ve[0].clone();
     assert!((ve.pos[0] - 4.9).abs() < 0.5, "V_e on the frontier at x = 5 m: {:?}", ve.pos);
 
-    let out = g.step(&settle(&ve, 1, Settled::GaveUp, robot)).unwrap();
+    let out = g.step(&settle(&ve, 1, NavState::Unreachable, robot)).unwrap();
     assert!(out.events.contains(&Event::FrontierSettled { pos: ve.pos, reached: false }), "{:?}", out.events);
     assert!(of_kind(&out, ViewpointKind::Exploration).is_empty(), "set aside");
 
@@ -99,7 +99,7 @@ fn a_reached_frontier_is_not_offered_again() {
     let robot = robot_at(1.0, 3.0);
     let out = g.step(&grid_tick(building(8.0, 6.0, 5.0), robot)).unwrap();
     let ve = of_kind(&out, ViewpointKind::Exploration)[0].clone();
-    g.step(&settle(&ve, 1, Settled::Reached, robot)).unwrap();
+    g.step(&settle(&ve, 1, NavState::Arrived, robot)).unwrap();
     let out = g.step(&grid_tick(building(8.0, 6.0, 5.5), robot)).unwrap();
     assert!(of_kind(&out, ViewpointKind::Exploration).is_empty());
     assert!(sets(&out).exploration_complete);
@@ -131,7 +131,7 @@ fn an_object_not_verified_is_tried_once_more_from_elsewhere_then_given_up() {
     assert_eq!(vv.len(), 1, "{:?}", sets(&out));
     assert!(!sets(&out).verification_complete);
 
-    let out = g.step(&settle(&vv[0], 1, Settled::Reached, robot)).unwrap();
+    let out = g.step(&settle(&vv[0], 1, NavState::Arrived, robot)).unwrap();
     let failed = Event::VerificationFailed { object: 7, from: vv[0].pos, tries: 1, given_up: false };
     assert!(out.events.contains(&failed), "{:?}", out.events);
     let retry = of_kind(&out, ViewpointKind::Verification);
@@ -139,7 +139,7 @@ fn an_object_not_verified_is_tried_once_more_from_elsewhere_then_given_up() {
     assert!(distance(retry[0].pos, vv[0].pos) >= 1.5, "{:?} against {:?}", retry[0].pos, vv[0].pos);
     assert_eq!(retry[0].objects, vec![7]);
 
-    let out = g.step(&settle(&retry[0], 2, Settled::Reached, robot)).unwrap();
+    let out = g.step(&settle(&retry[0], 2, NavState::Arrived, robot)).unwrap();
     let given_up = Event::VerificationFailed { object: 7, from: retry[0].pos, tries: 2, given_up: true };
     assert!(out.events.contains(&given_up), "{:?}", out.events);
     assert!(of_kind(&out, ViewpointKind::Verification).is_empty());
@@ -192,7 +192,7 @@ fn targets_a_reached_coverage_viewpoint_left_uncovered_are_left_out_later() {
     let uncoverable_before = sets(&out).n_targets_uncoverable;
 
     // Reached with no camera frame: nothing got covered.
-    let out = g.step(&settle(&vc[0], 1, Settled::Reached, robot)).unwrap();
+    let out = g.step(&settle(&vc[0], 1, NavState::Arrived, robot)).unwrap();
     let left = of_kind(&out, ViewpointKind::Coverage);
     assert!(left.iter().all(|v| v.id != vc[0].id));
     let s = sets(&out);

@@ -62,15 +62,6 @@ impl OccupancyGrid {
 /// The most objects an object map can carry.
 pub const MAX_OBJECTS: usize = 256;
 
-/// The bits of [`ObjectFlags`] as constants: kept until processes/viewpoints moves to
-/// vantage-vocab.
-pub mod object_flags {
-    use vantage_vocab::ObjectFlags;
-
-    pub const LOW_CONFIDENCE: u16 = ObjectFlags::LOW_CONFIDENCE.bits();
-    pub const VERIFIED: u16 = ObjectFlags::VERIFIED.bits();
-}
-
 /// One fused object of the semantic map.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
 #[type_name("vantage::msg::MapObject/v2")]

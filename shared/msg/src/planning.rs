@@ -4,16 +4,6 @@ use crate::header::{Header, Pose2Msg, impl_message};
 use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
 use vantage_vocab::{MissionPhase, NavState, Termination, UnknownBits, UnknownCode, ViewpointKind, ViewpointTriggers};
 
-/// The codes of [`ViewpointKind`] as constants: kept until processes/viewpoints moves to
-/// vantage-vocab.
-pub mod viewpoint_kind {
-    use vantage_vocab::ViewpointKind;
-
-    pub const EXPLORATION: u8 = ViewpointKind::Exploration.code();
-    pub const COVERAGE: u8 = ViewpointKind::Coverage.code();
-    pub const VERIFICATION: u8 = ViewpointKind::Verification.code();
-}
-
 /// The most headings a viewpoint can ask for, and the most objects it can verify.
 pub const MAX_VIEWPOINT_HEADINGS: usize = 8;
 
@@ -44,18 +34,6 @@ impl Viewpoint {
     pub fn kind(&self) -> Result<ViewpointKind, UnknownCode> {
         ViewpointKind::try_from(self.kind)
     }
-}
-
-/// The bits of [`ViewpointTriggers`] as constants: kept until processes/viewpoints moves to
-/// vantage-vocab.
-pub mod viewpoint_trigger {
-    use vantage_vocab::ViewpointTriggers;
-
-    pub const GRID_UPDATE: u32 = ViewpointTriggers::GRID_UPDATE.bits();
-    pub const FREE_AREA_GROWTH: u32 = ViewpointTriggers::FREE_AREA_GROWTH.bits();
-    pub const EXPLORATION_COMPLETE: u32 = ViewpointTriggers::EXPLORATION_COMPLETE.bits();
-    pub const NEW_LOW_CONFIDENCE_OBJECT: u32 = ViewpointTriggers::NEW_LOW_CONFIDENCE_OBJECT.bits();
-    pub const NEW_AREA: u32 = ViewpointTriggers::NEW_AREA.bits();
 }
 
 /// The most viewpoints of all kinds in one set message.
@@ -180,19 +158,6 @@ impl PlannedPath {
     pub fn points(&self) -> &[[f32; 2]] {
         &self.points[..(self.n_points as usize).min(MAX_PATH_POINTS)]
     }
-}
-
-/// The codes of [`NavState`] as constants: kept until processes/viewpoints moves to
-/// vantage-vocab.
-pub mod nav_state {
-    use vantage_vocab::NavState;
-
-    pub const IDLE: u8 = NavState::Idle.code();
-    pub const DRIVING: u8 = NavState::Driving.code();
-    pub const TURNING: u8 = NavState::Turning.code();
-    pub const ARRIVED: u8 = NavState::Arrived.code();
-    pub const UNREACHABLE: u8 = NavState::Unreachable.code();
-    pub const STUCK: u8 = NavState::Stuck.code();
 }
 
 /// The navigator's report on the current target.

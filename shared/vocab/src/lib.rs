@@ -8,7 +8,9 @@
 //! raw integer fields; the libraries take and return these types, and nobody keeps a copy of
 //! the numbers.
 //!
-//! Architecture invariant: no dependencies, no messages, no logic beyond converting codes; the
+//! With the feature `serde`, every type also derives serde's traits (for recorded streams).
+//!
+//! Architecture invariant: no dependencies (but serde, behind its feature), no messages, no logic beyond converting codes; the
 //! pure-logic libraries (planner, navigator, viewpoints) can use it without the IPC crate.
 
 #![cfg_attr(test, allow(clippy::unwrap_used))]
@@ -48,6 +50,7 @@ macro_rules! wire_enum {
     ) => {
         $(#[$meta])*
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
         #[repr($repr)]
         pub enum $name {
             $($(#[$vmeta])* $variant = $code,)+
