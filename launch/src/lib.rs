@@ -15,7 +15,9 @@ pub mod table;
 
 use anyhow::bail;
 use clap::{Parser, Subcommand};
+use std::io::Write;
 use std::path::PathBuf;
+use vantage_runtime::write_atomic;
 use vantage_world::{Environment, GroundTruthGrid};
 
 #[derive(Debug, Parser)]
@@ -211,7 +213,7 @@ fn slam_log_command(
         vantage_slam::eval::LogRunConfig { odom_noise_fraction: noise, scans_only, seed, ..Default::default() };
     let run = vantage_slam::eval::run_log(&log, &config)?;
     let json = serde_json::to_string_pretty(&run.eval)? + "\n";
-    report::write_atomic(&out.join("slam_eval.json"), json.as_bytes())?;
+    write_atomic(&out.join("slam_eval.json"), |w| w.write_all(json.as_bytes()))?;
     vantage_slam::write_map_yaml_pgm(&run.slam.occupancy(), &out.join("map"), &vantage_slam::MapThresholds::default())?;
     println!("{json}");
     eprintln!("[vantage] slam_eval.json, map.pgm and map.yaml in {}", out.display());
@@ -409,8 +411,9 @@ fn table_command(
                 "rows": rows,
                 "comparisons": table::comparisons(&rows),
             });
-            report::write_atomic(&out.join("table.json"), (serde_json::to_string_pretty(&json)? + "\n").as_bytes())?;
-            report::write_atomic(&out.join("table.md"), table::markdown(&rows, seed, sets).as_bytes())?;
+            let json = serde_json::to_string_pretty(&json)? + "\n";
+            write_atomic(&out.join("table.json"), |w| w.write_all(json.as_bytes()))?;
+            write_atomic(&out.join("table.md"), |w| w.write_all(table::markdown(&rows, seed, sets).as_bytes()))?;
             if interrupted {
                 break 'runs;
             }

@@ -1,22 +1,11 @@
-//! `report.json` and the atomic writing of every output file.
+//! `report.json`: its sections and what they are made from.
 
 pub mod mission_png;
 
 use crate::recorder::ViewpointsSummary;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::Path;
 use vantage_msg::{LatencySummary, MissionState, StageReport, mission_phase, termination};
-
-/// Writes `content` to `path` through a temporary file in the same folder and a rename, so that
-/// a reader never sees half a file and an earlier version survives a crash.
-pub fn write_atomic(path: &Path, content: &[u8]) -> anyhow::Result<()> {
-    let file_name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    let tmp = path.with_file_name(format!(".{file_name}.{}.tmp", std::process::id()));
-    std::fs::write(&tmp, content).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .map_err(|e| anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display()))
-}
 
 /// Percentiles, mean and total in microseconds (the total is `count` times the mean: for a
 /// stage's compute time, its share of the run).

@@ -5,12 +5,11 @@ use crate::eval;
 use crate::launchfile::{LaunchFile, resolve_program};
 use crate::recorder::{self, Progress, RecorderConfig, Recording};
 use crate::report::mission_png::MissionPicture;
-use crate::report::{
-    Coverage2dSection, MissionSection, ProcessEntry, RunReport, StageEntry, message_counts, write_atomic,
-};
+use crate::report::{Coverage2dSection, MissionSection, ProcessEntry, RunReport, StageEntry, message_counts};
 use crate::surfaces::{SurfaceCoverage, ViewLimits};
 use anyhow::Context;
 use std::fs::File;
+use std::io::Write;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -18,7 +17,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use vantage_msg::{LAUNCHER_STAGE_ID, stop_reason};
-use vantage_runtime::{RunControl, StageArgs, cleanup_run};
+use vantage_runtime::{RunControl, StageArgs, cleanup_run, write_atomic};
 use vantage_world::{Environment, GroundTruthGrid};
 
 /// The ground-truth raster the maps are scored against: the grid's resolution, at the laser's
@@ -94,7 +93,7 @@ fn unique_prefix() -> String {
 fn write_config(dir: &Path, name: &str, table: &toml::Table) -> anyhow::Result<PathBuf> {
     let path = dir.join(format!("{name}.toml"));
     let text = toml::to_string(table).with_context(|| format!("cannot serialise the configuration of {name}"))?;
-    write_atomic(&path, text.as_bytes())?;
+    write_atomic(&path, |w| w.write_all(text.as_bytes()))?;
     Ok(path)
 }
 
@@ -332,7 +331,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         &prefix,
     );
     if let Some(rec) = &recording {
-        write_atomic(&opts.out.join("trajectory.csv"), recorder::trajectory_csv(&rec.rows).as_bytes())?;
+        write_atomic(&opts.out.join("trajectory.csv"), |w| {
+            w.write_all(recorder::trajectory_csv(&rec.rows).as_bytes())
+        })?;
         if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, rec.pose_source) {
             report.sections.insert("slam".into(), serde_json::to_value(slam)?);
         }
@@ -350,7 +351,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         if let Some(objects) = &rec.objects {
             let objects = eval::semantic_objects(objects);
             let json = serde_json::to_string_pretty(&vantage_detector::semantic_map_json(&objects))? + "\n";
-            write_atomic(&opts.out.join("semantic_map.json"), json.as_bytes())?;
+            write_atomic(&opts.out.join("semantic_map.json"), |w| w.write_all(json.as_bytes()))?;
             let section = eval::objects_section(&objects, &env, &rec.seen_by_camera);
             report.sections.insert("objects".into(), serde_json::to_value(section)?);
         }
@@ -365,7 +366,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         }
     }
     let json = serde_json::to_string_pretty(&report)? + "\n";
-    write_atomic(&opts.out.join("report.json"), json.as_bytes())?;
+    write_atomic(&opts.out.join("report.json"), |w| w.write_all(json.as_bytes()))?;
     Ok(RunOutcome { report, out: opts.out.clone() })
 }
 

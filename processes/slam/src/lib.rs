@@ -510,7 +510,7 @@ impl Slam {
     }
 
     /// Writes the voxel map as `cloud.ply`-style PLY, atomically. Returns the vertex count.
-    pub fn write_ply(&self, path: &std::path::Path) -> std::io::Result<usize> {
+    pub fn write_ply(&self, path: &std::path::Path) -> Result<usize, vantage_runtime::WriteError> {
         self.voxels.write_ply(path)
     }
 

@@ -12,12 +12,14 @@
 //! `99 (p - free_thresh) / (occupied_thresh - free_thresh)`; `mode: raw` takes the pixel value.
 //! The origin's yaw must be 0, since a grid cannot be rotated.
 //!
-//! Files are written atomically: to a temporary file in the same folder, then renamed.
+//! Files are written atomically (`vantage_runtime::write_atomic`): to a temporary file in the
+//! same folder, then renamed.
 
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use vantage_grid::{Grid, GridGeometry};
+use vantage_runtime::{WriteError, write_atomic};
 
 /// How cell values become pixels, and the thresholds written to the YAML.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,33 +68,12 @@ pub struct MapFiles {
     pub yaml: PathBuf,
 }
 
-/// Writes `path` atomically: `write` fills a temporary file next to it, which is then renamed
-/// over `path`. On error the temporary file is removed and `path` is untouched.
-pub fn write_atomically(
-    path: &Path,
-    write: impl FnOnce(&mut BufWriter<std::fs::File>) -> std::io::Result<()>,
-) -> std::io::Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
-    let result = (|| {
-        let mut w = BufWriter::new(std::fs::File::create(&tmp)?);
-        write(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        std::fs::remove_file(&tmp).ok();
-    }
-    result
-}
-
 /// Writes `<stem>.pgm` and `<stem>.yaml` (`stem` is a path without extension, e.g. `out/map`).
-pub fn write_map_yaml_pgm(grid: &Grid<i8>, stem: &Path, thresholds: &MapThresholds) -> std::io::Result<MapFiles> {
+pub fn write_map_yaml_pgm(grid: &Grid<i8>, stem: &Path, thresholds: &MapThresholds) -> Result<MapFiles, WriteError> {
     let g = &grid.geometry;
     let pgm = stem.with_extension("pgm");
     let yaml = stem.with_extension("yaml");
-    write_atomically(&pgm, |w| {
+    write_atomic(&pgm, |w| {
         write!(w, "P5\n# vantage occupancy map, {} m/cell\n{} {}\n255\n", g.resolution_m, g.width, g.height)?;
         let mut row_bytes = vec![0u8; g.width];
         for row in (0..g.height).rev() {
@@ -113,7 +94,7 @@ pub fn write_map_yaml_pgm(grid: &Grid<i8>, stem: &Path, thresholds: &MapThreshol
         Ok(())
     })?;
     let image = pgm.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    write_atomically(&yaml, |w| {
+    write_atomic(&yaml, |w| {
         write!(
             w,
             "image: {image}\nresolution: {}\norigin: [{}, {}, 0.0]\nnegate: 0\noccupied_thresh: {}\nfree_thresh: {}\n",

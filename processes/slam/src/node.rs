@@ -3,7 +3,6 @@
 //! is integrated into the voxel map at the estimated pose of its stamp; at the end `cloud.ply` is
 //! written to the run's output folder.
 
-use anyhow::Context;
 use std::collections::BTreeMap;
 use vantage_geometry::Pose2;
 use vantage_msg::pose_source;
@@ -134,7 +133,7 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
             stage.report_extra("voxels", slam.voxels().len() as f64);
             if let Some(dir) = &args.out_dir {
                 let path = dir.join("cloud.ply");
-                let n = slam.write_ply(&path).with_context(|| format!("cannot write {}", path.display()))?;
+                let n = slam.write_ply(&path)?;
                 stage.report_extra("cloud_points", n as f64);
             }
         }

@@ -11,7 +11,7 @@ use std::path::Path;
 
 use vantage_geometry::Pose3;
 
-use crate::mapfile::write_atomically;
+use vantage_runtime::{WriteError, write_atomic};
 
 /// A depth image as the `DepthFrame` message carries it: row-major from the top-left, z-depth
 /// in metres along the optical axis, 0 (or anything outside `[range_min_m, range_max_m]`, or not
@@ -299,9 +299,9 @@ impl VoxelMap {
     /// Writes the exported voxel centres (`min_points_export`) as a binary little-endian PLY
     /// with `float x y z`, atomically (a temporary file renamed into place). Returns the number
     /// of vertices written.
-    pub fn write_ply(&self, path: &Path) -> std::io::Result<usize> {
+    pub fn write_ply(&self, path: &Path) -> Result<usize, WriteError> {
         let points = self.centres(self.config.min_points_export);
-        write_atomically(path, |w| {
+        write_atomic(path, |w| {
             write!(
                 w,
                 "ply\nformat binary_little_endian 1.0\ncomment vantage 3D map: voxel centres, voxel size {} m\n\

@@ -141,34 +141,19 @@ impl Image {
         });
     }
 
-    /// Writes the image as an 8-bit RGB PNG to `path` atomically (a temporary file beside it,
-    /// then a rename), so a reader never sees half an image. The temporary file is removed on
-    /// failure; every error names `path`.
+    /// Writes the image as an 8-bit RGB PNG to `path` atomically (`vantage_runtime::write_atomic`:
+    /// a temporary file beside it, then a rename), so a reader never sees half an image. The
+    /// temporary file is removed on failure; every error names `path`.
     pub fn write_png(&self, path: &Path) -> Result<(), ViewpointError> {
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "image.png".into());
-        let tmp = path.with_file_name(format!(".{name}.tmp"));
-        let io = |source: std::io::Error| ViewpointError::Io { path: path.to_path_buf(), source };
-        let write = || -> Result<(), ViewpointError> {
-            let file = std::fs::File::create(&tmp).map_err(io)?;
-            let mut w = std::io::BufWriter::new(file);
-            {
-                let png_err = |source: png::EncodingError| ViewpointError::Png { path: path.to_path_buf(), source };
-                let mut enc = png::Encoder::new(&mut w, self.width as u32, self.height as u32);
-                enc.set_color(png::ColorType::Rgb);
-                enc.set_depth(png::BitDepth::Eight);
-                let mut writer = enc.write_header().map_err(png_err)?;
-                writer.write_image_data(&self.rgb).map_err(png_err)?;
-                writer.finish().map_err(png_err)?;
-            }
-            let file = w.into_inner().map_err(|e| io(e.into_error()))?;
-            file.sync_all().map_err(io)?;
-            std::fs::rename(&tmp, path).map_err(io)
-        };
-        let result = write();
-        if result.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        result
+        vantage_runtime::write_atomic(path, |w| {
+            let mut enc = png::Encoder::new(w, self.width as u32, self.height as u32);
+            enc.set_color(png::ColorType::Rgb);
+            enc.set_depth(png::BitDepth::Eight);
+            let mut writer = enc.write_header().map_err(std::io::Error::other)?;
+            writer.write_image_data(&self.rgb).map_err(std::io::Error::other)?;
+            writer.finish().map_err(std::io::Error::other)
+        })?;
+        Ok(())
     }
 }
 
@@ -341,7 +326,8 @@ mod tests {
         let left: Vec<_> = std::fs::read_dir(&dir).expect("list").map(|e| e.expect("entry").file_name()).collect();
         assert_eq!(left.len(), 1, "{left:?}");
         let missing = dir.join("no-such-dir").join("map.png");
-        assert!(matches!(draw_png(&missing, &layers, 1), Err(ViewpointError::Io { .. })));
+        let e = draw_png(&missing, &layers, 1).expect_err("no folder");
+        assert!(matches!(&e, ViewpointError::File(f) if f.path == missing), "{e}");
         std::fs::remove_dir_all(&dir).expect("clean up");
     }
 }

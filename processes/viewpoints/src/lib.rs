@@ -70,10 +70,7 @@ pub enum ViewpointError {
     /// Inputs computed on different grids were combined (a programming error in the caller).
     #[error("inputs do not belong together: {0}")]
     Mismatch(&'static str),
-    /// Writing the inspection image failed.
-    #[error("cannot write {}: {source}", path.display())]
-    Io { path: std::path::PathBuf, source: std::io::Error },
-    /// Encoding the inspection image failed.
-    #[error("cannot encode {}: {source}", path.display())]
-    Png { path: std::path::PathBuf, source: png::EncodingError },
+    /// Writing or encoding an image failed (the message names the file).
+    #[error(transparent)]
+    File(#[from] vantage_runtime::WriteError),
 }
