@@ -133,9 +133,39 @@ pub struct RunReport {
     pub stages: Vec<StageEntry>,
     /// Stages that sent no final report (they died or were killed).
     pub missing_stage_reports: Vec<String>,
+    /// The files the launcher writes at the end of the run, `report.json` first, and how
+    /// writing each went.
+    pub output_files: Vec<OutputFile>,
     /// Sections that later stages add (slam, objects, coverage, ...), by name.
     #[serde(flatten)]
     pub sections: BTreeMap<String, serde_json::Value>,
+}
+
+/// How writing one of the run's output files went.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct OutputFile {
+    /// The file's name in the output folder.
+    pub file: String,
+    /// "written", "failed", or "pending" (not yet written: `report.json` is written before the
+    /// others, and again after them).
+    pub status: String,
+    /// Why writing failed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+impl OutputFile {
+    pub fn pending(file: &str) -> Self {
+        OutputFile { file: file.into(), status: "pending".into(), error: None }
+    }
+
+    pub fn written(file: &str) -> Self {
+        OutputFile { file: file.into(), status: "written".into(), error: None }
+    }
+
+    pub fn failed(file: &str, error: String) -> Self {
+        OutputFile { file: file.into(), status: "failed".into(), error: Some(error) }
+    }
 }
 
 /// Sums the published counts of every stage's outputs by service.

@@ -5,7 +5,9 @@ use crate::eval;
 use crate::launchfile::{LaunchFile, resolve_program};
 use crate::recorder::{self, Progress, RecorderConfig, Recording};
 use crate::report::mission_png::MissionPicture;
-use crate::report::{Coverage2dSection, MissionSection, ProcessEntry, RunReport, StageEntry, message_counts};
+use crate::report::{
+    Coverage2dSection, MissionSection, OutputFile, ProcessEntry, RunReport, StageEntry, message_counts,
+};
 use crate::surfaces::{SurfaceCoverage, ViewLimits};
 use anyhow::Context;
 use std::fs::File;
@@ -93,7 +95,7 @@ fn unique_prefix() -> String {
 fn write_config(dir: &Path, name: &str, table: &toml::Table) -> anyhow::Result<PathBuf> {
     let path = dir.join(format!("{name}.toml"));
     let text = toml::to_string(table).with_context(|| format!("cannot serialise the configuration of {name}"))?;
-    write_atomic(&path, |w| w.write_all(text.as_bytes()))?;
+    write_text(&path, &text)?;
     Ok(path)
 }
 
@@ -216,7 +218,10 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     if failure.is_none() {
         let deadline = Instant::now() + Duration::from_secs_f64(opts.ready_timeout_s);
         loop {
-            control.poll()?;
+            if let Err(e) = control.poll() {
+                failure = Some(format!("the launcher's control services failed: {e}"));
+                break;
+            }
             if let Some(f) = reap(&mut procs, &control, false) {
                 failure = Some(f);
                 break;
@@ -239,10 +244,17 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
 
     if failure.is_none() {
         let participants: Vec<u32> = ids.iter().copied().filter(|id| *id != 0).chain([LAUNCHER_STAGE_ID]).collect();
-        control.start(&participants, opts.realtime.is_none(), opts.realtime.unwrap_or(1.0))?;
+        if let Err(e) = control.start(&participants, opts.realtime.is_none(), opts.realtime.unwrap_or(1.0)) {
+            failure = Some(format!("cannot start the clock: {e}"));
+        }
+    }
+    if failure.is_none() {
         let mut last_progress = Instant::now();
         loop {
-            control.poll()?;
+            if let Err(e) = control.poll() {
+                failure = Some(format!("the launcher's control services failed: {e}"));
+                break;
+            }
             if let Some(f) = reap(&mut procs, &control, true) {
                 failure = Some(f);
                 break;
@@ -262,7 +274,10 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
                     "[vantage] interrupted: stopping the run (processes still running in {INTERRUPT_GRACE_S} s are killed)"
                 );
                 interrupted_at = Some(Instant::now());
-                control.stop(stop_reason::INTERRUPTED)?;
+                if let Err(e) = control.stop(stop_reason::INTERRUPTED) {
+                    failure = Some(format!("cannot stop the run after the interrupt: {e}"));
+                    break;
+                }
             }
             if interrupted_at.is_some_and(|t| t.elapsed().as_secs_f64() > INTERRUPT_GRACE_S) {
                 failure = Some(format!(
@@ -312,7 +327,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             None
         }
     };
-    control.poll()?;
+    if let Err(e) = control.poll() {
+        failure.get_or_insert_with(|| format!("the launcher's control services failed: {e}"));
+    }
     let reports: Vec<_> = control.seen.values().filter_map(|s| s.report.clone()).collect();
     drop(control);
     cleanup_run(&prefix);
@@ -330,44 +347,133 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         wall_start,
         &prefix,
     );
+    let semantic = recording.as_ref().and_then(|rec| rec.objects.as_deref()).map(eval::semantic_objects);
     if let Some(rec) = &recording {
-        write_atomic(&opts.out.join("trajectory.csv"), |w| {
-            w.write_all(recorder::trajectory_csv(&rec.rows).as_bytes())
-        })?;
-        if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, rec.pose_source) {
-            report.sections.insert("slam".into(), serde_json::to_value(slam)?);
+        add_sections(&mut report, rec, &env, &truth, semantic.as_deref());
+    }
+    write_outputs(&opts.out, &mut report, recording.as_ref(), semantic.as_deref());
+    Ok(RunOutcome { report, out: opts.out.clone() })
+}
+
+/// Adds the sections computed from the recording: SLAM's scores, the 3D coverage, the object
+/// scores, the planner's last mission state and the viewpoint generator's last counts.
+fn add_sections(
+    report: &mut RunReport,
+    rec: &Recording,
+    env: &Environment,
+    truth: &GroundTruthGrid,
+    semantic: Option<&[vantage_detector::SemanticObject]>,
+) {
+    let mut insert = |name: &str, value: Result<serde_json::Value, serde_json::Error>| match value {
+        Ok(value) => {
+            report.sections.insert(name.into(), value);
         }
+        Err(e) => eprintln!("[vantage] cannot make the {name} section of report.json: {e}"),
+    };
+    if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), truth, rec.pose_source) {
+        insert("slam", serde_json::to_value(slam));
+    }
+    if let Some(surfaces) = &rec.surfaces {
+        insert("coverage_3d", serde_json::to_value(surfaces.summary()));
+    }
+    if let Some(objects) = semantic {
+        insert("objects", serde_json::to_value(eval::objects_section(objects, env, &rec.seen_by_camera)));
+    }
+    if let Some(mission) = &rec.mission {
+        insert("mission", serde_json::to_value(MissionSection::from_state(mission)));
+    }
+    if let Some(sets) = &rec.viewpoints {
+        insert("coverage_2d", serde_json::to_value(Coverage2dSection::from_summary(sets)));
+    }
+}
+
+/// One output file (or two written together) and how to write it into the output folder.
+type OutputWriter<'a> = (&'static [&'static str], Box<dyn FnOnce(&Path) -> anyhow::Result<()> + 'a>);
+
+/// Writes `report.json` first, then every other output on its own: a failure is logged and
+/// recorded in the report's `output_files` (and makes the run's status `failed`), and does not
+/// stop the others. Then `report.json` again, with how each output went.
+fn write_outputs(
+    out: &Path,
+    report: &mut RunReport,
+    rec: Option<&Recording>,
+    semantic: Option<&[vantage_detector::SemanticObject]>,
+) {
+    let mut writers: Vec<OutputWriter> = Vec::new();
+    if let Some(rec) = rec {
+        writers.push((
+            &["trajectory.csv"],
+            Box::new(|out| Ok(write_text(&out.join("trajectory.csv"), &recorder::trajectory_csv(&rec.rows))?)),
+        ));
         if let Some(g) = &rec.grid {
-            let grid = vantage_grid::Grid {
-                geometry: vantage_grid::GridGeometry::new(g.resolution_m, g.origin, g.width, g.height),
-                cells: g.cells.clone(),
-            };
-            vantage_slam::write_map_yaml_pgm(&grid, &opts.out.join("map"), &vantage_slam::MapThresholds::default())
-                .with_context(|| format!("cannot write the map to {}", opts.out.display()))?;
+            writers.push((
+                &["map.pgm", "map.yaml"],
+                Box::new(move |out| {
+                    let grid = vantage_grid::Grid {
+                        geometry: vantage_grid::GridGeometry::new(g.resolution_m, g.origin, g.width, g.height),
+                        cells: g.cells.clone(),
+                    };
+                    vantage_slam::write_map_yaml_pgm(&grid, &out.join("map"), &vantage_slam::MapThresholds::default())?;
+                    Ok(())
+                }),
+            ));
         }
-        if let Some(surfaces) = &rec.surfaces {
-            report.sections.insert("coverage_3d".into(), serde_json::to_value(surfaces.summary())?);
-        }
-        if let Some(objects) = &rec.objects {
-            let objects = eval::semantic_objects(objects);
-            let json = serde_json::to_string_pretty(&vantage_detector::semantic_map_json(&objects))? + "\n";
-            write_atomic(&opts.out.join("semantic_map.json"), |w| w.write_all(json.as_bytes()))?;
-            let section = eval::objects_section(&objects, &env, &rec.seen_by_camera);
-            report.sections.insert("objects".into(), serde_json::to_value(section)?);
-        }
-        if let Some(mission) = &rec.mission {
-            report.sections.insert("mission".into(), serde_json::to_value(MissionSection::from_state(mission))?);
-        }
-        if let Some(sets) = &rec.viewpoints {
-            report.sections.insert("coverage_2d".into(), serde_json::to_value(Coverage2dSection::from_summary(sets))?);
+        if let Some(objects) = semantic {
+            writers.push((
+                &["semantic_map.json"],
+                Box::new(move |out| {
+                    let json = serde_json::to_string_pretty(&vantage_detector::semantic_map_json(objects))? + "\n";
+                    Ok(write_text(&out.join("semantic_map.json"), &json)?)
+                }),
+            ));
         }
         if let Some(picture) = MissionPicture::from_recording(rec) {
-            picture.write_png(&opts.out.join("mission.png"))?;
+            writers.push((&["mission.png"], Box::new(move |out| picture.write_png(&out.join("mission.png")))));
         }
     }
-    let json = serde_json::to_string_pretty(&report)? + "\n";
-    write_atomic(&opts.out.join("report.json"), |w| w.write_all(json.as_bytes()))?;
-    Ok(RunOutcome { report, out: opts.out.clone() })
+    report.output_files = std::iter::once(OutputFile::written(REPORT_FILE))
+        .chain(writers.iter().flat_map(|(files, _)| files.iter().map(|f| OutputFile::pending(f))))
+        .collect();
+    let first = write_report(out, report);
+    let mut failed = Vec::new();
+    if let Err(e) = &first {
+        eprintln!("[vantage] {e:#}");
+        failed.push(REPORT_FILE);
+    }
+    for (files, write) in writers {
+        let result = write(out);
+        if let Err(e) = &result {
+            eprintln!("[vantage] {e:#}");
+            failed.extend_from_slice(files);
+        }
+        for entry in report.output_files.iter_mut().filter(|o| files.contains(&o.file.as_str())) {
+            *entry = match &result {
+                Ok(()) => OutputFile::written(&entry.file),
+                Err(e) => OutputFile::failed(&entry.file, format!("{e:#}")),
+            };
+        }
+    }
+    if let Err(e) = first {
+        report.output_files[0] = OutputFile::failed(REPORT_FILE, format!("{e:#}"));
+    }
+    if !failed.is_empty() {
+        report.status = "failed".into();
+        report.error.get_or_insert_with(|| format!("cannot write {} (see output_files)", failed.join(", ")));
+    }
+    if let Err(e) = write_report(out, report) {
+        eprintln!("[vantage] {e:#}");
+    }
+}
+
+const REPORT_FILE: &str = "report.json";
+
+fn write_report(out: &Path, report: &RunReport) -> anyhow::Result<()> {
+    let json = serde_json::to_string_pretty(report)? + "\n";
+    Ok(write_text(&out.join(REPORT_FILE), &json)?)
+}
+
+fn write_text(path: &Path, text: &str) -> Result<(), vantage_runtime::WriteError> {
+    write_atomic(path, |w| w.write_all(text.as_bytes()))
 }
 
 /// Notes every process that exited. Returns a failure message for the first one that exited
@@ -477,6 +583,7 @@ fn build_report(
         messages: message_counts(reports),
         stages,
         missing_stage_reports,
+        output_files: Vec::new(),
         sections: Default::default(),
     }
 }

@@ -388,6 +388,41 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
 
+/// Regression: a mission stopped before SLAM had mapped anything failed to draw `mission.png`
+/// of the empty map, and the launcher then wrote no `report.json` at all. Now the report comes
+/// first, with the run's true figures, and every output is written.
+#[test]
+fn a_mission_stopped_after_a_tenth_of_a_second_writes_its_report_and_every_output() {
+    let (out, r) = run_to("tenth", &["--env", "A", "--strategy", "int", "--max-sim-time", "0.1"]);
+    assert_eq!((&r["status"], &r["termination"], &r["error"]), (&json!("ok"), &json!("time_limit"), &Value::Null));
+    // The recorder stops at tick 2 (0.1 s at 20 Hz); the simulator adds the shutdown tick.
+    assert_eq!(r["ticks"], 3, "{r:#}");
+    assert!((r["sim_time_s"].as_f64().unwrap() - 0.15).abs() < 1e-9, "{}", r["sim_time_s"]);
+    assert_eq!(r["messages"]["vantage/clock"], 4);
+    assert_eq!((&r["collisions"], &r["completed"]), (&json!(0), &json!(false)));
+    assert!(r["distance_m"].as_f64().unwrap() < 0.05, "{}", r["distance_m"]);
+    assert_eq!(r["mission"]["termination"], "running", "{}", r["mission"]);
+    let files: Vec<(&str, &str)> = r["output_files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| (o["file"].as_str().unwrap(), o["status"].as_str().unwrap()))
+        .collect();
+    // No object map yet, so no semantic_map.json.
+    let names: Vec<&str> = files.iter().map(|f| f.0).collect();
+    assert_eq!(names, ["report.json", "trajectory.csv", "map.pgm", "map.yaml", "mission.png"]);
+    for (file, status) in files {
+        assert_eq!(status, "written", "{file}");
+        assert!(out.join(file).is_file(), "{file} missing");
+    }
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4);
+    let png = std::fs::read(out.join("mission.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let prefix = r["run_prefix"].as_str().unwrap();
+    assert!(vantage_runtime::run_files(prefix).is_empty(), "{:?}", vantage_runtime::run_files(prefix));
+}
+
 #[test]
 fn a_sequential_mission_verifies_its_objects_only_in_its_verification_round() {
     // Seed 6 makes all four objects of the two-room environment low-confidence at first sight.

@@ -8,7 +8,7 @@
 
 use crate::recorder::{GridSnapshot, Recording};
 use std::path::Path;
-use vantage_grid::occupancy::{CellState, classify};
+use vantage_grid::occupancy::{self, CellState, classify};
 use vantage_grid::{Grid, GridGeometry};
 use vantage_msg::object_flags;
 use vantage_viewpoints::Image;
@@ -29,6 +29,10 @@ const MARGIN_CELLS: usize = 10;
 /// The larger side of the image is about this many pixels (at 1 to 4 pixels a cell).
 const TARGET_SIDE_PX: usize = 1600;
 const MAX_SCALE: usize = 4;
+/// The largest side of the area drawn around the path when the grid has no cells.
+const MAX_CANVAS_CELLS: usize = 2 * TARGET_SIDE_PX;
+/// The cell size of the area drawn when the grid has none.
+const FALLBACK_RESOLUTION_M: f64 = 0.05;
 /// Sizes on the map, metres.
 const PATH_HALF_WIDTH_M: f64 = 0.015;
 const DOT_RADIUS_M: f64 = 0.1;
@@ -84,12 +88,45 @@ impl<'a> MissionPicture<'a> {
         })
     }
 
+    /// The part of the map the picture shows: the known part of the grid with a margin, or,
+    /// when the grid has no cells yet (a run that stopped before SLAM mapped anything), an
+    /// unknown area around what else there is to draw.
+    fn canvas(&self) -> Grid<i8> {
+        let g = self.grid;
+        if g.width > 0 && g.height > 0 && g.cells.len() == g.width * g.height {
+            let full = Grid {
+                geometry: GridGeometry::new(g.resolution_m, g.origin, g.width, g.height),
+                cells: g.cells.clone(),
+            };
+            return vantage_viewpoints::crop_to_known(&full, MARGIN_CELLS);
+        }
+        let resolution_m =
+            if g.resolution_m.is_finite() && g.resolution_m > 0.0 { g.resolution_m } else { FALLBACK_RESOLUTION_M };
+        let points: Vec<[f64; 2]> = (self.path_m.iter().copied())
+            .chain(self.objects.iter().map(|o| o.position_m))
+            .chain(self.viewpoints_m.iter().copied())
+            .chain(self.visited_m.iter().copied())
+            .chain(self.target_m)
+            .filter(|p| p[0].is_finite() && p[1].is_finite())
+            .collect();
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in points.iter().chain(points.is_empty().then_some(&g.origin)) {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        // The margin on every side; the far corner at most MAX_CANVAS_CELLS from the near one.
+        let margin_m = MARGIN_CELLS as f64 * resolution_m;
+        let min = [lo[0] - margin_m, lo[1] - margin_m];
+        let max_side_m = MAX_CANVAS_CELLS as f64 * resolution_m;
+        let max = [(hi[0] + margin_m).min(min[0] + max_side_m), (hi[1] + margin_m).min(min[1] + max_side_m)];
+        Grid::new(GridGeometry::covering(min, max, resolution_m), occupancy::UNKNOWN)
+    }
+
     /// Draws the picture.
     pub fn render(&self) -> Image {
-        let g = self.grid;
-        let full =
-            Grid { geometry: GridGeometry::new(g.resolution_m, g.origin, g.width, g.height), cells: g.cells.clone() };
-        let known = vantage_viewpoints::crop_to_known(&full, MARGIN_CELLS);
+        let known = self.canvas();
         let geo = known.geometry;
         let s = (TARGET_SIDE_PX / geo.width.max(geo.height).max(1)).clamp(1, MAX_SCALE);
         let mut img = Image::new(geo.width * s, geo.height * s);
@@ -161,7 +198,6 @@ impl<'a> MissionPicture<'a> {
 mod tests {
     use super::*;
     use crate::recorder::{TrajectoryRow, ViewpointsSummary, VisitedViewpoint};
-    use vantage_grid::occupancy;
     use vantage_msg::{MapObject, Pose2Msg};
 
     /// A 6 x 4 m room seen whole inside a larger unknown grid: its walls occupied, a strip of
@@ -262,6 +298,55 @@ mod tests {
         rec.tour_seen = true;
         rec.grid = None;
         assert!(MissionPicture::from_recording(&rec).is_none(), "no grid, no picture");
+    }
+
+    /// The grid SLAM publishes before it has mapped anything: no cells at all.
+    fn empty_grid() -> GridSnapshot {
+        GridSnapshot { resolution_m: 0.05, origin: [0.0, 0.0], width: 0, height: 0, ..Default::default() }
+    }
+
+    #[test]
+    fn mission_picture_of_an_empty_map_draws_the_rest_on_unknown_ground() {
+        let mut rec = recording();
+        rec.grid = Some(empty_grid());
+        let pic = MissionPicture::from_recording(&rec).expect("a picture");
+        let img = pic.render();
+        // Everything drawn lies in x 0.5..4.5 m, y 0.5..3 m: with the 0.5 m margin the canvas
+        // starts at the origin, at 4 pixels a cell.
+        assert!(img.width >= 100 * 4 && img.height >= 70 * 4, "{} x {}", img.width, img.height);
+        let pixel = |p: [f64; 2]| {
+            img.pixel((p[0] / 0.05 * 4.0).floor() as usize, img.height - 1 - (p[1] / 0.05 * 4.0).floor() as usize)
+        };
+        assert_eq!(pixel([2.5, 1.0]), PATH);
+        assert_eq!(pixel([1.0, 2.5]), VIEWPOINT);
+        assert_eq!(pixel([1.5, 0.5]), VISITED);
+        assert_eq!(pixel([2.0, 2.0]), OBJECT_VERIFIED);
+        assert_eq!(pixel([0.1, 3.3]), UNKNOWN);
+        assert!(!img.rgb.chunks(3).any(|p| p == FREE || p == OCCUPIED), "no map, no free or occupied cells");
+        let dir = std::env::temp_dir().join(format!("vantage-mission-png-empty-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        pic.write_png(&dir.join("mission.png")).expect("an empty map is drawn too");
+        std::fs::remove_dir_all(&dir).expect("clean up");
+    }
+
+    #[test]
+    fn mission_picture_with_nothing_to_draw_is_an_unknown_square_around_the_origin() {
+        let rec = Recording { grid: Some(empty_grid()), tour_seen: true, ..Default::default() };
+        let img = MissionPicture::from_recording(&rec).expect("a picture").render();
+        // 10 cells of margin each side of the origin at 4 pixels a cell.
+        assert_eq!((img.width, img.height), (80, 80));
+        assert!(img.rgb.chunks(3).all(|p| p == UNKNOWN));
+    }
+
+    #[test]
+    fn mission_picture_of_a_one_cell_map_shows_that_cell() {
+        let mut rec = recording();
+        let mut grid = empty_grid();
+        (grid.width, grid.height, grid.cells) = (1, 1, vec![occupancy::FREE]);
+        rec.grid = Some(grid);
+        let img = MissionPicture::from_recording(&rec).expect("a picture").render();
+        assert_eq!((img.width, img.height), (4, 4));
+        assert_eq!(img.pixel(0, 3), FREE);
     }
 
     #[test]
