@@ -220,11 +220,7 @@ fn default_routes_of_all_environments_complete_without_collisions() {
 
 #[test]
 fn tsp_command_reproduces_the_optimal_tour_length_and_stays_near_it() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/tsplib");
-    if !dir.is_dir() {
-        eprintln!("skipped: {} is absent (the reference data lives beside the repository)", dir.display());
-        return;
-    }
+    let Some(dir) = vantage_tests::reference_data("tsplib") else { return };
     let tsp = dir.join("eil51.tsp");
     let opt = dir.join("eil51.opt.tour");
     let out = vantage(&["tsp", tsp.to_str().unwrap(), "--opt-tour", opt.to_str().unwrap()]);
@@ -317,11 +313,7 @@ fn viewpoints_command_draws_the_sets_on_a_saved_map() {
 
 #[test]
 fn slam_log_command_scores_the_intel_log() {
-    let log = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/carmen/intel-corrected.log.gz");
-    if !log.is_file() {
-        eprintln!("skipped: {} is absent (the reference data lives beside the repository)", log.display());
-        return;
-    }
+    let Some(log) = vantage_tests::reference_data("carmen/intel-corrected.log.gz") else { return };
     let out = out_dir("intel");
     let output = vantage(&["slam-log", log.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
@@ -359,7 +351,7 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     let termination = m["termination"].as_str().unwrap();
     assert_eq!(termination, "completed", "{m}");
     assert_eq!((&m["completed"], &r["completed"]), (&json!(true), &json!(true)), "{m}");
-    assert!(m["phase"].is_string(), "{m}");
+    assert_eq!(m["phase"], "done", "{m}");
     let visited = &m["viewpoints_visited"];
     let n_visited: u64 = ["exploration", "coverage", "verification"].iter().map(|k| visited[k].as_u64().unwrap()).sum();
     assert!(n_visited > 0, "{m}");
@@ -375,9 +367,12 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     assert!(covered > 0.0 && (share - covered / coverable).abs() < 1e-12, "{c}");
     // A complete mission covered nearly every coverable target (the bar is 0.95).
     assert!(share >= 0.95, "{c}");
-    assert!(c["objects_unverifiable"].is_u64(), "{c}");
-    assert_eq!(c["exploration_complete"], true, "{c}");
-    assert!(c["coverage_complete"].is_boolean() && c["verification_complete"].is_boolean(), "{c}");
+    // Every object was verified, so none is left that no viewpoint can reach; a completed
+    // mission has all three completion flags.
+    assert_eq!(c["objects_unverifiable"], 0, "{c}");
+    for flag in ["exploration_complete", "coverage_complete", "verification_complete"] {
+        assert_eq!(c[flag], true, "{flag}: {c}");
+    }
     let png = std::fs::read(a.join("mission.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     let leftovers: Vec<_> = std::fs::read_dir(&a)

@@ -361,7 +361,7 @@ fn a_new_goal_replaces_the_old_one_and_the_same_seq_is_ignored() {
     nav.set_map(&room(6.0, 4.0, &[]), 1);
     nav.set_goal(Goal { seq: 1, position: [5.0, 2.0], headings: vec![], approach: false });
     let a = nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.0);
-    assert!(a.path.is_some());
+    assert_eq!(a.path.as_ref().and_then(|p| p.last().copied()), Some([5.0, 2.0]));
     nav.set_goal(Goal { seq: 1, position: [1.0, 3.0], headings: vec![], approach: false });
     assert_eq!(nav.goal().map(|g| g.position), Some([5.0, 2.0]));
     nav.set_goal(Goal { seq: 2, position: [1.0, 3.0], headings: vec![], approach: false });

@@ -228,22 +228,16 @@ fn far_from_inflation(passable: &[bool], g: &GridGeometry, p: [f64; 2]) -> bool 
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn visits_ten_random_goals_in_environment_a_without_collisions() {
-    if cfg!(debug_assertions) {
-        eprintln!("skipped in debug: run with --release");
-        return;
-    }
     let (time_s, distance_m, collisions, n_replans) = random_goals("A", 10, 0.5, 1);
     eprintln!("A, 10 goals: {time_s:.1} s, {distance_m:.1} m, {collisions} collisions, {n_replans} replans");
     assert_eq!(collisions, 0);
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn visits_random_goals_in_environments_b_to_d_without_collisions() {
-    if cfg!(debug_assertions) {
-        eprintln!("skipped in debug: run with --release");
-        return;
-    }
     // Goals as close as 0.3 m to obstacles, as verification viewpoints facing objects may be:
     // inside the inflation zone, so they move to the nearest passable cell.
     for (name, seed) in [("B", 2), ("C", 3), ("D", 4)] {
@@ -287,11 +281,8 @@ impl GrowingMap {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn drives_to_goals_in_a_map_that_grows_on_the_way_in_environment_a() {
-    if cfg!(debug_assertions) {
-        eprintln!("skipped in debug: run with --release");
-        return;
-    }
     let env = Environment::builtin("A").expect("built in");
     let footprints = env.footprints();
     let cfg = NavigatorConfig::default();

@@ -2,7 +2,6 @@
 //! through environment A with the simulator's noisy odometry, and the Intel Research Lab log.
 
 use super::*;
-use std::path::PathBuf;
 use vantage_driver::{DriverConfig, RouteFollower};
 use vantage_grid::occupancy::{CellState, classify};
 use vantage_lrf::{Lrf, LrfConfig, Scan};
@@ -124,7 +123,8 @@ fn a_scan_with_nothing_but_no_returns_leaves_the_map_unknown() {
     }
     let area = clearing.free_area_m2();
     assert!(area > 0.9 * disc && area < 1.1 * disc, "{area}");
-    assert!(SlamConfig { resolution_m: 0.0, ..SlamConfig::default() }.validate().is_err());
+    let e = SlamConfig { resolution_m: 0.0, ..SlamConfig::default() }.validate().expect_err("zero resolution");
+    assert_eq!(e.field, "resolution_m");
 }
 
 /// The ground truth's free space against the map's, over the cells the map knows.
@@ -216,11 +216,8 @@ fn slam_beats_odometry_on_a_simulated_drive_through_environment_a() {
 /// The other built-in environments, with the same bars, in release builds (each drive takes
 /// a few seconds there, half a minute unoptimised).
 #[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn slam_beats_odometry_in_environments_b_c_and_d() {
-    if cfg!(debug_assertions) {
-        eprintln!("skipped in debug: run with --release");
-        return;
-    }
     for name in ["B", "C", "D"] {
         let d = drive(name, 11, 120.0, &SlamConfig::default());
         let slam = TrajectoryMetrics::of(&d.truth, &d.estimate);
@@ -236,18 +233,10 @@ fn slam_beats_odometry_in_environments_b_c_and_d() {
     }
 }
 
-fn intel_log_path() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/carmen/intel-corrected.log.gz")
-}
-
 /// The real-data bar on the Intel Research Lab log with 5 % odometry noise.
 #[test]
 fn slam_on_the_intel_log_meets_the_bars() {
-    let path = intel_log_path();
-    if !path.exists() {
-        eprintln!("skipped: {} is absent (the reference data folder ../shared is not here)", path.display());
-        return;
-    }
+    let Some(path) = vantage_tests::reference_data("carmen/intel-corrected.log.gz") else { return };
     let log = carmen::read_carmen_file(&path).expect("the Intel log parses");
     assert_eq!(log.scans.len(), 910);
     assert!(log.scans.iter().all(|s| s.ranges_m.len() == 180));
@@ -370,5 +359,6 @@ fn configuration_reads_partial_tables_and_rejects_unknown_keys() {
         .validate()
         .expect_err("seven levels");
     assert_eq!(e.field, "matcher.n_levels");
-    assert!(Slam::new(&SlamConfig { log_odds_miss: 0.4, ..SlamConfig::default() }).is_err());
+    let e = Slam::new(&SlamConfig { log_odds_miss: 0.4, ..SlamConfig::default() }).expect_err("a positive miss");
+    assert_eq!(e.field, "log_odds_miss");
 }

@@ -271,8 +271,10 @@ mod tests {
         let e = c.validate().expect_err("negative radius");
         assert!(e.to_string().contains("robot_radius_m"), "{e}");
         let c = ViewpointConfig { free_at: 70, ..ViewpointConfig::default() };
-        assert!(c.validate().is_err());
+        let e = c.validate().expect_err("free above occupied");
+        assert!(e.to_string().contains("free_at < occupied_at"), "{e}");
         let c = ViewpointConfig { camera_range_min_m: 5.0, ..ViewpointConfig::default() };
-        assert!(c.validate().is_err());
+        let e = c.validate().expect_err("the minimum range above the maximum");
+        assert!(e.to_string().contains("camera_range_min_m must be below camera_range_max_m"), "{e}");
     }
 }

@@ -4,7 +4,7 @@
 //! optimum where the exact solver finishes, and every object gets a verification viewpoint or
 //! is reported unverifiable.
 //!
-//! Heavy: skipped in debug builds; CI runs `cargo test --release`.
+//! Heavy: ignored in debug builds (`#[ignore]`, so cargo lists them); CI runs `cargo test --release`.
 
 use vantage_grid::GridGeometry;
 use vantage_viewpoints::*;
@@ -27,19 +27,9 @@ fn known(name: &str, cfg: &ViewpointConfig) -> Known {
     Known { env, view, field, grid }
 }
 
-fn heavy() -> bool {
-    if cfg!(debug_assertions) {
-        eprintln!("skipped in debug: run with --release");
-        return false;
-    }
-    true
-}
-
 #[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn everything_known_means_no_frontier_and_exploration_complete() {
-    if !heavy() {
-        return;
-    }
     let cfg = ViewpointConfig::default();
     for name in ["A", "B", "C", "D"] {
         let k = known(name, &cfg);
@@ -50,10 +40,8 @@ fn everything_known_means_no_frontier_and_exploration_complete() {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn coverage_viewpoints_cover_every_coverable_target_in_a_to_d() {
-    if !heavy() {
-        return;
-    }
     let cfg = ViewpointConfig::default();
     for name in ["A", "B", "C", "D"] {
         let k = known(name, &cfg);
@@ -101,10 +89,8 @@ fn coverage_viewpoints_cover_every_coverable_target_in_a_to_d() {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn greedy_is_within_ten_percent_of_the_exact_optimum_in_a_to_d() {
-    if !heavy() {
-        return;
-    }
     let budget = ExactBudget { max_rows: 100_000, max_sets: 10_000, max_nodes: 20_000_000 };
     let default = ViewpointConfig::default();
     // Denser candidates make larger reduced instances, where the branch and bound has work.
@@ -152,10 +138,8 @@ fn greedy_is_within_ten_percent_of_the_exact_optimum_in_a_to_d() {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn frames_taken_on_the_way_cover_targets_and_shrink_v_c() {
-    if !heavy() {
-        return;
-    }
     let cfg = ViewpointConfig::default();
     let k = known("A", &cfg);
     let targets = CoverageTargets::extract(&k.view);
@@ -207,10 +191,8 @@ fn verify_distance(class_id: u16) -> f64 {
 }
 
 #[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn every_object_gets_a_verification_viewpoint_or_is_reported_in_a_to_d() {
-    if !heavy() {
-        return;
-    }
     let cfg = ViewpointConfig::default();
     for name in ["A", "B", "C", "D"] {
         let k = known(name, &cfg);

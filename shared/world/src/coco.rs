@@ -92,14 +92,8 @@ mod tests {
 
     #[test]
     fn coco_names_match_reference() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/coco.names");
-        let Ok(reference) = std::fs::read_to_string(&path) else {
-            println!(
-                "skipping coco_names_match_reference: {} not found (no ../shared steering folder)",
-                path.display()
-            );
-            return;
-        };
+        let Some(path) = vantage_tests::reference_data("coco.names") else { return };
+        let reference = std::fs::read_to_string(&path).expect("the reference COCO names are readable");
         let reference: Vec<&str> = reference.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
         assert_eq!(class_names(), reference, "data/coco.names differs from {}", path.display());
     }

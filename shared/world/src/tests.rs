@@ -236,7 +236,8 @@ fn rotated_furniture_overlap_uses_oriented_boxes() {
     // A 1 m square turned 45 degrees reaches 0.707 m from its centre along x: at x = 6.6 it
     // misses the table's axis-aligned box (which ends at 5.5) ...
     let clear = "[[furniture]]\nkind = \"cabinet\"\ncenter = [6.3, 4]\nsize = [1, 1]\nheight_m = 1\nyaw_deg = 45\n";
-    assert!(parse(&format!("{ROOM}{TABLE}{clear}")).is_ok());
+    let env = parse(&format!("{ROOM}{TABLE}{clear}")).expect("clear of the table");
+    assert_eq!(env.furniture.len(), 2);
     // ... at x = 6.1 it does not, although the unrotated square would just touch.
     let overlapping = clear.replace("6.3", "6.1");
     expect_error(&format!("{ROOM}{TABLE}{overlapping}"), 18, 10, &["overlaps furniture 1"]);

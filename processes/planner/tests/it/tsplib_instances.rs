@@ -1,6 +1,5 @@
 //! The solver against TSPLIB's known optima (`../shared/data/tsplib`, beside the project).
 
-use std::path::PathBuf;
 use vantage_planner::tsp::{ClosedConfig, solve_closed};
 use vantage_planner::tsplib::{read_instance, read_tour};
 
@@ -8,19 +7,9 @@ use vantage_planner::tsplib::{read_instance, read_tour};
 const OPTIMA: [(&str, f64); 5] =
     [("eil51", 426.0), ("berlin52", 7542.0), ("st70", 675.0), ("eil76", 538.0), ("kroA100", 21282.0)];
 
-fn data_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/tsplib");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: {} is absent (the reference data lives beside the project)", dir.display());
-        None
-    }
-}
-
 #[test]
 fn optimal_tours_reproduce_the_known_optima_exactly() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = vantage_tests::reference_data("tsplib") else { return };
     for name in ["eil51", "berlin52", "kroA100"] {
         let instance = read_instance(&dir.join(format!("{name}.tsp"))).expect("instance parses");
         let tour = read_tour(&dir.join(format!("{name}.opt.tour")), instance.coords.len()).expect("tour parses");
@@ -33,7 +22,7 @@ fn optimal_tours_reproduce_the_known_optima_exactly() {
 
 #[test]
 fn two_opt_and_or_opt_stay_within_six_percent_of_the_optimum() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = vantage_tests::reference_data("tsplib") else { return };
     for (name, optimum) in OPTIMA {
         let instance = read_instance(&dir.join(format!("{name}.tsp"))).expect("instance parses");
         let m = instance.distance_matrix();
