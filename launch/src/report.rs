@@ -1,22 +1,11 @@
-//! `report.json` and the atomic writing of every output file.
+//! `report.json`: its sections and what they are made from.
 
 pub mod mission_png;
 
 use crate::recorder::ViewpointsSummary;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::Path;
 use vantage_msg::{LatencySummary, MissionPhase, MissionState, StageReport, Termination, UnknownCode};
-
-/// Writes `content` to `path` through a temporary file in the same folder and a rename, so that
-/// a reader never sees half a file and an earlier version survives a crash.
-pub fn write_atomic(path: &Path, content: &[u8]) -> anyhow::Result<()> {
-    let file_name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-    let tmp = path.with_file_name(format!(".{file_name}.{}.tmp", std::process::id()));
-    std::fs::write(&tmp, content).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .map_err(|e| anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display()))
-}
 
 /// Percentiles, mean and total in microseconds (the total is `count` times the mean: for a
 /// stage's compute time, its share of the run).
@@ -144,9 +133,39 @@ pub struct RunReport {
     pub stages: Vec<StageEntry>,
     /// Stages that sent no final report (they died or were killed).
     pub missing_stage_reports: Vec<String>,
+    /// The files the launcher writes at the end of the run, `report.json` first, and how
+    /// writing each went.
+    pub output_files: Vec<OutputFile>,
     /// Sections that later stages add (slam, objects, coverage, ...), by name.
     #[serde(flatten)]
     pub sections: BTreeMap<String, serde_json::Value>,
+}
+
+/// How writing one of the run's output files went.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct OutputFile {
+    /// The file's name in the output folder.
+    pub file: String,
+    /// "written", "failed", or "pending" (not yet written: `report.json` is written before the
+    /// others, and again after them).
+    pub status: String,
+    /// Why writing failed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+impl OutputFile {
+    pub fn pending(file: &str) -> Self {
+        OutputFile { file: file.into(), status: "pending".into(), error: None }
+    }
+
+    pub fn written(file: &str) -> Self {
+        OutputFile { file: file.into(), status: "written".into(), error: None }
+    }
+
+    pub fn failed(file: &str, error: String) -> Self {
+        OutputFile { file: file.into(), status: "failed".into(), error: Some(error) }
+    }
 }
 
 /// Sums the published counts of every stage's outputs by service.

@@ -220,11 +220,7 @@ fn default_routes_of_all_environments_complete_without_collisions() {
 
 #[test]
 fn tsp_command_reproduces_the_optimal_tour_length_and_stays_near_it() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/tsplib");
-    if !dir.is_dir() {
-        eprintln!("skipped: {} is absent (the reference data lives beside the repository)", dir.display());
-        return;
-    }
+    let Some(dir) = vantage_tests::reference_data("tsplib") else { return };
     let tsp = dir.join("eil51.tsp");
     let opt = dir.join("eil51.opt.tour");
     let out = vantage(&["tsp", tsp.to_str().unwrap(), "--opt-tour", opt.to_str().unwrap()]);
@@ -317,11 +313,7 @@ fn viewpoints_command_draws_the_sets_on_a_saved_map() {
 
 #[test]
 fn slam_log_command_scores_the_intel_log() {
-    let log = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/carmen/intel-corrected.log.gz");
-    if !log.is_file() {
-        eprintln!("skipped: {} is absent (the reference data lives beside the repository)", log.display());
-        return;
-    }
+    let Some(log) = vantage_tests::reference_data("carmen/intel-corrected.log.gz") else { return };
     let out = out_dir("intel");
     let output = vantage(&["slam-log", log.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
@@ -359,7 +351,7 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     let termination = m["termination"].as_str().unwrap();
     assert_eq!(termination, "completed", "{m}");
     assert_eq!((&m["completed"], &r["completed"]), (&json!(true), &json!(true)), "{m}");
-    assert!(m["phase"].is_string(), "{m}");
+    assert_eq!(m["phase"], "done", "{m}");
     let visited = &m["viewpoints_visited"];
     let n_visited: u64 = ["exploration", "coverage", "verification"].iter().map(|k| visited[k].as_u64().unwrap()).sum();
     assert!(n_visited > 0, "{m}");
@@ -375,9 +367,12 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     assert!(covered > 0.0 && (share - covered / coverable).abs() < 1e-12, "{c}");
     // A complete mission covered nearly every coverable target (the bar is 0.95).
     assert!(share >= 0.95, "{c}");
-    assert!(c["objects_unverifiable"].is_u64(), "{c}");
-    assert_eq!(c["exploration_complete"], true, "{c}");
-    assert!(c["coverage_complete"].is_boolean() && c["verification_complete"].is_boolean(), "{c}");
+    // Every object was verified, so none is left that no viewpoint can reach; a completed
+    // mission has all three completion flags.
+    assert_eq!(c["objects_unverifiable"], 0, "{c}");
+    for flag in ["exploration_complete", "coverage_complete", "verification_complete"] {
+        assert_eq!(c[flag], true, "{flag}: {c}");
+    }
     let png = std::fs::read(a.join("mission.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     let leftovers: Vec<_> = std::fs::read_dir(&a)
@@ -386,6 +381,41 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
         .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// Regression: a mission stopped before SLAM had mapped anything failed to draw `mission.png`
+/// of the empty map, and the launcher then wrote no `report.json` at all. Now the report comes
+/// first, with the run's true figures, and every output is written.
+#[test]
+fn a_mission_stopped_after_a_tenth_of_a_second_writes_its_report_and_every_output() {
+    let (out, r) = run_to("tenth", &["--env", "A", "--strategy", "int", "--max-sim-time", "0.1"]);
+    assert_eq!((&r["status"], &r["termination"], &r["error"]), (&json!("ok"), &json!("time_limit"), &Value::Null));
+    // The recorder stops at tick 2 (0.1 s at 20 Hz); the simulator adds the shutdown tick.
+    assert_eq!(r["ticks"], 3, "{r:#}");
+    assert!((r["sim_time_s"].as_f64().unwrap() - 0.15).abs() < 1e-9, "{}", r["sim_time_s"]);
+    assert_eq!(r["messages"]["vantage/clock"], 4);
+    assert_eq!((&r["collisions"], &r["completed"]), (&json!(0), &json!(false)));
+    assert!(r["distance_m"].as_f64().unwrap() < 0.05, "{}", r["distance_m"]);
+    assert_eq!(r["mission"]["termination"], "running", "{}", r["mission"]);
+    let files: Vec<(&str, &str)> = r["output_files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| (o["file"].as_str().unwrap(), o["status"].as_str().unwrap()))
+        .collect();
+    // No object map yet, so no semantic_map.json.
+    let names: Vec<&str> = files.iter().map(|f| f.0).collect();
+    assert_eq!(names, ["report.json", "trajectory.csv", "map.pgm", "map.yaml", "mission.png"]);
+    for (file, status) in files {
+        assert_eq!(status, "written", "{file}");
+        assert!(out.join(file).is_file(), "{file} missing");
+    }
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4);
+    let png = std::fs::read(out.join("mission.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let prefix = r["run_prefix"].as_str().unwrap();
+    assert!(vantage_runtime::run_files(prefix).is_empty(), "{:?}", vantage_runtime::run_files(prefix));
 }
 
 #[test]

@@ -81,10 +81,7 @@ pub enum ViewpointError {
     /// A computation on a helper thread panicked.
     #[error("{0} panicked")]
     Panicked(&'static str),
-    /// Writing the inspection image failed.
-    #[error("cannot write {}: {source}", path.display())]
-    Io { path: std::path::PathBuf, source: std::io::Error },
-    /// Encoding the inspection image failed.
-    #[error("cannot encode {}: {source}", path.display())]
-    Png { path: std::path::PathBuf, source: png::EncodingError },
+    /// Writing or encoding an image failed (the message names the file).
+    #[error(transparent)]
+    File(#[from] vantage_runtime::WriteError),
 }
