@@ -510,7 +510,7 @@ impl Slam {
     }
 
     /// Writes the voxel map as `cloud.ply`-style PLY, atomically. Returns the vertex count.
-    pub fn write_ply(&self, path: &std::path::Path) -> Result<usize, vantage_runtime::WriteError> {
+    pub fn write_ply(&self, path: &std::path::Path) -> Result<usize, vantage_record::WriteError> {
         self.voxels.write_ply(path)
     }
 

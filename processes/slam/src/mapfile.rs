@@ -12,14 +12,14 @@
 //! `99 (p - free_thresh) / (occupied_thresh - free_thresh)`; `mode: raw` takes the pixel value.
 //! The origin's yaw must be 0, since a grid cannot be rotated.
 //!
-//! Files are written atomically (`vantage_runtime::write_atomic`): to a temporary file in the
+//! Files are written atomically (`vantage_record::write_atomic`): to a temporary file in the
 //! same folder, then renamed.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use vantage_grid::{Grid, GridGeometry};
-use vantage_runtime::{WriteError, write_atomic};
+use vantage_record::{WriteError, write_atomic};
 
 /// How cell values become pixels, and the thresholds written to the YAML.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -11,7 +11,7 @@ use std::path::Path;
 
 use vantage_geometry::Pose3;
 
-use vantage_runtime::{WriteError, write_atomic};
+use vantage_record::{WriteError, write_atomic};
 
 /// A depth image as the `DepthFrame` message carries it: row-major from the top-left, z-depth
 /// in metres along the optical axis, 0 (or anything outside `[range_min_m, range_max_m]`, or not

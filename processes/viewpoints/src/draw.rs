@@ -155,11 +155,11 @@ impl Image {
         });
     }
 
-    /// Writes the image as an 8-bit RGB PNG to `path` atomically (`vantage_runtime::write_atomic`:
+    /// Writes the image as an 8-bit RGB PNG to `path` atomically (`vantage_record::write_atomic`:
     /// a temporary file beside it, then a rename), so a reader never sees half an image. The
     /// temporary file is removed on failure; every error names `path`.
     pub fn write_png(&self, path: &Path) -> Result<(), ViewpointError> {
-        vantage_runtime::write_atomic(path, |w| {
+        vantage_record::write_atomic(path, |w| {
             let mut enc = png::Encoder::new(w, self.width as u32, self.height as u32);
             enc.set_color(png::ColorType::Rgb);
             enc.set_depth(png::BitDepth::Eight);

@@ -83,5 +83,5 @@ pub enum ViewpointError {
     Panicked(&'static str),
     /// Writing or encoding an image failed (the message names the file).
     #[error(transparent)]
-    File(#[from] vantage_runtime::WriteError),
+    File(#[from] vantage_record::WriteError),
 }

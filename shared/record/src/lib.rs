@@ -1,5 +1,6 @@
-//! Recorded streams: the values of one Rust type, in order, in one file, for replaying a stage's
-//! inputs through its library in tests.
+//! Files written whole: [`write_atomic`], the one atomic write every writer of a run's files
+//! (report, maps, PLY, PNG) shares, and recorded streams, the values of one Rust type in order in
+//! one file, for replaying a stage's inputs through its library in tests.
 //!
 //! The format (only Rust reads it, so it is bincode 2 with its standard configuration, inside
 //! gzip): the magic bytes `VTGSTRM1`, the stream's name and its format version (a `String` and a
@@ -9,13 +10,18 @@
 //! stream. Bump a stream's version whenever its type changes; old files are then refused with a
 //! message saying how they were recorded.
 //!
-//! Architecture invariant: knows nothing of the types it stores or of any other vantage crate.
+//! Architecture invariant: knows nothing of the types it stores or of any other vantage crate;
+//! the libraries may use it (it is plain file I/O, no transport).
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
+
+mod files;
+
+pub use files::{WriteError, write_atomic};
 
 const MAGIC: &[u8; 8] = b"VTGSTRM1";
 const RECORD: u8 = 1;

@@ -1,12 +1,9 @@
 //! The runtime every process shares: the iceoryx2 node and its ports, the lockstep stage loop,
-//! the clock owner's side of it, stage timing, configuration loading, and the atomic writing of
-//! output files ([`write_atomic`]).
+//! the clock owner's side of it, stage timing and configuration loading.
 //!
 //! Architecture invariant: this is the only crate (besides the launcher) that talks to iceoryx2.
 //! Algorithm code never sees it: a process's `node.rs` uses [`Stage`] to wait for a tick, take its
-//! inputs, call its library's `step`, and publish the result. The one exception is
-//! [`write_atomic`], which the libraries' file writers (map files, PLY, PNG) share with the
-//! launcher.
+//! inputs, call its library's `step`, and publish the result.
 //!
 //! # The lockstep protocol
 //!
@@ -25,7 +22,6 @@
 mod config;
 mod control;
 pub mod convert;
-mod files;
 mod iox;
 pub(crate) mod ports;
 mod pose_tracker;
@@ -34,7 +30,7 @@ mod stats;
 
 pub use config::{StageArgs, load_config};
 pub use control::{RunControl, StageSeen};
-pub use files::{WriteError, write_atomic};
+pub use vantage_record::{WriteError, write_atomic};
 pub use iox::{cleanup_run, iox_config, monotonic_ns, run_files};
 pub use ports::{Input, Output};
 pub use pose_tracker::PoseTracker;
