@@ -4,11 +4,9 @@ use crate::recorder::{GridSnapshot, TrajectoryRow};
 use serde::Serialize;
 use vantage_grid::occupancy::{CellState, classify};
 use vantage_msg::pose_source;
+use vantage_robot::Occupancy;
 use vantage_world::GroundTruthGrid;
 
-/// Cells at or below this value are free, at or above [`OCCUPIED_AT`] occupied (ROS defaults).
-pub const FREE_AT: i8 = 25;
-pub const OCCUPIED_AT: i8 = 65;
 
 /// The `slam` section of `report.json`.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -36,26 +34,27 @@ fn rmse(errors: &[f64]) -> Option<f64> {
     (!errors.is_empty()).then(|| (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt())
 }
 
-/// Free-space IoU of a map against the ground truth, over the map's known cells.
-pub fn free_iou(grid: &GridSnapshot, truth: &GroundTruthGrid) -> Option<f64> {
-    let (inter, union) = free_overlap(grid, truth);
+/// Free-space IoU of a map against the ground truth, over the map's known cells (read with the
+/// robot description's thresholds).
+pub fn free_iou(grid: &GridSnapshot, truth: &GroundTruthGrid, occupancy: &Occupancy) -> Option<f64> {
+    let (inter, union) = free_overlap(grid, truth, occupancy);
     (union > 0).then(|| inter as f64 / union as f64)
 }
 
 /// The share of the building's reachable free area that the map holds as free: below 1 when
 /// exploration stopped early (the IoU, over known cells only, does not show that).
-pub fn explored_share(grid: &GridSnapshot, truth: &GroundTruthGrid) -> Option<f64> {
-    let (inter, _) = free_overlap(grid, truth);
+pub fn explored_share(grid: &GridSnapshot, truth: &GroundTruthGrid, occupancy: &Occupancy) -> Option<f64> {
+    let (inter, _) = free_overlap(grid, truth, occupancy);
     let truth_m2 = truth.free_area_m2();
     (truth_m2 > 0.0).then(|| inter as f64 * grid.resolution_m * grid.resolution_m / truth_m2)
 }
 
 /// Known cells free in both the map and the ground truth, and free in either.
-fn free_overlap(grid: &GridSnapshot, truth: &GroundTruthGrid) -> (usize, usize) {
+fn free_overlap(grid: &GridSnapshot, truth: &GroundTruthGrid, occupancy: &Occupancy) -> (usize, usize) {
     let (mut inter, mut union) = (0usize, 0usize);
     for row in 0..grid.height {
         for col in 0..grid.width {
-            let state = classify(grid.cells[row * grid.width + col], FREE_AT, OCCUPIED_AT);
+            let state = classify(grid.cells[row * grid.width + col], occupancy.free_at, occupancy.occupied_at);
             if state == CellState::Unknown {
                 continue;
             }
@@ -77,6 +76,7 @@ pub fn slam_section(
     rows: &[TrajectoryRow],
     grid: Option<&GridSnapshot>,
     truth: &GroundTruthGrid,
+    occupancy: &Occupancy,
     source: Option<u8>,
 ) -> Option<SlamSection> {
     let with_estimate: Vec<&TrajectoryRow> = rows.iter().filter(|r| r.estimate.is_some()).collect();
@@ -101,9 +101,9 @@ pub fn slam_section(
         odometry_ate_rmse_m: rmse(&odo),
         final_error_m: est.last().copied(),
         odometry_final_error_m: odo.last().copied(),
-        free_iou: grid.and_then(|g| free_iou(g, truth)),
+        free_iou: grid.and_then(|g| free_iou(g, truth, occupancy)),
         explored_area_m2: grid.map(|g| g.free_area_m2),
-        explored_share: grid.and_then(|g| explored_share(g, truth)),
+        explored_share: grid.and_then(|g| explored_share(g, truth, occupancy)),
     })
 }
 
@@ -188,11 +188,11 @@ mod tests {
             free_area_m2: 0.0,
             version: 1,
         };
-        assert!((free_iou(&grid, &truth).expect("iou") - 1.0).abs() < 1e-12);
+        assert!((free_iou(&grid, &truth, &Occupancy::default()).expect("iou") - 1.0).abs() < 1e-12);
         // ...while the explored share misses the forgotten block.
         let forgotten = truth.reachable.iter().take(truth.width * 50).filter(|r| **r).count() as f64;
         let share = 1.0 - forgotten * truth.resolution_m * truth.resolution_m / truth.free_area_m2();
         assert!(share < 0.99, "{share}");
-        assert!((explored_share(&grid, &truth).expect("share") - share).abs() < 1e-9);
+        assert!((explored_share(&grid, &truth, &Occupancy::default()).expect("share") - share).abs() < 1e-9);
     }
 }

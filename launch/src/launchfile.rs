@@ -13,11 +13,20 @@
 //! [[process]]
 //! name = "lrf"
 //! command = ["lrf"]
+//!
+//! [robot.camera]            # the robot description (optional), shared by every process
+//! range_max_m = 4.5         # written to OUT/config/robot.toml and passed as --robot
 //! ```
+//!
+//! Before any process starts, [`LaunchFile::check_configs`] validates the robot description and
+//! every built-in process's configuration (a built-in name running its built-in command) with
+//! that process's own configuration type, so that a bad `--set` fails at once and names its key.
+//! A swapped command validates its configuration itself when it starts.
 
 use anyhow::{Context, bail};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+use vantage_robot::RobotDescription;
 
 /// The built-in pipelines, by name.
 const BUILTIN: &[(&str, &str)] = &[
@@ -34,6 +43,10 @@ pub struct LaunchFile {
     pub description: String,
     #[serde(rename = "process")]
     pub processes: Vec<ProcessSpec>,
+    /// The robot description's keys (`vantage_robot::RobotDescription`); defaults apply to what
+    /// it leaves out.
+    #[serde(default)]
+    pub robot: toml::Table,
     /// Where it came from, for messages.
     #[serde(skip)]
     pub origin: String,
@@ -141,14 +154,53 @@ impl LaunchFile {
         self.set_config(process, key, parsed)
     }
 
-    /// Sets one key of one process's configuration (`--strategy` sets the planner's).
+    /// Sets one key of one process's configuration (`--strategy` sets the planner's), or of
+    /// the robot description when `process` is `robot`. A dotted key (`paths.snap_radius_m`,
+    /// `camera.range_max_m`) sets a key of a nested table.
     pub fn set_config(&mut self, process: &str, key: &str, value: toml::Value) -> anyhow::Result<()> {
         let origin = self.origin.clone();
+        if process == ROBOT_TABLE {
+            return insert_dotted(&mut self.robot, key, value).map_err(|e| anyhow::anyhow!("--set robot.{key}: {e}"));
+        }
         let Some(p) = self.processes.iter_mut().find(|p| p.name == process) else {
             bail!("{origin} has no process named {process:?} to set {key} on");
         };
-        p.config.insert(key.to_string(), value);
-        Ok(())
+        insert_dotted(&mut p.config, key, value).map_err(|e| anyhow::anyhow!("--set {process}.{key}: {e}"))
+    }
+
+    /// The run's robot description: the `[robot]` table over the defaults, validated.
+    pub fn robot(&self) -> anyhow::Result<RobotDescription> {
+        let robot = RobotDescription::deserialize(toml::Value::Table(self.robot.clone()))
+            .map_err(|e| anyhow::anyhow!("{}: [robot]: {}", self.origin, e.to_string().trim_end()))?;
+        robot.validate().map_err(|e| anyhow::anyhow!("{}: {e}", self.origin))?;
+        Ok(robot)
+    }
+
+    /// Validates the robot description and the configuration of every built-in process that
+    /// runs its built-in command, as that process will when it starts; returns the description.
+    /// Keys that moved into the robot description are named with their new place.
+    pub fn check_configs(&self) -> anyhow::Result<RobotDescription> {
+        let robot = self.robot()?;
+        for p in &self.processes {
+            if p.command.len() != 1 || p.command[0] != p.name {
+                continue;
+            }
+            let origin = &self.origin;
+            for (key, value) in &p.config {
+                let nested = value.as_table().into_iter().flatten().map(|(k, _)| format!("{key}.{k}"));
+                for key in std::iter::once(key.clone()).chain(nested) {
+                    if let Some(new) = vantage_robot::moved_key(&p.name, &key) {
+                        bail!(
+                            "{origin}: {}.{key} moved to the robot description: set {new} instead \
+                             ([robot] table or --set {new}=VALUE)",
+                            p.name
+                        );
+                    }
+                }
+            }
+            check_process_config(&p.name, &p.config, &robot).map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
+        }
+        Ok(robot)
     }
 
     /// The stage id of each process: the simulator is 0, the others count from 1 in file order.
@@ -165,6 +217,86 @@ impl LaunchFile {
                 }
             })
             .collect()
+    }
+}
+
+/// The name `--set` and launch files use for the robot description's table.
+pub const ROBOT_TABLE: &str = "robot";
+
+/// Inserts `value` at a dotted key, creating the tables on the way.
+fn insert_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
+    let mut parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err("a key part is empty".into());
+    }
+    let last = parts.pop().unwrap_or_default();
+    let mut at = table;
+    for part in parts {
+        let entry = at.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        at = entry.as_table_mut().ok_or_else(|| format!("{part} is not a table"))?;
+    }
+    at.insert(last.to_string(), value);
+    Ok(())
+}
+
+/// Deserialises a configuration table as `T`, naming the process on error.
+fn parse<T: serde::de::DeserializeOwned>(name: &str, table: &toml::Table) -> anyhow::Result<T> {
+    T::deserialize(toml::Value::Table(table.clone()))
+        .map_err(|e| anyhow::anyhow!("configuration of {name}: {}", e.to_string().trim_end()))
+}
+
+/// Validates one built-in process's configuration with its library's type, filled from the
+/// robot description as its `node.rs` fills it. Names other than the built-in ones pass.
+fn check_process_config(name: &str, table: &toml::Table, robot: &RobotDescription) -> anyhow::Result<()> {
+    let within = |e: vantage_robot::ConfigError| anyhow::anyhow!("{}", e.within(name));
+    match name {
+        "sim" => {
+            let mut c: vantage_sim::SimConfig = parse(name, table)?;
+            c.apply_robot(robot);
+            c.validate().map_err(within)
+        }
+        "lrf" => {
+            let mut c: vantage_lrf::LrfConfig = parse(name, table)?;
+            c.apply_robot(robot);
+            c.validate().map_err(|e| anyhow::anyhow!("{}", e.within("robot.lrf")))?;
+            if c.n_beams > vantage_msg::MAX_BEAMS {
+                bail!("robot.lrf.n_beams = {}: must be at most the message's capacity {}", c.n_beams, vantage_msg::MAX_BEAMS);
+            }
+            Ok(())
+        }
+        "rgbd" => {
+            let mut c: vantage_rgbd::RgbdConfig = parse(name, table)?;
+            c.apply_robot(robot);
+            c.validate().map_err(within)?;
+            if c.width * c.height > vantage_msg::MAX_PIXELS {
+                bail!(
+                    "robot.camera.width x height = {}x{}: must be at most the message's {} pixels",
+                    c.width,
+                    c.height,
+                    vantage_msg::MAX_PIXELS
+                );
+            }
+            Ok(())
+        }
+        "driver" => parse::<vantage_driver::DriverConfig>(name, table)?.validate().map_err(within),
+        "slam" => Ok(parse::<vantage_slam::SlamConfig>(name, table)?.validate()?),
+        "detector" => Ok(parse::<vantage_detector::DetectorConfig>(name, table)?.validate()?),
+        "viewpoints" => {
+            let mut c: vantage_viewpoints::ViewpointConfig = parse(name, table)?;
+            c.apply_robot(robot);
+            Ok(c.validate()?)
+        }
+        "planner" => {
+            let mut c: vantage_planner::PlannerConfig = parse(name, table)?;
+            c.apply_robot(robot);
+            c.validate().map_err(within)
+        }
+        "navigator" => {
+            let mut c: vantage_navigator::NavigatorConfig = parse(name, table)?;
+            c.apply_robot(robot);
+            Ok(c.validate()?)
+        }
+        _ => Ok(()),
     }
 }
 
@@ -219,6 +351,10 @@ mod tests {
         assert!(err("viewpoints").contains("expected PROCESS.KEY=VALUE"));
         assert!(err(".x=1").contains("expected PROCESS.KEY before '='"));
         assert!(err("mapper.x=1").contains("no process named \"mapper\""));
+        let mut nested = LaunchFile::load("mission").expect("mission");
+        nested.set_from_arg("planner.paths.snap_radius_m=0.4").expect("a nested key");
+        let planner = nested.processes.iter().find(|p| p.name == "planner").expect("planner");
+        assert_eq!(planner.config["paths"]["snap_radius_m"], toml::Value::Float(0.4));
     }
 
     #[test]
@@ -248,4 +384,47 @@ mod tests {
         assert!(err.to_string().contains("no process named \"slam\""), "{err}");
         assert!(file.swap("lrf").is_err());
     }
+
+    #[test]
+    fn robot_overrides_reach_the_description_and_bad_values_name_their_key() {
+        let mut file = LaunchFile::load("mission").expect("mission");
+        assert_eq!(file.check_configs().expect("the built-in mission is valid"), RobotDescription::default());
+        file.set_from_arg("robot.camera.range_max_m=6").expect("a nested robot key");
+        assert_eq!(file.robot().expect("valid").camera.range_max_m, 6.0);
+        let err = |arg: &str| {
+            let mut f = LaunchFile::load("mission").expect("mission");
+            f.set_from_arg(arg).expect(arg);
+            f.check_configs().expect_err(arg).to_string()
+        };
+        for (arg, expected) in [
+            ("robot.lrf.n_beams=0", "robot.lrf.n_beams = 0"),
+            ("robot.camera.range_min_m=5", "robot.camera.range_max_m = 4.5"),
+            ("robot.camera.colour=1", "unknown field `colour`"),
+            ("lrf.n_beams=0", "lrf.n_beams moved to the robot description: set robot.lrf.n_beams"),
+            ("rgbd.width=0", "rgbd.width moved to the robot description: set robot.camera.width"),
+            ("navigator.inflation_margin_m=0.2", "set robot.body.clearance_margin_m"),
+            ("planner.paths.robot_radius_m=0.3", "set robot.body.radius_m"),
+            ("sim.tick_hz=0", "sim.tick_hz = 0"),
+            ("rgbd.render_threads=0", "rgbd.render_threads = 0"),
+            ("planner.time_limit_s=-1", "planner.time_limit_s = -1"),
+            ("planner.paths.snap_radius_m=-1", "planner.paths.snap_radius_m = -1"),
+            ("navigator.max_linear_mps=-1", "max_linear_mps = -1"),
+            ("viewpoints.free_area_growth_m2=0", "free_area_growth_m2"),
+            ("slam.resolution_m=0", "resolution_m"),
+            ("detector.th_o=2", "th_o"),
+            ("lrf.colour=1", "unknown field `colour`"),
+        ] {
+            let e = err(arg);
+            assert!(e.contains(expected), "--set {arg}: {e} (expected {expected})");
+        }
+    }
+
+    #[test]
+    fn a_swapped_command_validates_its_own_configuration() {
+        let mut file = LaunchFile::load("drive").expect("drive");
+        file.swap("lrf=./my_lrf").expect("swap");
+        file.set_from_arg("lrf.n_beams=0").expect("set");
+        file.check_configs().expect("the launcher does not know what ./my_lrf accepts");
+    }
+
 }

@@ -12,7 +12,7 @@ use vantage_msg::services::{
     CONTACT, DEPTH, GRID, GROUND_TRUTH, MISSION, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS,
 };
 use vantage_msg::{MapObject, MissionState, Pose2Msg, StageReport, ViewpointSets, nav_state, stop_reason};
-use vantage_runtime::convert::{camera_pose, pose_from_msg};
+use vantage_runtime::convert::{camera_pose, pinhole_from_msg, pose_from_msg};
 use vantage_runtime::{RunControl, Stage, StageArgs};
 
 /// One row of `trajectory.csv`.
@@ -194,16 +194,7 @@ pub fn run(
             }
             if let Some(gt) = gt_by_stamp.get(&f.header.stamp_ns) {
                 let camera = camera_pose(f, &pose_from_msg(gt));
-                surfaces.observe(&FrameGeometry {
-                    width: f.width as usize,
-                    height: f.height as usize,
-                    fx: f64::from(f.fx),
-                    fy: f64::from(f.fy),
-                    cx: f64::from(f.cx),
-                    cy: f64::from(f.cy),
-                    depth_m: f.depths(),
-                    camera,
-                });
+                surfaces.observe(&FrameGeometry { pinhole: pinhole_from_msg(f), depth_m: f.depths(), camera });
             }
         }
         if let Some(g) = grids.latest(&tick)? {

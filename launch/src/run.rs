@@ -22,9 +22,8 @@ use vantage_runtime::{RunControl, StageArgs, cleanup_run};
 use vantage_world::{Environment, GroundTruthGrid};
 
 /// The ground-truth raster the maps are scored against: the grid's resolution, at the laser's
-/// height.
+/// height (`robot.lrf.height_m`).
 const GROUND_TRUTH_RESOLUTION_M: f64 = 0.05;
-const LRF_HEIGHT_M: f64 = 0.3;
 
 /// How long the processes have to stop in order after a Ctrl-C.
 const INTERRUPT_GRACE_S: f64 = 10.0;
@@ -120,6 +119,15 @@ fn spawn(spec_name: &str, command: &[String], stage_id: u32, common: &[String], 
     })
 }
 
+/// The map files' thresholds: the robot description's occupancy thresholds.
+fn map_thresholds(robot: &vantage_robot::RobotDescription) -> vantage_slam::MapThresholds {
+    vantage_slam::MapThresholds {
+        free_at: robot.occupancy.free_at,
+        occupied_at: robot.occupancy.occupied_at,
+        ..vantage_slam::MapThresholds::default()
+    }
+}
+
 /// Runs a pipeline to its end and writes its outputs.
 pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     let wall_start = Instant::now();
@@ -137,9 +145,14 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     for set in &opts.sets {
         launch.set_from_arg(set)?;
     }
+    // Every configuration is checked before any process starts: a bad value fails here, at once.
+    let robot = launch.check_configs()?;
     std::fs::create_dir_all(opts.out.join("logs"))
         .with_context(|| format!("cannot create output folder {}", opts.out.display()))?;
     std::fs::create_dir_all(opts.out.join("config"))?;
+    let robot_path = opts.out.join("config").join("robot.toml");
+    let robot_text = toml::to_string(&robot).context("cannot serialise the robot description")?;
+    write_atomic(&robot_path, robot_text.as_bytes())?;
 
     let prefix = unique_prefix();
     let mut control = RunControl::new(&prefix)?;
@@ -152,19 +165,20 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         seed: opts.seed,
         env: opts.env.clone(),
         config: None,
+        robot: None,
         out_dir: Some(opts.out.clone()),
         start_timeout_s: opts.ready_timeout_s.max(60.0),
     };
     let progress = Arc::new(Mutex::new(Progress::default()));
     let abort = Arc::new(AtomicBool::new(false));
     // The ground truth the run is scored against: the surfaces to cover and, at the end, the map.
-    let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, LRF_HEIGHT_M);
+    let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, robot.lrf.height_m);
     let recorder = {
         let (progress, abort) = (progress.clone(), abort.clone());
         let config = RecorderConfig {
             max_sim_time_s: opts.max_sim_time_s,
             n_objects: env.objects.len(),
-            surfaces: SurfaceCoverage::sample(&env, &truth, ViewLimits::default()),
+            surfaces: SurfaceCoverage::sample(&env, &truth, ViewLimits::of_camera(&robot.camera)),
         };
         std::thread::Builder::new()
             .name("recorder".into())
@@ -189,6 +203,8 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             opts.env.clone(),
             "--config".into(),
             config_path.display().to_string(),
+            "--robot".into(),
+            robot_path.display().to_string(),
             "--out-dir".into(),
             opts.out.display().to_string(),
         ];
@@ -333,7 +349,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     );
     if let Some(rec) = &recording {
         write_atomic(&opts.out.join("trajectory.csv"), recorder::trajectory_csv(&rec.rows).as_bytes())?;
-        if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, rec.pose_source) {
+        if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, &robot.occupancy, rec.pose_source) {
             report.sections.insert("slam".into(), serde_json::to_value(slam)?);
         }
         if let Some(g) = &rec.grid {
@@ -341,7 +357,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
                 geometry: vantage_grid::GridGeometry::new(g.resolution_m, g.origin, g.width, g.height),
                 cells: g.cells.clone(),
             };
-            vantage_slam::write_map_yaml_pgm(&grid, &opts.out.join("map"), &vantage_slam::MapThresholds::default())
+            vantage_slam::write_map_yaml_pgm(&grid, &opts.out.join("map"), &map_thresholds(&robot))
                 .with_context(|| format!("cannot write the map to {}", opts.out.display()))?;
         }
         if let Some(surfaces) = &rec.surfaces {
@@ -477,5 +493,32 @@ fn build_report(
         stages,
         missing_stage_reports,
         sections: Default::default(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bad_set_is_rejected_before_any_process_starts() {
+        let out = std::env::temp_dir().join(format!("vantage-bad-set-{}", std::process::id()));
+        let opts = RunOptions {
+            env: "A".into(),
+            pipeline: "mission".into(),
+            strategy: None,
+            max_sim_time_s: 1.0,
+            seed: 1,
+            out: out.clone(),
+            realtime: None,
+            swaps: Vec::new(),
+            sets: vec!["robot.lrf.n_beams=0".into()],
+            ready_timeout_s: 1.0,
+            progress_every_s: 0.0,
+        };
+        let err = run(&opts).expect_err("n_beams = 0 cannot run");
+        assert!(err.to_string().contains("robot.lrf.n_beams = 0"), "{err}");
+        // Nothing was started: not even the output folder, where the process logs go, exists.
+        assert!(!out.exists(), "{} was created", out.display());
     }
 }

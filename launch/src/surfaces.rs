@@ -1,8 +1,10 @@
 //! The 3D coverage figure: points sampled on the surfaces the mission should capture (the faces
 //! of the walls below 2 m and the tops of the furniture), and which of them the camera really saw
-//! within its range and at most 80° incidence, from the frames it took at the true poses.
+//! within its range and incidence limit (`robot.camera` of the run's robot description: 0.5-4.5 m
+//! and 80° by default), from the frames it took at the true poses.
 
 use vantage_geometry::Pose3;
+use vantage_robot::{CameraDescription, Pinhole, RobotDescription, mount_to_optical};
 use vantage_world::{Environment, GroundTruthGrid};
 
 /// Sample spacing along surfaces, metres.
@@ -35,21 +37,29 @@ pub struct ViewLimits {
     pub max_incidence_rad: f64,
 }
 
+impl ViewLimits {
+    /// The limits of the robot description's camera: its depth range and incidence limit.
+    pub fn of_camera(camera: &CameraDescription) -> ViewLimits {
+        ViewLimits {
+            range_min_m: camera.range_min_m,
+            range_max_m: camera.range_max_m,
+            max_incidence_rad: camera.max_incidence_deg.to_radians(),
+        }
+    }
+}
+
 impl Default for ViewLimits {
+    /// The default robot's camera.
     fn default() -> Self {
-        ViewLimits { range_min_m: 0.5, range_max_m: 4.5, max_incidence_rad: 80f64.to_radians() }
+        ViewLimits::of_camera(&RobotDescription::DEFAULT.camera)
     }
 }
 
 /// A depth frame as the evaluator reads it.
 #[derive(Debug, Clone, Copy)]
 pub struct FrameGeometry<'a> {
-    pub width: usize,
-    pub height: usize,
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
+    /// The frame's intrinsics (its own depth range is not used: the limits are the evaluator's).
+    pub pinhole: Pinhole,
     pub depth_m: &'a [f32],
     /// The camera's mount frame in the map frame, at the true pose.
     pub camera: Pose3,
@@ -142,19 +152,19 @@ impl SurfaceCoverage {
                 continue;
             }
             let p = nalgebra::Point3::new(point.position[0], point.position[1], point.position[2]);
-            // Mount frame: x forward, y left, z up; the optical frame is x right, y down, z forward.
             let m = inv * p;
-            let (z, x, y) = (m.x, -m.y, -m.z);
+            let optical = mount_to_optical([m.x, m.y, m.z]);
+            let z = optical[2];
             if z < self.limits.range_min_m || z > self.limits.range_max_m {
                 continue;
             }
-            let u = frame.fx * x / z + frame.cx;
-            let v = frame.fy * y / z + frame.cy;
+            let Some([u, v, _]) = frame.pinhole.project(optical) else { continue };
             let (ui, vi) = (u.round(), v.round());
-            if ui < 0.0 || vi < 0.0 || ui >= frame.width as f64 || vi >= frame.height as f64 {
+            if ui < 0.0 || vi < 0.0 || ui >= frame.pinhole.width as f64 || vi >= frame.pinhole.height as f64 {
                 continue;
             }
-            let d = f64::from(frame.depth_m[vi as usize * frame.width + ui as usize]);
+            let Some(&d) = frame.depth_m.get(frame.pinhole.index(ui as usize, vi as usize)) else { continue };
+            let d = f64::from(d);
             // Occluded when the image shows something clearly nearer; a surface sample lies on
             // the surface, so allow for depth noise and the pixel's footprint.
             if d <= 0.0 || d < z - (0.05 + 0.03 * z) {
@@ -198,16 +208,7 @@ mod tests {
     use vantage_world::World;
 
     fn geometry<'a>(frame: &vantage_rgbd::Frame, depth_m: &'a [f32]) -> FrameGeometry<'a> {
-        FrameGeometry {
-            width: frame.width,
-            height: frame.height,
-            fx: frame.fx,
-            fy: frame.fy,
-            cx: frame.cx,
-            cy: frame.cy,
-            depth_m,
-            camera: frame.camera_pose,
-        }
+        FrameGeometry { pinhole: frame.pinhole(), depth_m, camera: frame.camera_pose }
     }
 
     #[test]
@@ -236,4 +237,30 @@ mod tests {
         fresh.observe(&geometry(&frame, &blank));
         assert_eq!(fresh.summary().n_seen, 0);
     }
+
+    #[test]
+    fn the_camera_range_of_the_robot_description_sets_what_counts_as_seen() {
+        let env = Environment::builtin("A").expect("A");
+        let truth = GroundTruthGrid::rasterize(&env, 0.05, 0.3);
+        let world = World::build(&env);
+        let config = RgbdConfig { noise: vantage_rgbd::DepthNoise::NONE, ..RgbdConfig::default() };
+        let frame = Rgbd::new(&config).render(&world, &env.robot_start);
+        let seen_with = |set: Option<&str>| {
+            let mut launch = crate::launchfile::LaunchFile::load("mission").expect("mission");
+            if let Some(set) = set {
+                launch.set_from_arg(set).expect("set");
+            }
+            let robot = launch.check_configs().expect("valid");
+            let mut cov = SurfaceCoverage::sample(&env, &truth, ViewLimits::of_camera(&robot.camera));
+            cov.observe(&geometry(&frame, &frame.depth_m));
+            cov.summary().n_seen
+        };
+        let default = seen_with(None);
+        assert_eq!(ViewLimits::default(), ViewLimits { range_min_m: 0.5, range_max_m: 4.5, max_incidence_rad: 80f64.to_radians() });
+        let near = seen_with(Some("robot.camera.range_max_m=2"));
+        assert!(near < default, "a 2 m camera range scores fewer points: {near} against {default}");
+        let grazing = seen_with(Some("robot.camera.max_incidence_deg=30"));
+        assert!(grazing < default, "a 30 degree incidence limit scores fewer points: {grazing} against {default}");
+    }
+
 }

@@ -69,17 +69,7 @@ fn slam_depth_integration(c: &mut Criterion) {
     for (w, h) in [(80usize, 60usize), (160, 120), (320, 240)] {
         let rgbd_config = RgbdConfig { width: w, height: h, ..RgbdConfig::default() };
         let frame = Rgbd::new(&rgbd_config).render(&world, &pose);
-        let depth = DepthView {
-            width: frame.width,
-            height: frame.height,
-            fx: frame.fx,
-            fy: frame.fy,
-            cx: frame.cx,
-            cy: frame.cy,
-            range_min_m: frame.range_min_m,
-            range_max_m: frame.range_max_m,
-            depth_m: &frame.depth_m,
-        };
+        let depth = DepthView { pinhole: frame.pinhole(), depth_m: &frame.depth_m };
         let camera = rgbd_config.camera_pose(&pose);
         let mut slam = Slam::new(&config()).expect("config");
         group.bench_with_input(BenchmarkId::from_parameter(format!("{w}x{h}")), &(w, h), |b, _| {

@@ -10,18 +10,13 @@
 //!   optical axis, 0 where invalid.
 
 use vantage_geometry::Pose3;
+use vantage_robot::{Pinhole, mount_to_optical, optical_to_mount};
 
 /// A pinhole camera placed in the map frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
-    pub width: usize,
-    pub height: usize,
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
-    pub range_min_m: f64,
-    pub range_max_m: f64,
+    /// The intrinsics and the depth range.
+    pub pinhole: Pinhole,
     /// The mount frame (x forward, y left, z up) in the map frame, as `RgbdConfig::camera_pose`
     /// computes it, from the *estimated* robot pose.
     pub pose: Pose3,
@@ -90,16 +85,6 @@ impl Transform {
     }
 }
 
-/// A direction from the optical frame (x right, y down, z forward) to the mount frame.
-fn optical_to_mount(v: [f64; 3]) -> [f64; 3] {
-    [v[2], -v[0], -v[1]]
-}
-
-/// A direction from the mount frame to the optical frame.
-fn mount_to_optical(v: [f64; 3]) -> [f64; 3] {
-    [-v[1], -v[2], v[0]]
-}
-
 impl Camera {
     /// The map-frame point at z-depth `z_m` on the ray through the image point `(u, v)`.
     pub fn back_project(&self, u: f64, v: f64, z_m: f64) -> [f64; 3] {
@@ -107,8 +92,7 @@ impl Camera {
     }
 
     pub(crate) fn back_project_with(&self, tf: &Transform, u: f64, v: f64, z_m: f64) -> [f64; 3] {
-        let o = [(u - self.cx) / self.fx * z_m, (v - self.cy) / self.fy * z_m, z_m];
-        tf.apply(optical_to_mount(o))
+        tf.apply(optical_to_mount(self.pinhole.back_project(u, v, z_m)))
     }
 
     /// The image point `[u, v]` and z-depth of the map-frame point `p`, or `None` when it is not
@@ -118,11 +102,7 @@ impl Camera {
     }
 
     pub(crate) fn project_with(&self, tf: &Transform, p: [f64; 3]) -> Option<[f64; 3]> {
-        let o = mount_to_optical(tf.apply_inverse(p));
-        if o[2] <= 0.0 {
-            return None;
-        }
-        Some([self.cx + self.fx * o[0] / o[2], self.cy + self.fy * o[1] / o[2], o[2]])
+        self.pinhole.project(mount_to_optical(tf.apply_inverse(p)))
     }
 
     /// The horizontal distance from the camera to the map-frame point `p`: the distance the
@@ -135,7 +115,7 @@ impl Camera {
 impl FrameView<'_> {
     /// Checks that the buffers match the image size and the intrinsics are usable.
     pub fn check(&self) -> Result<(), FrameError> {
-        let c = &self.camera;
+        let c = &self.camera.pinhole;
         if c.width == 0 || c.height == 0 {
             return Err(FrameError::Empty { width: c.width, height: c.height });
         }

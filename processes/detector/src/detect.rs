@@ -194,7 +194,7 @@ impl Detector {
             let visible_mid = self.visible_range_mid(frame, &tf, id, &bbox);
             let position = self.localise(&cam, &tf, centre, depth, &info, visible_mid);
             let distance = cam.horizontal_distance(position);
-            let truncated = bbox.touches_border(cam.width, cam.height);
+            let truncated = bbox.touches_border(cam.pinhole.width, cam.pinhole.height);
             let mut visible = visible_fraction(&cam, &tf, position, depth, s.n, &info);
             if truncated {
                 visible *= self.config.truncation_factor;
@@ -246,7 +246,7 @@ impl Detector {
             self.stats[usize::from(id)] = InstanceStats::EMPTY;
         }
         self.touched.clear();
-        let width = frame.camera.width;
+        let width = frame.camera.pinhole.width;
         for (row, (depths, ids)) in
             frame.depth_m.chunks_exact(width).zip(frame.instance.chunks_exact(width)).enumerate()
         {
@@ -326,7 +326,7 @@ impl Detector {
         let o = tf.origin();
         self.depths.clear();
         for v in bbox.v0 as usize..=bbox.v1 as usize {
-            let row = v * cam.width;
+            let row = v * cam.pinhole.width;
             for u in bbox.u0 as usize..=bbox.u1 as usize {
                 let (z, i) = (frame.depth_m[row + u], frame.instance[row + u]);
                 if i == id && z > 0.0 && z.is_finite() {
@@ -364,7 +364,7 @@ impl Detector {
     /// find none (a frame of mostly objects or no depth).
     fn false_positive(&mut self, frame: &FrameView, tf: &Transform) -> Option<Detection> {
         let cam = frame.camera;
-        let n = cam.width * cam.height;
+        let n = cam.pinhole.width * cam.pinhole.height;
         let class_id = self.rng.random_range(0..coco::N_CLASSES as u16);
         let half = self.rng.random_range(3..=8u32);
         let (lo, hi) = (self.config.detection_threshold, self.config.false_positive_max_confidence);
@@ -375,12 +375,12 @@ impl Detector {
             if frame.instance[i] != 0 || !(z > 0.0 && z.is_finite()) {
                 continue;
             }
-            let (u, v) = ((i % cam.width) as u32, (i / cam.width) as u32);
+            let (u, v) = ((i % cam.pinhole.width) as u32, (i / cam.pinhole.width) as u32);
             let bbox = BoundingBox {
                 u0: u.saturating_sub(half),
                 v0: v.saturating_sub(half),
-                u1: (u + half).min(cam.width as u32 - 1),
-                v1: (v + half).min(cam.height as u32 - 1),
+                u1: (u + half).min(cam.pinhole.width as u32 - 1),
+                v1: (v + half).min(cam.pinhole.height as u32 - 1),
             };
             let info = *self.classes.get(class_id)?;
             let depth = f64::from(z);
@@ -395,7 +395,7 @@ impl Detector {
                 distance_m: cam.horizontal_distance(position),
                 position_m: position,
                 visible_fraction: visible_fraction(&cam, tf, position, depth, n_pixels, &info),
-                truncated: bbox.touches_border(cam.width, cam.height),
+                truncated: bbox.touches_border(cam.pinhole.width, cam.pinhole.height),
                 position_tolerance_m: 0.0,
                 camera_m: [cam.pose.translation[0], cam.pose.translation[1]],
                 instance: 0,
@@ -416,14 +416,14 @@ fn visible_fraction(
 ) -> f64 {
     let o = tf.origin();
     let elevation = (o[2] - position[2]).atan2((position[0] - o[0]).hypot(position[1] - o[1]));
-    let expected = cam.fx * cam.fy * info.projected_area_m2(elevation) / (depth * depth);
+    let expected = cam.pinhole.fx * cam.pinhole.fy * info.projected_area_m2(elevation) / (depth * depth);
     if expected > 0.0 { (f64::from(n_pixels) / expected).min(1.0) } else { 1.0 }
 }
 
 /// The valid depths of instance `id` inside `window` (bounds inclusive, inside the image).
 fn collect_depths(frame: &FrameView, id: u16, window: &BoundingBox, out: &mut Vec<f32>) {
     out.clear();
-    let width = frame.camera.width;
+    let width = frame.camera.pinhole.width;
     for v in window.v0 as usize..=window.v1 as usize {
         let row = v * width;
         for i in row + window.u0 as usize..=row + window.u1 as usize {

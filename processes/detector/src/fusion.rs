@@ -310,14 +310,14 @@ impl SemanticMap {
             }
             let Some([u, v, z]) = cam.project_with(&tf, o.position_m) else { continue };
             let inside = |x: f64, n: usize| x >= MISS_BORDER_PX && x <= n as f64 - 1.0 - MISS_BORDER_PX;
-            if !inside(u, cam.width) || !inside(v, cam.height) || z < cam.range_min_m || z > cam.range_max_m {
+            if !inside(u, cam.pinhole.width) || !inside(v, cam.pinhole.height) || z < cam.pinhole.range_min_m || z > cam.pinhole.range_max_m {
                 continue;
             }
             let (u, v) = (u.round() as usize, v.round() as usize);
             let mut nearest = f64::INFINITY;
             for vv in v - 1..=v + 1 {
                 for uu in u - 1..=u + 1 {
-                    let d = frame.depth_m[vv * cam.width + uu];
+                    let d = frame.depth_m[vv * cam.pinhole.width + uu];
                     if d > 0.0 && d.is_finite() {
                         nearest = nearest.min(f64::from(d));
                     }

@@ -5,7 +5,7 @@
 use vantage_detector::{Camera, Detector, DetectorConfig, FrameView, SemanticMap};
 use vantage_msg::services::{DEPTH, MISSION, OBJECTS, ODOMETRY, POSE_ESTIMATE};
 use vantage_msg::{MAX_OBJECTS, MapObject, mission_phase, object_flags};
-use vantage_runtime::convert::{camera_pose, pose_from_msg};
+use vantage_runtime::convert::{camera_pose, pinhole_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
@@ -44,17 +44,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         for f in frames.take(tick)? {
             let f = f.payload();
             let Some(robot) = tracker.pose_at(f.header.stamp_ns) else { continue };
-            let camera = Camera {
-                width: f.width as usize,
-                height: f.height as usize,
-                fx: f64::from(f.fx),
-                fy: f64::from(f.fy),
-                cx: f64::from(f.cx),
-                cy: f64::from(f.cy),
-                range_min_m: f64::from(f.range_min_m),
-                range_max_m: f64::from(f.range_max_m),
-                pose: camera_pose(f, &robot),
-            };
+            let camera = Camera { pinhole: pinhole_from_msg(f), pose: camera_pose(f, &robot) };
             let view =
                 FrameView { camera, depth_m: f.depths(), instance: f.instances(), instance_class: &f.instance_class };
             n_frames += 1;

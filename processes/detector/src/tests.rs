@@ -3,6 +3,7 @@
 
 use super::*;
 use vantage_geometry::{Pose2, Pose3};
+use vantage_robot::Pinhole;
 use vantage_rgbd::{DepthNoise, Frame, Rgbd, RgbdConfig};
 use vantage_world::{DEFAULT_WALL_HEIGHT_M, Environment, Furniture, FurnitureKind, Object, Wall, World, coco};
 
@@ -13,17 +14,7 @@ fn instance_classes(env: &Environment) -> Vec<u16> {
 
 fn view<'a>(frame: &'a Frame, classes: &'a [u16], pose: Pose3) -> FrameView<'a> {
     FrameView {
-        camera: Camera {
-            width: frame.width,
-            height: frame.height,
-            fx: frame.fx,
-            fy: frame.fy,
-            cx: frame.cx,
-            cy: frame.cy,
-            range_min_m: frame.range_min_m,
-            range_max_m: frame.range_max_m,
-            pose,
-        },
+        camera: Camera { pinhole: frame.pinhole(), pose },
         depth_m: &frame.depth_m,
         instance: &frame.instance,
         instance_class: classes,
@@ -177,14 +168,16 @@ impl Synthetic {
     fn view(&self) -> FrameView<'_> {
         FrameView {
             camera: Camera {
-                width: Self::W,
-                height: Self::H,
-                fx: 36.0,
-                fy: 36.0,
-                cx: 19.5,
-                cy: 14.5,
-                range_min_m: 0.5,
-                range_max_m: 4.5,
+                pinhole: Pinhole {
+                    width: Self::W,
+                    height: Self::H,
+                    fx: 36.0,
+                    fy: 36.0,
+                    cx: 19.5,
+                    cy: 14.5,
+                    range_min_m: 0.5,
+                    range_max_m: 4.5,
+                },
                 pose: Pose3::sensor_on_robot(&Pose2::IDENTITY, 0.0, 1.2, 0.0),
             },
             depth_m: &self.depth,
@@ -268,7 +261,7 @@ fn a_frame_with_wrong_buffer_sizes_is_an_error() {
     let mut detector = Detector::new(&DetectorConfig::default()).unwrap();
     assert!(matches!(detector.detect(&v), Err(FrameError::PixelCount { expected: 1200, depth: 10, .. })));
     let mut v = s.view();
-    v.camera.fx = 0.0;
+    v.camera.pinhole.fx = 0.0;
     assert!(matches!(detector.detect(&v), Err(FrameError::Intrinsics { .. })));
 }
 
@@ -433,14 +426,7 @@ fn a_real_object_behind_an_obstacle_is_not_rejected() {
     let classes = ClassTable::builtin().unwrap();
     // A vase believed 2.5 m straight ahead at camera height; the frame sees a wall at 1 m.
     let cam = Camera {
-        width: 40,
-        height: 30,
-        fx: 36.0,
-        fy: 36.0,
-        cx: 19.5,
-        cy: 14.5,
-        range_min_m: 0.5,
-        range_max_m: 4.5,
+        pinhole: Pinhole { width: 40, height: 30, fx: 36.0, fy: 36.0, cx: 19.5, cy: 14.5, range_min_m: 0.5, range_max_m: 4.5 },
         pose: Pose3::sensor_on_robot(&Pose2::IDENTITY, 0.0, 1.2, 0.0),
     };
     map.update(&[detection(class("vase"), [2.5, 0.0, 1.2], 0.3, 2.5)], 1);

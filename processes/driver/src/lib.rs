@@ -40,6 +40,24 @@ impl Default for DriverConfig {
     }
 }
 
+impl DriverConfig {
+    /// Checks every value; the error names the key as the configuration file writes it.
+    pub fn validate(&self) -> Result<(), vantage_robot::ConfigError> {
+        use vantage_robot::check::{finite, positive};
+        positive("max_linear_mps", self.max_linear_mps)?;
+        positive("max_angular_radps", self.max_angular_radps)?;
+        positive("reach_tolerance_m", self.reach_tolerance_m)?;
+        vantage_robot::check::within("turn_in_place_rad", self.turn_in_place_rad, 0.0, std::f64::consts::PI)?;
+        positive("heading_gain", self.heading_gain)?;
+        positive("slow_down_m", self.slow_down_m)?;
+        for (i, p) in self.route.iter().flatten().enumerate() {
+            finite(&format!("route[{i}][0]"), p[0])?;
+            finite(&format!("route[{i}][1]"), p[1])?;
+        }
+        Ok(())
+    }
+}
+
 /// One control output.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DriveCommand {
@@ -180,4 +198,25 @@ mod tests {
         assert!(e.message.contains("y = \"nan\""), "{e}");
         assert!(parse_route_csv("# nothing\n", "r.csv").is_err());
     }
+
+    #[test]
+    fn bad_driver_values_are_rejected_by_key() {
+        let cases: &[(&str, fn(&mut DriverConfig))] = &[
+            ("max_linear_mps = 0", |c| c.max_linear_mps = 0.0),
+            ("max_angular_radps = -1", |c| c.max_angular_radps = -1.0),
+            ("reach_tolerance_m = 0", |c| c.reach_tolerance_m = 0.0),
+            ("turn_in_place_rad = 4", |c| c.turn_in_place_rad = 4.0),
+            ("heading_gain = NaN", |c| c.heading_gain = f64::NAN),
+            ("slow_down_m = -1", |c| c.slow_down_m = -1.0),
+            ("route[1][0] = inf", |c| c.route = Some(vec![[0.0, 0.0], [f64::INFINITY, 1.0]])),
+        ];
+        DriverConfig::default().validate().expect("the defaults are valid");
+        for (expected, spoil) in cases {
+            let mut c = DriverConfig::default();
+            spoil(&mut c);
+            let e = c.validate().expect_err(expected).to_string();
+            assert!(e.starts_with(expected), "{e} (expected {expected})");
+        }
+    }
+
 }

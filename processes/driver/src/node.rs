@@ -11,6 +11,7 @@ use vantage_world::Environment;
 
 pub fn run(args: &StageArgs, route_file: Option<&Path>) -> anyhow::Result<()> {
     let config: DriverConfig = args.load_config()?;
+    config.validate().map_err(|e| anyhow::anyhow!("{}", e.within(&args.stage_name)))?;
     let route = match (route_file, &config.route) {
         (Some(path), _) => {
             let text =

@@ -19,6 +19,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use vantage_geometry::Pose2;
+use vantage_robot::{ConfigError, LrfDescription, RobotDescription};
 use vantage_world::World;
 
 /// The range of a beam that saw nothing within `range_max_m`.
@@ -28,47 +29,92 @@ pub const NO_RETURN: f32 = f32::INFINITY;
 const NOISE_SEED_SALT: u64 = 0x1A5E_2000_0000_0002;
 
 /// The laser's parameters. Defaults are the LRF of DESIGN.md section 6.
-/// Read from the process's TOML configuration: every field is optional, unknown keys are errors.
+///
+/// The geometry, noise and rate are the robot description's `robot.lrf` table
+/// ([`LrfConfig::apply_robot`]); the process's own TOML configuration has no keys of its own
+/// (unknown keys are errors).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LrfConfig {
+    #[serde(skip)]
     pub n_beams: usize,
     /// The angle the beams span. A full circle (2 pi) spaces `n_beams` evenly without repeating
     /// the first beam; a smaller fan puts the last beam at `start_angle_rad + fov_rad`.
+    #[serde(skip)]
     pub fov_rad: f64,
     /// The first beam's angle in the sensor frame.
+    #[serde(skip)]
     pub start_angle_rad: f64,
+    #[serde(skip)]
     pub range_min_m: f64,
+    #[serde(skip)]
     pub range_max_m: f64,
     /// Standard deviation of the Gaussian range noise.
+    #[serde(skip)]
     pub sigma_m: f64,
     /// How far ahead of the robot's centre the sensor sits.
+    #[serde(skip)]
     pub mount_x_m: f64,
     /// The sensor's height above the floor.
+    #[serde(skip)]
     pub height_m: f64,
+    #[serde(skip)]
     pub rate_hz: f64,
     /// The run's seed; the noise seed is derived from it.
+    #[serde(skip)]
     pub seed: u64,
 }
 
 impl Default for LrfConfig {
     fn default() -> Self {
-        LrfConfig {
-            n_beams: 720,
-            fov_rad: TAU,
-            start_angle_rad: -std::f64::consts::PI,
-            range_min_m: 0.05,
-            range_max_m: 20.0,
-            sigma_m: 0.01,
+        let mut config = LrfConfig {
+            n_beams: 0,
+            fov_rad: 0.0,
+            start_angle_rad: 0.0,
+            range_min_m: 0.0,
+            range_max_m: 0.0,
+            sigma_m: 0.0,
             mount_x_m: 0.0,
-            height_m: 0.3,
-            rate_hz: 10.0,
+            height_m: 0.0,
+            rate_hz: 0.0,
             seed: 0,
-        }
+        };
+        config.apply_robot(&RobotDescription::DEFAULT);
+        config
     }
 }
 
 impl LrfConfig {
+    /// Takes the laser of the robot description.
+    pub fn apply_robot(&mut self, robot: &RobotDescription) {
+        let l = &robot.lrf;
+        self.n_beams = l.n_beams;
+        self.fov_rad = l.fov_rad;
+        self.start_angle_rad = l.start_angle_rad;
+        self.range_min_m = l.range_min_m;
+        self.range_max_m = l.range_max_m;
+        self.sigma_m = l.sigma_m;
+        self.mount_x_m = l.mount_x_m;
+        self.height_m = l.height_m;
+        self.rate_hz = l.rate_hz;
+    }
+
+    /// Checks every value, with the robot description's rules for the laser.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        LrfDescription {
+            n_beams: self.n_beams,
+            fov_rad: self.fov_rad,
+            start_angle_rad: self.start_angle_rad,
+            range_min_m: self.range_min_m,
+            range_max_m: self.range_max_m,
+            sigma_m: self.sigma_m,
+            mount_x_m: self.mount_x_m,
+            height_m: self.height_m,
+            rate_hz: self.rate_hz,
+        }
+        .validate()
+    }
+
     /// The angle between neighbouring beams.
     pub fn angle_increment_rad(&self) -> f64 {
         let full_circle = self.fov_rad >= TAU - 1e-9;
@@ -254,4 +300,39 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a, c);
     }
+
+    #[test]
+    fn bad_laser_values_are_rejected_by_key() {
+        let cases: &[(&str, fn(&mut LrfConfig))] = &[
+            ("n_beams = 0", |c| c.n_beams = 0),
+            ("fov_rad = -1", |c| c.fov_rad = -1.0),
+            ("fov_rad = 7", |c| c.fov_rad = 7.0),
+            ("start_angle_rad = NaN", |c| c.start_angle_rad = f64::NAN),
+            ("range_min_m = -1", |c| c.range_min_m = -1.0),
+            ("range_max_m = 0.01", |c| c.range_max_m = 0.01),
+            ("sigma_m = -0.1", |c| c.sigma_m = -0.1),
+            ("height_m = -1", |c| c.height_m = -1.0),
+            ("rate_hz = 0", |c| c.rate_hz = 0.0),
+        ];
+        LrfConfig::default().validate().expect("the defaults are valid");
+        for (expected, spoil) in cases {
+            let mut c = LrfConfig::default();
+            spoil(&mut c);
+            let e = c.validate().expect_err(expected).to_string();
+            assert!(e.starts_with(expected), "{e} (expected {expected})");
+        }
+    }
+
+    #[test]
+    fn the_laser_is_the_robot_descriptions_and_the_configuration_has_no_keys() {
+        assert!(toml::from_str::<LrfConfig>("").is_ok());
+        assert!(toml::from_str::<LrfConfig>("n_beams = 360").is_err());
+        let mut robot = RobotDescription::default();
+        robot.lrf.n_beams = 360;
+        let mut c = LrfConfig::default();
+        c.apply_robot(&robot);
+        assert_eq!(c.n_beams, 360);
+        assert_eq!(LrfConfig::default().fov_rad, TAU);
+    }
+
 }

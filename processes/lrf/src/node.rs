@@ -11,12 +11,13 @@ use vantage_world::{Environment, World};
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut config: LrfConfig = args.load_config()?;
     config.seed = args.stream_seed(2);
+    config.apply_robot(&args.robot()?);
+    config.validate().map_err(|e| anyhow::anyhow!("{}", e.within("robot.lrf")))?;
     anyhow::ensure!(
         config.n_beams <= MAX_BEAMS,
-        "n_beams = {} exceeds the message's capacity {MAX_BEAMS}",
+        "robot.lrf.n_beams = {}: must be at most the message's capacity {MAX_BEAMS}",
         config.n_beams
     );
-    anyhow::ensure!(config.rate_hz > 0.0, "rate_hz must be positive, got {}", config.rate_hz);
     let world = World::build(&Environment::resolve(&args.env)?);
     let mut lrf = Lrf::new(&config);
     let mut scan = Scan::default();

@@ -2,8 +2,12 @@
 //! as defaults, every one configurable from TOML.
 
 use serde::Deserialize;
+use vantage_robot::RobotDescription;
 
 /// Everything the navigator reads. Unknown keys are errors; missing keys take the defaults below.
+/// The thresholds, the radius and the inflation margin are the robot description's
+/// (`robot.occupancy`, `robot.body.radius_m`, `robot.body.clearance_margin_m`,
+/// [`NavigatorConfig::apply_robot`]), not keys of the process's configuration.
 ///
 /// Distances to obstacles are measured like [`vantage_grid::inflate`] does: from the centre of
 /// the robot's cell to the centre of the nearest occupied cell.
@@ -11,16 +15,20 @@ use serde::Deserialize;
 #[serde(default, deny_unknown_fields)]
 pub struct NavigatorConfig {
     /// Occupancy values at or below this are free (ROS default 25 of 100).
+    #[serde(skip)]
     pub free_at: i8,
     /// Occupancy values at or above this are occupied (ROS default 65); values in between and
     /// negative values are unknown.
+    #[serde(skip)]
     pub occupied_at: i8,
     /// Whether paths may cross unknown cells. Off: the robot drives only through known free space.
     pub unknown_is_passable: bool,
 
+    #[serde(skip)]
     pub robot_radius_m: f64,
     /// Paths keep the robot's centre farther than `robot_radius_m + inflation_margin_m` from every
     /// occupied cell.
+    #[serde(skip)]
     pub inflation_margin_m: f64,
     /// The A* step cost is `length * (1 + penalty)`; the penalty is `penalty_weight` at the
     /// inflation radius and falls quadratically to 0 at `penalty_distance_m` from obstacles.
@@ -97,11 +105,11 @@ pub struct NavigatorConfig {
 impl Default for NavigatorConfig {
     fn default() -> Self {
         NavigatorConfig {
-            free_at: 25,
-            occupied_at: 65,
+            free_at: RobotDescription::DEFAULT.occupancy.free_at,
+            occupied_at: RobotDescription::DEFAULT.occupancy.occupied_at,
             unknown_is_passable: false,
-            robot_radius_m: 0.25,
-            inflation_margin_m: 0.12,
+            robot_radius_m: RobotDescription::DEFAULT.body.radius_m,
+            inflation_margin_m: RobotDescription::DEFAULT.body.clearance_margin_m,
             penalty_distance_m: 0.8,
             penalty_weight: 3.0,
             max_linear_mps: 0.5,
@@ -147,6 +155,15 @@ pub struct ConfigError {
 }
 
 impl NavigatorConfig {
+    /// Takes the body, the clearance margin and the occupancy thresholds from the robot
+    /// description.
+    pub fn apply_robot(&mut self, robot: &RobotDescription) {
+        self.free_at = robot.occupancy.free_at;
+        self.occupied_at = robot.occupancy.occupied_at;
+        self.robot_radius_m = robot.body.radius_m;
+        self.inflation_margin_m = robot.body.clearance_margin_m;
+    }
+
     /// The inflation radius: closer than this to an occupied cell is impassable.
     pub fn inflation_radius_m(&self) -> f64 {
         self.robot_radius_m + self.inflation_margin_m
@@ -175,6 +192,7 @@ impl NavigatorConfig {
         }
         let non_negative = [
             ("inflation_margin_m", self.inflation_margin_m),
+            ("penalty_distance_m", self.penalty_distance_m),
             ("penalty_weight", self.penalty_weight),
             ("latency_s", self.latency_s),
             ("lookahead_time_s", self.lookahead_time_s),
@@ -201,6 +219,13 @@ impl NavigatorConfig {
                 field: "lookahead_max_m",
                 value: self.lookahead_max_m,
                 reason: "must be at least lookahead_min_m",
+            });
+        }
+        if !(0.0..=180.0).contains(&self.turn_in_place_deg) {
+            return Err(ConfigError {
+                field: "turn_in_place_deg",
+                value: self.turn_in_place_deg,
+                reason: "must lie in [0, 180]",
             });
         }
         if self.turn_resume_deg > self.turn_in_place_deg || self.turn_resume_deg < 0.0 {

@@ -17,7 +17,8 @@ const ODOM_HISTORY: usize = 200;
 const CROP_MARGIN_CELLS: usize = 10;
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
-    let config: NavigatorConfig = args.load_config()?;
+    let mut config: NavigatorConfig = args.load_config()?;
+    config.apply_robot(&args.robot()?);
     config.validate()?;
     let mut navigator = Navigator::new(&config);
     let mut stage = Stage::new(args)?;

@@ -77,9 +77,14 @@ fn default_config_is_valid_and_parses_from_toml_with_unknown_keys_rejected() {
     assert_eq!(bad.validate().map_err(|e| e.field), Err("lookahead_max_m"));
     let bad = NavigatorConfig { max_linear_mps: 0.0, ..NavigatorConfig::default() };
     assert!(bad.validate().expect_err("zero speed").to_string().contains("max_linear_mps"));
-    let cfg: NavigatorConfig = toml::from_str("inflation_margin_m = 0.15\nmax_linear_mps = 0.4\n").expect("valid");
+    let mut cfg: NavigatorConfig = toml::from_str("max_linear_mps = 0.4\n").expect("valid");
+    let mut robot = vantage_robot::RobotDescription::default();
+    robot.body.clearance_margin_m = 0.15;
+    cfg.apply_robot(&robot);
     assert_eq!(cfg.inflation_radius_m(), 0.4);
     assert_eq!(cfg.max_linear_mps, 0.4);
+    // The clearance is the robot description's, not a key of the navigator's configuration.
+    assert!(toml::from_str::<NavigatorConfig>("inflation_margin_m = 0.15\n").is_err());
     assert_eq!(cfg.goal_tolerance_m, NavigatorConfig::default().goal_tolerance_m);
     let err = toml::from_str::<NavigatorConfig>("inflation_radius = 0.4\n").expect_err("unknown key");
     assert!(err.to_string().contains("inflation_radius"), "{err}");

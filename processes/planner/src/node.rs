@@ -49,7 +49,9 @@ fn viewpoint(c: &Candidate) -> Viewpoint {
 }
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
-    let config: PlannerConfig = args.load_config()?;
+    let mut config: PlannerConfig = args.load_config()?;
+    config.apply_robot(&args.robot()?);
+    config.validate().map_err(|e| anyhow::anyhow!("{}", e.within(&args.stage_name)))?;
     let mut planner = Planner::new(&config);
     let mut stage = Stage::new(args)?;
     let mut viewpoints = stage.input(&VIEWPOINTS)?;

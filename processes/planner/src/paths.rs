@@ -14,17 +14,22 @@ use crate::tsp::DistanceMatrix;
 use serde::{Deserialize, Serialize};
 use std::cell::OnceCell;
 use vantage_grid::occupancy::{CellState, classify};
+use vantage_robot::RobotDescription;
 use vantage_grid::{Grid, GridGeometry, dijkstra, inflate};
 
 /// How travel costs are computed from a grid.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PathCostConfig {
-    /// The robot's radius: occupied cells are inflated by it.
+    /// The robot's radius: occupied cells are inflated by it (`robot.body.radius_m` of the
+    /// robot description, not a key of the process's configuration).
+    #[serde(skip)]
     pub robot_radius_m: f64,
-    /// Occupancy values at or below this are free (ROS default 25 of 100).
+    /// Occupancy values at or below this are free (`robot.occupancy.free_at`).
+    #[serde(skip)]
     pub free_at: i8,
-    /// Occupancy values at or above this are occupied (ROS default 65).
+    /// Occupancy values at or above this are occupied (`robot.occupancy.occupied_at`).
+    #[serde(skip)]
     pub occupied_at: i8,
     /// The resolution the Dijkstra searches run at (never finer than the grid's).
     pub cost_resolution_m: f64,
@@ -36,9 +41,9 @@ pub struct PathCostConfig {
 impl Default for PathCostConfig {
     fn default() -> Self {
         PathCostConfig {
-            robot_radius_m: 0.25,
-            free_at: 25,
-            occupied_at: 65,
+            robot_radius_m: RobotDescription::DEFAULT.body.radius_m,
+            free_at: RobotDescription::DEFAULT.occupancy.free_at,
+            occupied_at: RobotDescription::DEFAULT.occupancy.occupied_at,
             cost_resolution_m: 0.25,
             snap_radius_m: 0.5,
         }

@@ -304,6 +304,38 @@ impl Default for PlannerConfig {
     }
 }
 
+impl PlannerConfig {
+    /// Takes the body and the occupancy thresholds from the robot description.
+    pub fn apply_robot(&mut self, robot: &vantage_robot::RobotDescription) {
+        self.paths.robot_radius_m = robot.body.radius_m;
+        self.paths.free_at = robot.occupancy.free_at;
+        self.paths.occupied_at = robot.occupancy.occupied_at;
+    }
+
+    /// Checks every value; the error names the key as the configuration file writes it.
+    pub fn validate(&self) -> Result<(), vantage_robot::ConfigError> {
+        use vantage_robot::check::{non_negative, positive};
+        positive("time_limit_s", self.time_limit_s)?;
+        non_negative("no_goal_grace_s", self.no_goal_grace_s)?;
+        positive("retry_interval_s", self.retry_interval_s)?;
+        non_negative("blacklist_radius_m", self.blacklist_radius_m)?;
+        non_negative("same_target_m", self.same_target_m)?;
+        vantage_robot::check::at_least("revisit_limit", u64::from(self.revisit_limit), 1)?;
+        non_negative("reached_radius_m", self.reached_radius_m)?;
+        non_negative("phase_settle_s", self.phase_settle_s)?;
+        non_negative("exploration_delay_weight", self.exploration_delay_weight)?;
+        positive("paths.robot_radius_m", self.paths.robot_radius_m)?;
+        vantage_robot::check::below(
+            "paths.free_at",
+            f64::from(self.paths.free_at),
+            "paths.occupied_at",
+            f64::from(self.paths.occupied_at),
+        )?;
+        positive("paths.cost_resolution_m", self.paths.cost_resolution_m)?;
+        non_negative("paths.snap_radius_m", self.paths.snap_radius_m)
+    }
+}
+
 /// One tick's input.
 pub struct PlannerInput<'a> {
     /// Simulated time, seconds.
@@ -789,4 +821,30 @@ mod tests {
             "unknown strategy `integrated` (expected int, seq, int-geo or seq-geo)"
         );
     }
+
+    #[test]
+    fn bad_planner_values_are_rejected_by_key() {
+        let cases: &[(&str, fn(&mut PlannerConfig))] = &[
+            ("time_limit_s = 0", |c| c.time_limit_s = 0.0),
+            ("no_goal_grace_s = -1", |c| c.no_goal_grace_s = -1.0),
+            ("retry_interval_s = 0", |c| c.retry_interval_s = 0.0),
+            ("blacklist_radius_m = NaN", |c| c.blacklist_radius_m = f64::NAN),
+            ("same_target_m = -1", |c| c.same_target_m = -1.0),
+            ("revisit_limit = 0", |c| c.revisit_limit = 0),
+            ("reached_radius_m = -1", |c| c.reached_radius_m = -1.0),
+            ("phase_settle_s = -1", |c| c.phase_settle_s = -1.0),
+            ("exploration_delay_weight = -1", |c| c.exploration_delay_weight = -1.0),
+            ("paths.cost_resolution_m = 0", |c| c.paths.cost_resolution_m = 0.0),
+            ("paths.snap_radius_m = -1", |c| c.paths.snap_radius_m = -1.0),
+            ("paths.occupied_at = 10", |c| c.paths.occupied_at = 10),
+        ];
+        PlannerConfig::default().validate().expect("the defaults are valid");
+        for (expected, spoil) in cases {
+            let mut c = PlannerConfig::default();
+            spoil(&mut c);
+            let e = c.validate().expect_err(expected).to_string();
+            assert!(e.starts_with(expected), "{e} (expected {expected})");
+        }
+    }
+
 }

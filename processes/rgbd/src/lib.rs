@@ -39,7 +39,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use vantage_geometry::{Pose2, Pose3};
+use vantage_robot::{ConfigError, RobotDescription, check};
 use vantage_world::World;
+
+pub use vantage_robot::{DepthNoise, Pinhole, mount_to_optical, optical_to_mount};
 
 /// The depth of a pixel without a valid measurement.
 pub const NO_DEPTH: f32 = 0.0;
@@ -47,58 +50,41 @@ pub const NO_DEPTH: f32 = 0.0;
 /// Mixed into [`RgbdConfig::seed`] to seed the depth noise.
 const NOISE_SEED_SALT: u64 = 0x2B6D_3000_0000_0003;
 
-/// The axial depth noise model `sigma(z) = base_m + quad_per_m * (z - offset_m)^2`.
-/// Read from the process's TOML configuration: every field is optional, unknown keys are errors.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DepthNoise {
-    pub base_m: f64,
-    pub quad_per_m: f64,
-    pub offset_m: f64,
-}
-
-impl Default for DepthNoise {
-    fn default() -> Self {
-        DepthNoise::KINECT
-    }
-}
-
-impl DepthNoise {
-    /// The Kinect v1 model of Nguyen, Izadi and Lovell (2012), for surfaces facing the camera.
-    pub const KINECT: DepthNoise = DepthNoise { base_m: 0.0012, quad_per_m: 0.0019, offset_m: 0.4 };
-    /// Exact depth.
-    pub const NONE: DepthNoise = DepthNoise { base_m: 0.0, quad_per_m: 0.0, offset_m: 0.0 };
-
-    /// The standard deviation at z-depth `z_m`.
-    pub fn sigma_m(&self, z_m: f64) -> f64 {
-        self.base_m + self.quad_per_m * (z_m - self.offset_m).powi(2)
-    }
-}
-
 /// The camera's parameters. Defaults are the RGB-D camera of DESIGN.md section 6.
 ///
-/// The default tilt of 20 degrees with the 45 degree vertical field of view sees from 2.5 degrees
-/// above the horizon to 42.5 degrees below it: the tops of 0.75 m tables and the objects on them
-/// from about 1 m to beyond 3 m, and the floor from 1.3 m on.
-/// Read from the process's TOML configuration: every field is optional, unknown keys are errors.
+/// The optics, range, mount, noise and rate are the robot description's `robot.camera` table
+/// ([`RgbdConfig::apply_robot`]); the process's own TOML configuration holds only
+/// `render_threads` (unknown keys are errors).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RgbdConfig {
+    #[serde(skip)]
     pub width: usize,
+    #[serde(skip)]
     pub height: usize,
+    #[serde(skip)]
     pub hfov_rad: f64,
+    #[serde(skip)]
     pub vfov_rad: f64,
+    #[serde(skip)]
     pub range_min_m: f64,
+    #[serde(skip)]
     pub range_max_m: f64,
     /// How far ahead of the robot's centre the camera sits.
+    #[serde(skip)]
     pub mount_x_m: f64,
     /// The camera's height above the floor.
+    #[serde(skip)]
     pub height_m: f64,
     /// How far the optical axis is pitched below the horizontal.
+    #[serde(skip)]
     pub tilt_down_rad: f64,
+    #[serde(skip)]
     pub noise: DepthNoise,
+    #[serde(skip)]
     pub rate_hz: f64,
     /// The run's seed; the noise seed is derived from it.
+    #[serde(skip)]
     pub seed: u64,
     /// Threads that cast a frame's rays (1: the calling thread only). The frame is the same for
     /// any number: the noise is drawn in pixel order before the rays are cast. In lockstep the
@@ -108,30 +94,75 @@ pub struct RgbdConfig {
 
 impl Default for RgbdConfig {
     fn default() -> Self {
-        RgbdConfig {
-            width: 160,
-            height: 120,
-            hfov_rad: 58f64.to_radians(),
-            vfov_rad: 45f64.to_radians(),
-            range_min_m: 0.5,
-            range_max_m: 4.5,
+        let mut config = RgbdConfig {
+            width: 0,
+            height: 0,
+            hfov_rad: 0.0,
+            vfov_rad: 0.0,
+            range_min_m: 0.0,
+            range_max_m: 0.0,
             mount_x_m: 0.0,
-            height_m: 1.2,
-            tilt_down_rad: 20f64.to_radians(),
-            noise: DepthNoise::KINECT,
-            rate_hz: 5.0,
+            height_m: 0.0,
+            tilt_down_rad: 0.0,
+            noise: DepthNoise::NONE,
+            rate_hz: 0.0,
             seed: 0,
             render_threads: 2,
-        }
+        };
+        config.apply_robot(&RobotDescription::DEFAULT);
+        config
     }
 }
 
 impl RgbdConfig {
+    /// Takes the camera of the robot description.
+    pub fn apply_robot(&mut self, robot: &RobotDescription) {
+        let c = &robot.camera;
+        self.width = c.width;
+        self.height = c.height;
+        self.hfov_rad = c.hfov_deg.to_radians();
+        self.vfov_rad = c.vfov_deg.to_radians();
+        self.range_min_m = c.range_min_m;
+        self.range_max_m = c.range_max_m;
+        self.mount_x_m = c.mount_x_m;
+        self.height_m = c.height_m;
+        self.tilt_down_rad = c.tilt_down_deg.to_radians();
+        self.noise = c.noise;
+        self.rate_hz = c.rate_hz;
+    }
+
+    /// Checks every value: the camera with the robot description's rules, and the process's
+    /// own `render_threads`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check::at_least("render_threads", self.render_threads as u64, 1)?;
+        check::at_least("width", self.width as u64, 1)?;
+        check::at_least("height", self.height as u64, 1)?;
+        for (key, fov) in [("hfov_rad", self.hfov_rad), ("vfov_rad", self.vfov_rad)] {
+            if !(fov > 0.0 && fov < std::f64::consts::PI) {
+                return Err(ConfigError::new(key, fov, "must lie in (0, pi)"));
+            }
+        }
+        check::non_negative("range_min_m", self.range_min_m)?;
+        check::below("range_min_m", self.range_min_m, "range_max_m", self.range_max_m)?;
+        check::finite("range_max_m", self.range_max_m)?;
+        check::finite("mount_x_m", self.mount_x_m)?;
+        check::non_negative("height_m", self.height_m)?;
+        check::within("tilt_down_rad", self.tilt_down_rad, -std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2)?;
+        check::positive("rate_hz", self.rate_hz)?;
+        check::non_negative("noise.base_m", self.noise.base_m)?;
+        check::non_negative("noise.quad_per_m", self.noise.quad_per_m)?;
+        check::finite("noise.offset_m", self.noise.offset_m)
+    }
+
+    /// The pinhole model of the camera's images.
+    pub fn pinhole(&self) -> Pinhole {
+        Pinhole::from_fov(self.width, self.height, self.hfov_rad, self.vfov_rad, [self.range_min_m, self.range_max_m])
+    }
+
     /// The pinhole intrinsics `(fx, fy, cx, cy)` matching the fields of view.
     pub fn intrinsics(&self) -> (f64, f64, f64, f64) {
-        let fx = 0.5 * self.width as f64 / (0.5 * self.hfov_rad).tan();
-        let fy = 0.5 * self.height as f64 / (0.5 * self.vfov_rad).tan();
-        (fx, fy, 0.5 * (self.width as f64 - 1.0), 0.5 * (self.height as f64 - 1.0))
+        let p = self.pinhole();
+        (p.fx, p.fy, p.cx, p.cy)
     }
 
     /// The camera's mount frame in the map frame for a robot at `robot`. Consumers that must
@@ -139,17 +170,6 @@ impl RgbdConfig {
     pub fn camera_pose(&self, robot: &Pose2) -> Pose3 {
         Pose3::sensor_on_robot(robot, self.mount_x_m, self.height_m, self.tilt_down_rad)
     }
-}
-
-/// Maps a direction from the optical frame (x right, y down, z forward) to the mount frame
-/// (x forward, y left, z up).
-pub fn optical_to_mount(v: [f64; 3]) -> [f64; 3] {
-    [v[2], -v[0], -v[1]]
-}
-
-/// Maps a direction from the mount frame to the optical frame.
-pub fn mount_to_optical(v: [f64; 3]) -> [f64; 3] {
-    [-v[1], -v[2], v[0]]
 }
 
 /// One depth frame with its instance image, in the layout of the `DepthFrame` message.
@@ -176,6 +196,20 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// The frame's pinhole camera.
+    pub fn pinhole(&self) -> Pinhole {
+        Pinhole {
+            width: self.width,
+            height: self.height,
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            range_min_m: self.range_min_m,
+            range_max_m: self.range_max_m,
+        }
+    }
+
     /// The index of pixel `(u, v)` in `depth_m` and `instance`.
     pub fn index(&self, u: usize, v: usize) -> usize {
         v * self.width + u
@@ -192,7 +226,7 @@ impl Frame {
     /// The unnormalised optical-frame direction `((u - cx) / fx, (v - cy) / fy, 1)` through the
     /// image point `(u, v)` (pixel centres at integers): scaled by a z-depth it is the point.
     pub fn pixel_ray_optical(&self, u: f64, v: f64) -> [f64; 3] {
-        [(u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0]
+        self.pinhole().ray(u, v)
     }
 
     /// The unit map-frame direction of the ray through the image point `(u, v)`.
@@ -211,8 +245,7 @@ impl Frame {
         if z <= 0.0 {
             return None;
         }
-        let r = self.pixel_ray_optical(u as f64, v as f64);
-        Some(self.camera_pose.transform_point(optical_to_mount([r[0] * z, r[1] * z, z])))
+        Some(self.camera_pose.transform_point(optical_to_mount(self.pinhole().back_project(u as f64, v as f64, z))))
     }
 
     /// Calls `f(u, v, point, instance)` for every pixel with valid depth, `point` in the map
@@ -220,6 +253,7 @@ impl Frame {
     pub fn for_each_point(&self, mut f: impl FnMut(usize, usize, [f64; 3], u16)) {
         let m = self.camera_pose.rotation_matrix();
         let t = self.camera_pose.translation;
+        let pinhole = self.pinhole();
         for v in 0..self.height {
             for u in 0..self.width {
                 let i = self.index(u, v);
@@ -227,8 +261,7 @@ impl Frame {
                 if z <= 0.0 {
                     continue;
                 }
-                let r = self.pixel_ray_optical(u as f64, v as f64);
-                let p = optical_to_mount([r[0] * z, r[1] * z, z]);
+                let p = optical_to_mount(pinhole.back_project(u as f64, v as f64, z));
                 let q = mat_vec(&m, p);
                 f(u, v, [q[0] + t[0], q[1] + t[1], q[2] + t[2]], self.instance.get(i).copied().unwrap_or(0));
             }
@@ -247,11 +280,7 @@ impl Frame {
             m[0][1] * d[0] + m[1][1] * d[1] + m[2][1] * d[2],
             m[0][2] * d[0] + m[1][2] * d[1] + m[2][2] * d[2],
         ];
-        let o = mount_to_optical(local);
-        if o[2] <= 0.0 {
-            return None;
-        }
-        Some([self.cx + self.fx * o[0] / o[2], self.cy + self.fy * o[1] / o[2], o[2]])
+        self.pinhole().project(mount_to_optical(local))
     }
 }
 
@@ -266,11 +295,11 @@ pub struct Rgbd {
 
 impl Rgbd {
     pub fn new(config: &RgbdConfig) -> Rgbd {
-        let (fx, fy, cx, cy) = config.intrinsics();
+        let pinhole = config.pinhole();
         let mut rays = Vec::with_capacity(config.width * config.height);
         for v in 0..config.height {
             for u in 0..config.width {
-                let o = [(u as f64 - cx) / fx, (v as f64 - cy) / fy, 1.0];
+                let o = pinhole.ray(u as f64, v as f64);
                 let n = (o[0] * o[0] + o[1] * o[1] + 1.0).sqrt();
                 let d = optical_to_mount([o[0] / n, o[1] / n, o[2] / n]);
                 rays.push((d, 1.0 / n));

@@ -12,13 +12,14 @@ use vantage_world::{Environment, World};
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut config: RgbdConfig = args.load_config()?;
     config.seed = args.stream_seed(3);
+    config.apply_robot(&args.robot()?);
+    config.validate().map_err(|e| anyhow::anyhow!("{}", e.within(&args.stage_name)))?;
     anyhow::ensure!(
         config.width * config.height <= MAX_PIXELS,
-        "{}x{} pixels exceed the message's capacity of {MAX_PIXELS}",
+        "robot.camera.width x height = {}x{}: must be at most the message's {MAX_PIXELS} pixels",
         config.width,
         config.height
     );
-    anyhow::ensure!(config.rate_hz > 0.0, "rate_hz must be positive, got {}", config.rate_hz);
     let env = Environment::resolve(&args.env)?;
     anyhow::ensure!(
         env.objects.len() < MAX_INSTANCES,

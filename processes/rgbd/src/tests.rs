@@ -225,3 +225,43 @@ fn frames_do_not_depend_on_the_number_of_render_threads() {
         assert_eq!(one.instance, other.instance);
     }
 }
+
+#[test]
+fn bad_camera_values_are_rejected_by_key() {
+    let cases: &[(&str, fn(&mut RgbdConfig))] = &[
+        ("render_threads = 0", |c| c.render_threads = 0),
+        ("width = 0", |c| c.width = 0),
+        ("height = 0", |c| c.height = 0),
+        ("hfov_rad = -1", |c| c.hfov_rad = -1.0),
+        ("vfov_rad = 4", |c| c.vfov_rad = 4.0),
+        ("range_min_m = -1", |c| c.range_min_m = -1.0),
+        ("range_max_m = 0.2", |c| c.range_max_m = 0.2),
+        ("height_m = -1", |c| c.height_m = -1.0),
+        ("tilt_down_rad = 2", |c| c.tilt_down_rad = 2.0),
+        ("rate_hz = 0", |c| c.rate_hz = 0.0),
+        ("noise.base_m = -1", |c| c.noise.base_m = -1.0),
+    ];
+    RgbdConfig::default().validate().expect("the defaults are valid");
+    for (expected, spoil) in cases {
+        let mut c = RgbdConfig::default();
+        spoil(&mut c);
+        let e = c.validate().expect_err(expected).to_string();
+        assert!(e.starts_with(expected), "{e} (expected {expected})");
+    }
+}
+
+#[test]
+fn the_camera_comes_from_the_robot_description_and_only_render_threads_is_a_key() {
+    let c: RgbdConfig = toml::from_str("render_threads = 1").expect("valid");
+    assert_eq!(c.render_threads, 1);
+    for moved in ["width = 80", "range_max_m = 6.0", "hfov_rad = 1.0", "rate_hz = 2.0"] {
+        assert!(toml::from_str::<RgbdConfig>(moved).is_err(), "{moved}");
+    }
+    let mut robot = vantage_robot::RobotDescription::default();
+    robot.camera.range_max_m = 6.0;
+    robot.camera.hfov_deg = 60.0;
+    let mut c = RgbdConfig::default();
+    c.apply_robot(&robot);
+    assert_eq!((c.range_max_m, c.hfov_rad), (6.0, 60f64.to_radians()));
+    assert_eq!(RgbdConfig::default().hfov_rad, 58f64.to_radians());
+}

@@ -31,6 +31,7 @@ pub use odometry::{Odometry, OdometryNoise};
 use rapier2d::control::{CharacterLength, KinematicCharacterController};
 use rapier2d::prelude::*;
 use vantage_geometry::Pose2;
+use vantage_robot::{ConfigError, RobotDescription, check};
 use vantage_world::{Environment, Footprint};
 
 /// Mixed into [`SimConfig::seed`] to seed the odometry noise.
@@ -42,6 +43,9 @@ const ODOMETRY_SEED_SALT: u64 = 0x0D0D_0E7E_5EED_0001;
 #[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     pub tick_hz: f64,
+    /// The body's radius: `robot.body.radius_m` of the robot description, not a key of the
+    /// process's configuration.
+    #[serde(skip)]
     pub robot_radius_m: f64,
     pub max_lin_mps: f64,
     pub max_ang_radps: f64,
@@ -63,7 +67,7 @@ impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
             tick_hz: 20.0,
-            robot_radius_m: vantage_world::ROBOT_RADIUS_M,
+            robot_radius_m: RobotDescription::DEFAULT.body.radius_m,
             max_lin_mps: 0.5,
             max_ang_radps: 1.0,
             max_lin_acc_mps2: 1.0,
@@ -80,6 +84,32 @@ impl Default for SimConfig {
 impl SimConfig {
     pub fn dt_s(&self) -> f64 {
         1.0 / self.tick_hz
+    }
+
+    /// Takes the body from the robot description.
+    pub fn apply_robot(&mut self, robot: &RobotDescription) {
+        self.robot_radius_m = robot.body.radius_m;
+    }
+
+    /// Checks every value; the error names the key as the configuration file writes it.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check::within("tick_hz", self.tick_hz, 1e-3, 1000.0)?;
+        check::positive("robot_radius_m", self.robot_radius_m)?;
+        check::positive("max_lin_mps", self.max_lin_mps)?;
+        check::positive("max_ang_radps", self.max_ang_radps)?;
+        check::positive("max_lin_acc_mps2", self.max_lin_acc_mps2)?;
+        check::positive("max_ang_acc_radps2", self.max_ang_acc_radps2)?;
+        check::non_negative("skin_m", self.skin_m)?;
+        check::non_negative("contact_distance_m", self.contact_distance_m)?;
+        check::non_negative("contact_release_m", self.contact_release_m)?;
+        if self.contact_release_m < self.contact_distance_m {
+            return Err(ConfigError::new(
+                "contact_release_m",
+                self.contact_release_m,
+                format!("must be at least contact_distance_m ({})", self.contact_distance_m),
+            ));
+        }
+        self.odometry_noise.validate().map_err(|e| e.within("odometry_noise"))
     }
 }
 

@@ -20,11 +20,8 @@ fn pose_msg(p: &Pose2) -> Pose2Msg {
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut config: SimConfig = args.load_config()?;
     config.seed = args.stream_seed(1);
-    anyhow::ensure!(
-        config.tick_hz > 0.0 && config.tick_hz <= 1000.0,
-        "tick_hz must be in (0, 1000], got {}",
-        config.tick_hz
-    );
+    config.apply_robot(&args.robot()?);
+    config.validate().map_err(|e| anyhow::anyhow!("{}", e.within(&args.stage_name)))?;
     let env = Environment::resolve(&args.env)?;
     let mut sim = Sim::new(&env, &config);
     let period_ns = (1e9 / config.tick_hz).round() as u64;

@@ -50,6 +50,19 @@ impl Default for OdometryNoise {
 }
 
 impl OdometryNoise {
+    /// Checks every value: standard deviations and drift are finite and at least zero, the
+    /// correlation length positive.
+    pub fn validate(&self) -> Result<(), vantage_robot::ConfigError> {
+        use vantage_robot::check::{non_negative, positive};
+        non_negative("dist_noise_m_per_sqrt_m", self.dist_noise_m_per_sqrt_m)?;
+        non_negative("rot_noise_rad_per_sqrt_rad", self.rot_noise_rad_per_sqrt_rad)?;
+        non_negative("rot_noise_rad_per_sqrt_m", self.rot_noise_rad_per_sqrt_m)?;
+        non_negative("dist_scale_std", self.dist_scale_std)?;
+        non_negative("rot_scale_std", self.rot_scale_std)?;
+        non_negative("heading_drift_std_rad_per_m", self.heading_drift_std_rad_per_m)?;
+        positive("heading_drift_correlation_m", self.heading_drift_correlation_m)
+    }
+
     /// Perfect odometry.
     pub const NONE: OdometryNoise = OdometryNoise {
         dist_noise_m_per_sqrt_m: 0.0,

@@ -272,3 +272,36 @@ fn wandering_through_builtin_environments_never_enters_an_obstacle() {
         assert!(last.collisions_total >= 1, "{name}: {last:?}");
     }
 }
+
+#[test]
+fn bad_configuration_values_are_rejected_by_key() {
+    let cases: &[(&str, fn(&mut SimConfig))] = &[
+        ("tick_hz = 0", |c| c.tick_hz = 0.0),
+        ("tick_hz = 5000", |c| c.tick_hz = 5000.0),
+        ("max_lin_mps = -1", |c| c.max_lin_mps = -1.0),
+        ("max_ang_radps = 0", |c| c.max_ang_radps = 0.0),
+        ("max_lin_acc_mps2 = NaN", |c| c.max_lin_acc_mps2 = f64::NAN),
+        ("max_ang_acc_radps2 = inf", |c| c.max_ang_acc_radps2 = f64::INFINITY),
+        ("skin_m = -0.1", |c| c.skin_m = -0.1),
+        ("contact_release_m = 0.001", |c| c.contact_release_m = 0.001),
+        ("odometry_noise.dist_scale_std = -1", |c| c.odometry_noise.dist_scale_std = -1.0),
+        ("odometry_noise.heading_drift_correlation_m = 0", |c| c.odometry_noise.heading_drift_correlation_m = 0.0),
+    ];
+    SimConfig::default().validate().expect("the defaults are valid");
+    for (expected, spoil) in cases {
+        let mut c = SimConfig::default();
+        spoil(&mut c);
+        let e = c.validate().expect_err(expected).within("sim").to_string();
+        assert!(e.starts_with(&format!("sim.{expected}")), "{e} (expected sim.{expected})");
+    }
+}
+
+#[test]
+fn the_radius_comes_from_the_robot_description_not_the_configuration() {
+    assert!(toml::from_str::<SimConfig>("robot_radius_m = 0.3").is_err());
+    let mut robot = vantage_robot::RobotDescription::default();
+    robot.body.radius_m = 0.3;
+    let mut c = SimConfig::default();
+    c.apply_robot(&robot);
+    assert_eq!(c.robot_radius_m, 0.3);
+}

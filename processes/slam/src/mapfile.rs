@@ -35,7 +35,13 @@ pub struct MapThresholds {
 impl Default for MapThresholds {
     /// The ROS defaults: `map_saver`'s 25 and 65, `map_server`'s 0.65 and 0.196.
     fn default() -> Self {
-        MapThresholds { free_at: 25, occupied_at: 65, occupied_thresh: 0.65, free_thresh: 0.196 }
+        let occupancy = vantage_robot::RobotDescription::DEFAULT.occupancy;
+        MapThresholds {
+            free_at: occupancy.free_at,
+            occupied_at: occupancy.occupied_at,
+            occupied_thresh: 0.65,
+            free_thresh: 0.196,
+        }
     }
 }
 

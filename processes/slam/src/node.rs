@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use vantage_geometry::Pose2;
 use vantage_msg::pose_source;
 use vantage_msg::services::{DEPTH, GRID, GROUND_TRUTH, ODOMETRY, POSE_ESTIMATE, SCAN};
-use vantage_runtime::convert::{camera_pose, pose_from_msg, pose_to_msg};
+use vantage_runtime::convert::{camera_pose, pinhole_from_msg, pose_from_msg, pose_to_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_slam::{DepthView, ScanView, Slam, SlamConfig};
 
@@ -93,17 +93,7 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
             let f = f.payload();
             let Some(robot) = tracker.pose_at(f.header.stamp_ns) else { continue };
             let camera = camera_pose(f, &robot);
-            let view = DepthView {
-                width: f.width as usize,
-                height: f.height as usize,
-                fx: f64::from(f.fx),
-                fy: f64::from(f.fy),
-                cx: f64::from(f.cx),
-                cy: f64::from(f.cy),
-                range_min_m: f64::from(f.range_min_m),
-                range_max_m: f64::from(f.range_max_m),
-                depth_m: f.depths(),
-            };
+            let view = DepthView { pinhole: pinhole_from_msg(f), depth_m: f.depths() };
             n_depth_points += slam.integrate_depth(&view, &camera);
         }
         let due = last_grid_ns.is_none_or(|t| tick.sim_time_ns >= t + GRID_MIN_PERIOD_NS);

@@ -272,17 +272,7 @@ fn depth_integration_agrees_with_the_camera_model() {
     let config = RgbdConfig { width: 80, height: 60, ..RgbdConfig::default() };
     let pose = Pose2::new(3.5, 6.0, -1.2);
     let frame = Rgbd::new(&config).render(&world, &pose);
-    let depth = DepthView {
-        width: frame.width,
-        height: frame.height,
-        fx: frame.fx,
-        fy: frame.fy,
-        cx: frame.cx,
-        cy: frame.cy,
-        range_min_m: frame.range_min_m,
-        range_max_m: frame.range_max_m,
-        depth_m: &frame.depth_m,
-    };
+    let depth = DepthView { pinhole: frame.pinhole(), depth_m: &frame.depth_m };
     let mut slam = Slam::new(&SlamConfig::default()).expect("config");
     let n = slam.integrate_depth(&depth, &config.camera_pose(&pose));
     let valid = frame.depth_m.iter().filter(|d| **d > 0.0).count();

@@ -10,6 +10,7 @@ use std::io::Write;
 use std::path::Path;
 
 use vantage_geometry::Pose3;
+use vantage_robot::Pinhole;
 
 use crate::mapfile::write_atomically;
 
@@ -19,14 +20,8 @@ use crate::mapfile::write_atomically;
 /// the optical frame (x right, y down, z forward).
 #[derive(Debug, Clone, Copy)]
 pub struct DepthView<'a> {
-    pub width: usize,
-    pub height: usize,
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
-    pub range_min_m: f64,
-    pub range_max_m: f64,
+    /// The intrinsics and the depth range.
+    pub pinhole: Pinhole,
     pub depth_m: &'a [f32],
 }
 
@@ -241,15 +236,15 @@ impl VoxelMap {
         let mut n = 0;
         let mut run: Option<(u64, u32)> = None;
         // The horizontal ray slope of each column, the same for every row.
-        let slope_x: Vec<f64> = (0..view.width).map(|u| (u as f64 - view.cx) / view.fx).collect();
-        for v in (0..view.height).step_by(step) {
-            let yo = (v as f64 - view.cy) / view.fy;
-            for u in (0..view.width).step_by(step) {
-                let Some(&z) = view.depth_m.get(v * view.width + u) else {
+        let slope_x: Vec<f64> = (0..view.pinhole.width).map(|u| (u as f64 - view.pinhole.cx) / view.pinhole.fx).collect();
+        for v in (0..view.pinhole.height).step_by(step) {
+            let yo = (v as f64 - view.pinhole.cy) / view.pinhole.fy;
+            for u in (0..view.pinhole.width).step_by(step) {
+                let Some(&z) = view.depth_m.get(v * view.pinhole.width + u) else {
                     continue;
                 };
                 let z = f64::from(z);
-                if !(z > 0.0 && z >= view.range_min_m && z <= view.range_max_m) {
+                if !(z > 0.0 && z >= view.pinhole.range_min_m && z <= view.pinhole.range_max_m) {
                     continue;
                 }
                 let xo = slope_x[u];
@@ -406,14 +401,7 @@ mod tests {
         let (w, h) = (16, 12);
         let depth = vec![2.0f32; w * h];
         let view = DepthView {
-            width: w,
-            height: h,
-            fx: 10.0,
-            fy: 10.0,
-            cx: 7.5,
-            cy: 5.5,
-            range_min_m: 0.5,
-            range_max_m: 4.5,
+            pinhole: Pinhole { width: w, height: h, fx: 10.0, fy: 10.0, cx: 7.5, cy: 5.5, range_min_m: 0.5, range_max_m: 4.5 },
             depth_m: &depth,
         };
         let camera = Pose3 { translation: [0.0, 0.0, 1.0], rotation_wxyz: [1.0, 0.0, 0.0, 0.0] };

@@ -2,16 +2,24 @@
 
 use crate::ViewpointError;
 use serde::Deserialize;
+use vantage_robot::RobotDescription;
+
+/// The default robot, whose values the defaults below take.
+const ROBOT: RobotDescription = RobotDescription::DEFAULT;
 
 /// Everything the viewpoint generators read. Unknown keys are errors; missing keys take the
-/// defaults below (the paper's values where the paper gives one).
+/// defaults below (the paper's values where the paper gives one). The thresholds, the camera's
+/// range, field of view and incidence limit, the radius and the path margin are the robot
+/// description's ([`ViewpointConfig::apply_robot`]), not keys of the process's configuration.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ViewpointConfig {
     /// Occupancy values at or below this are free (ROS default 25 of 100).
+    #[serde(skip)]
     pub free_at: i8,
     /// Occupancy values at or above this are occupied (ROS default 65); values in between and
     /// negative values are unknown.
+    #[serde(skip)]
     pub occupied_at: i8,
 
     /// th_d: frontier cells whose centres are at most this far apart belong to one cluster.
@@ -31,23 +39,29 @@ pub struct ViewpointConfig {
     /// Informative regions: known free space within this distance of the free-space boundary.
     pub informative_band_m: f64,
     /// The camera's measurable range (planar distance to a target).
+    #[serde(skip)]
     pub camera_range_min_m: f64,
+    #[serde(skip)]
     pub camera_range_max_m: f64,
     /// The camera's horizontal field of view: a coverage viewpoint's headings are sectors of at
     /// most this width.
+    #[serde(skip)]
     pub camera_hfov_deg: f64,
     /// A target is seen only when the angle between the line of sight and its normal is at
     /// most this.
+    #[serde(skip)]
     pub max_incidence_deg: f64,
     /// Headings are chosen so that every target lies at least this far inside the field of view.
     pub heading_margin_deg: f64,
 
     /// The robot's radius.
+    #[serde(skip)]
     pub robot_radius_m: f64,
     /// Paths, reachability and the skeleton keep the robot's centre farther than the radius plus
     /// this from obstacles (not in the paper). It is the navigator's inflation margin: with less,
     /// the generator offers viewpoints beyond gaps the navigator will not drive through (a door
     /// first seen at a grazing angle), and the robot leaves for other work when it finds out.
+    #[serde(skip)]
     pub path_margin_m: f64,
     /// Extra clearance (beyond the radius) a coverage or verification viewpoint keeps from
     /// obstacles.
@@ -132,20 +146,20 @@ pub struct ViewpointConfig {
 impl Default for ViewpointConfig {
     fn default() -> Self {
         ViewpointConfig {
-            free_at: 25,
-            occupied_at: 65,
+            free_at: ROBOT.occupancy.free_at,
+            occupied_at: ROBOT.occupancy.occupied_at,
             cluster_distance_m: 0.25,
             min_cluster_cells: 13,
             ignore_unknown_at_walls: true,
             min_unknown_region_m2: 3.0,
             informative_band_m: 1.0,
-            camera_range_min_m: 0.5,
-            camera_range_max_m: 4.5,
-            camera_hfov_deg: 58.0,
-            max_incidence_deg: 80.0,
+            camera_range_min_m: ROBOT.camera.range_min_m,
+            camera_range_max_m: ROBOT.camera.range_max_m,
+            camera_hfov_deg: ROBOT.camera.hfov_deg,
+            max_incidence_deg: ROBOT.camera.max_incidence_deg,
             heading_margin_deg: 2.0,
-            robot_radius_m: 0.25,
-            path_margin_m: 0.12,
+            robot_radius_m: ROBOT.body.radius_m,
+            path_margin_m: ROBOT.body.clearance_margin_m,
             viewpoint_margin_m: 0.1,
             n_auxiliary: 200,
             candidate_spacing_m: 0.5,
@@ -171,6 +185,20 @@ impl Default for ViewpointConfig {
 }
 
 impl ViewpointConfig {
+    /// Takes the occupancy thresholds, the camera's range, field of view and incidence limit,
+    /// the radius and the clearance margin (the navigator's inflation margin) from the robot
+    /// description.
+    pub fn apply_robot(&mut self, robot: &RobotDescription) {
+        self.free_at = robot.occupancy.free_at;
+        self.occupied_at = robot.occupancy.occupied_at;
+        self.camera_range_min_m = robot.camera.range_min_m;
+        self.camera_range_max_m = robot.camera.range_max_m;
+        self.camera_hfov_deg = robot.camera.hfov_deg;
+        self.max_incidence_deg = robot.camera.max_incidence_deg;
+        self.robot_radius_m = robot.body.radius_m;
+        self.path_margin_m = robot.body.clearance_margin_m;
+    }
+
     /// Checks that the values make sense together.
     pub fn validate(&self) -> Result<(), ViewpointError> {
         let bad = |what: &str| Err(ViewpointError::Config(what.to_string()));

@@ -162,6 +162,7 @@ impl Sets {
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut cfg: ViewpointConfig = args.load_config()?;
     cfg.seed = args.stream_seed(5);
+    cfg.apply_robot(&args.robot()?);
     cfg.validate()?;
     let classes = ClassTable::builtin()?;
     let mut regen = Regenerator::from_config(&cfg);

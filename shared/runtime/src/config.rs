@@ -3,6 +3,7 @@
 use anyhow::Context;
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
+use vantage_robot::RobotDescription;
 
 /// Arguments common to every stage process. The launcher passes them as flags; each has an
 /// environment-variable fallback so that a swapped-in process can read them either way.
@@ -26,6 +27,10 @@ pub struct StageArgs {
     /// The stage's configuration file (TOML); defaults apply to what it leaves out.
     #[arg(long, env = "VANTAGE_CONFIG")]
     pub config: Option<PathBuf>,
+    /// The robot description (TOML, `vantage_robot::RobotDescription`) every process of the run
+    /// shares; defaults apply to what it leaves out, and without it the default robot.
+    #[arg(long, env = "VANTAGE_ROBOT")]
+    pub robot: Option<PathBuf>,
     /// The run's output folder, where a stage may write its own artefacts (a 3D map, say) at
     /// the end of the run. Stages never exchange data through it.
     #[arg(long, env = "VANTAGE_OUT_DIR")]
@@ -51,6 +56,17 @@ impl StageArgs {
             Some(path) => load_config(path),
             None => Ok(T::default()),
         }
+    }
+
+    /// The run's robot description: the file given with `--robot`, or the default robot.
+    /// It is validated, so that a process never starts with a robot that cannot work.
+    pub fn robot(&self) -> anyhow::Result<RobotDescription> {
+        let robot = match &self.robot {
+            Some(path) => load_config(path)?,
+            None => RobotDescription::default(),
+        };
+        robot.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(robot)
     }
 }
 

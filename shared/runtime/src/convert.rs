@@ -4,6 +4,7 @@
 use vantage_geometry::{Pose2, Pose3};
 use vantage_grid::{Grid, GridGeometry};
 use vantage_msg::{DepthFrame, MAX_GRID_CELLS, OccupancyGrid, Pose2Msg};
+use vantage_robot::Pinhole;
 
 pub fn pose_from_msg(p: &Pose2Msg) -> Pose2 {
     Pose2::new(p.x_m, p.y_m, p.yaw_rad)
@@ -22,6 +23,21 @@ pub fn camera_pose(frame: &DepthFrame, robot: &Pose2) -> Pose3 {
         f64::from(frame.mount_z_m),
         f64::from(frame.tilt_down_rad),
     )
+}
+
+/// The pinhole camera of a depth frame: its intrinsics and depth range, as the frame carries
+/// them. Every consumer of depth frames reads them through this one conversion.
+pub fn pinhole_from_msg(frame: &DepthFrame) -> Pinhole {
+    Pinhole {
+        width: frame.width as usize,
+        height: frame.height as usize,
+        fx: f64::from(frame.fx),
+        fy: f64::from(frame.fy),
+        cx: f64::from(frame.cx),
+        cy: f64::from(frame.cy),
+        range_min_m: f64::from(frame.range_min_m),
+        range_max_m: f64::from(frame.range_max_m),
+    }
 }
 
 /// The grid of an `OccupancyGrid` message, copied out of shared memory.

@@ -16,6 +16,7 @@ fn args(prefix: &str, id: u32, name: &str) -> StageArgs {
         seed: 7,
         env: "A".into(),
         config: None,
+        robot: None,
         out_dir: None,
         start_timeout_s: 20.0,
     }
