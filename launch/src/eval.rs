@@ -7,7 +7,6 @@ use vantage_msg::pose_source;
 use vantage_robot::Occupancy;
 use vantage_world::GroundTruthGrid;
 
-
 /// The `slam` section of `report.json`.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct SlamSection {
@@ -163,13 +162,13 @@ mod tests {
         let rows =
             [row(0, [0.0, 0.0], Some([0.3, 0.4])), row(1, [1.0, 0.0], None), row(2, [2.0, 0.0], Some([2.0, 0.0]))];
         let truth = GroundTruthGrid::rasterize(&vantage_world::Environment::builtin("A").expect("A"), 0.05, 0.3);
-        let s = slam_section(&rows, None, &truth, Some(pose_source::SLAM)).expect("section");
+        let s = slam_section(&rows, None, &truth, &Occupancy::default(), Some(pose_source::SLAM)).expect("section");
         assert_eq!(s.n_estimates, 2);
         assert!((s.ate_rmse_m.expect("ate") - (0.25f64 / 2.0).sqrt()).abs() < 1e-12);
         assert!((s.odometry_ate_rmse_m.expect("odo") - 1.0).abs() < 1e-12);
         assert_eq!(s.final_error_m, Some(0.0));
         assert_eq!(s.pose_source, "slam");
-        assert!(slam_section(&rows[1..2], None, &truth, None).is_none());
+        assert!(slam_section(&rows[1..2], None, &truth, &Occupancy::default(), None).is_none());
     }
 
     #[test]

@@ -260,7 +260,11 @@ fn check_process_config(name: &str, table: &toml::Table, robot: &RobotDescriptio
             c.apply_robot(robot);
             c.validate().map_err(|e| anyhow::anyhow!("{}", e.within("robot.lrf")))?;
             if c.n_beams > vantage_msg::MAX_BEAMS {
-                bail!("robot.lrf.n_beams = {}: must be at most the message's capacity {}", c.n_beams, vantage_msg::MAX_BEAMS);
+                bail!(
+                    "robot.lrf.n_beams = {}: must be at most the message's capacity {}",
+                    c.n_beams,
+                    vantage_msg::MAX_BEAMS
+                );
             }
             Ok(())
         }
@@ -408,10 +412,10 @@ mod tests {
             ("rgbd.render_threads=0", "rgbd.render_threads = 0"),
             ("planner.time_limit_s=-1", "planner.time_limit_s = -1"),
             ("planner.paths.snap_radius_m=-1", "planner.paths.snap_radius_m = -1"),
-            ("navigator.max_linear_mps=-1", "max_linear_mps = -1"),
+            ("navigator.max_linear_mps=-1", "navigator.max_linear_mps = -1"),
             ("viewpoints.free_area_growth_m2=0", "free_area_growth_m2"),
-            ("slam.resolution_m=0", "resolution_m"),
-            ("detector.th_o=2", "th_o"),
+            ("slam.resolution_m=0", "slam.resolution_m"),
+            ("detector.th_o=2", "detector.th_o"),
             ("lrf.colour=1", "unknown field `colour`"),
         ] {
             let e = err(arg);
@@ -426,5 +430,4 @@ mod tests {
         file.set_from_arg("lrf.n_beams=0").expect("set");
         file.check_configs().expect("the launcher does not know what ./my_lrf accepts");
     }
-
 }

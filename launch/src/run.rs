@@ -349,7 +349,8 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     );
     if let Some(rec) = &recording {
         write_atomic(&opts.out.join("trajectory.csv"), recorder::trajectory_csv(&rec.rows).as_bytes())?;
-        if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, &robot.occupancy, rec.pose_source) {
+        if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), &truth, &robot.occupancy, rec.pose_source)
+        {
             report.sections.insert("slam".into(), serde_json::to_value(slam)?);
         }
         if let Some(g) = &rec.grid {

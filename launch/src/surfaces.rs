@@ -256,11 +256,13 @@ mod tests {
             cov.summary().n_seen
         };
         let default = seen_with(None);
-        assert_eq!(ViewLimits::default(), ViewLimits { range_min_m: 0.5, range_max_m: 4.5, max_incidence_rad: 80f64.to_radians() });
+        assert_eq!(
+            ViewLimits::default(),
+            ViewLimits { range_min_m: 0.5, range_max_m: 4.5, max_incidence_rad: 80f64.to_radians() }
+        );
         let near = seen_with(Some("robot.camera.range_max_m=2"));
         assert!(near < default, "a 2 m camera range scores fewer points: {near} against {default}");
         let grazing = seen_with(Some("robot.camera.max_incidence_deg=30"));
         assert!(grazing < default, "a 30 degree incidence limit scores fewer points: {grazing} against {default}");
     }
-
 }

@@ -17,17 +17,7 @@ fn detect_and_fuse(c: &mut Criterion) {
     for (w, h) in [(80usize, 60usize), (160, 120), (320, 240)] {
         let frame = Rgbd::new(&RgbdConfig { width: w, height: h, ..RgbdConfig::default() }).render(&world, &robot);
         let view = FrameView {
-            camera: Camera {
-                width: frame.width,
-                height: frame.height,
-                fx: frame.fx,
-                fy: frame.fy,
-                cx: frame.cx,
-                cy: frame.cy,
-                range_min_m: frame.range_min_m,
-                range_max_m: frame.range_max_m,
-                pose: frame.camera_pose,
-            },
+            camera: Camera { pinhole: frame.pinhole(), pose: frame.camera_pose },
             depth_m: &frame.depth_m,
             instance: &frame.instance,
             instance_class: &classes,

@@ -310,7 +310,11 @@ impl SemanticMap {
             }
             let Some([u, v, z]) = cam.project_with(&tf, o.position_m) else { continue };
             let inside = |x: f64, n: usize| x >= MISS_BORDER_PX && x <= n as f64 - 1.0 - MISS_BORDER_PX;
-            if !inside(u, cam.pinhole.width) || !inside(v, cam.pinhole.height) || z < cam.pinhole.range_min_m || z > cam.pinhole.range_max_m {
+            if !inside(u, cam.pinhole.width)
+                || !inside(v, cam.pinhole.height)
+                || z < cam.pinhole.range_min_m
+                || z > cam.pinhole.range_max_m
+            {
                 continue;
             }
             let (u, v) = (u.round() as usize, v.round() as usize);

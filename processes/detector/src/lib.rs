@@ -167,7 +167,7 @@ impl Default for DetectorConfig {
 /// A detector configuration value out of its range, or a broken class table.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
-    #[error("detector configuration: {field}: {message}")]
+    #[error("detector.{field}: {message}")]
     Invalid { field: &'static str, message: String },
     #[error(transparent)]
     Table(#[from] TableError),

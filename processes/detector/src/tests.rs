@@ -3,8 +3,8 @@
 
 use super::*;
 use vantage_geometry::{Pose2, Pose3};
-use vantage_robot::Pinhole;
 use vantage_rgbd::{DepthNoise, Frame, Rgbd, RgbdConfig};
+use vantage_robot::Pinhole;
 use vantage_world::{DEFAULT_WALL_HEIGHT_M, Environment, Furniture, FurnitureKind, Object, Wall, World, coco};
 
 /// The class of each instance id of an environment, as the rgbd process publishes it.
@@ -426,7 +426,16 @@ fn a_real_object_behind_an_obstacle_is_not_rejected() {
     let classes = ClassTable::builtin().unwrap();
     // A vase believed 2.5 m straight ahead at camera height; the frame sees a wall at 1 m.
     let cam = Camera {
-        pinhole: Pinhole { width: 40, height: 30, fx: 36.0, fy: 36.0, cx: 19.5, cy: 14.5, range_min_m: 0.5, range_max_m: 4.5 },
+        pinhole: Pinhole {
+            width: 40,
+            height: 30,
+            fx: 36.0,
+            fy: 36.0,
+            cx: 19.5,
+            cy: 14.5,
+            range_min_m: 0.5,
+            range_max_m: 4.5,
+        },
         pose: Pose3::sensor_on_robot(&Pose2::IDENTITY, 0.0, 1.2, 0.0),
     };
     map.update(&[detection(class("vase"), [2.5, 0.0, 1.2], 0.3, 2.5)], 1);

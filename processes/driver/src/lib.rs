@@ -201,7 +201,8 @@ mod tests {
 
     #[test]
     fn bad_driver_values_are_rejected_by_key() {
-        let cases: &[(&str, fn(&mut DriverConfig))] = &[
+        type Spoil = fn(&mut DriverConfig);
+        let cases: &[(&str, Spoil)] = &[
             ("max_linear_mps = 0", |c| c.max_linear_mps = 0.0),
             ("max_angular_radps = -1", |c| c.max_angular_radps = -1.0),
             ("reach_tolerance_m = 0", |c| c.reach_tolerance_m = 0.0),
@@ -218,5 +219,4 @@ mod tests {
             assert!(e.starts_with(expected), "{e} (expected {expected})");
         }
     }
-
 }

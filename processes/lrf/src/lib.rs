@@ -303,7 +303,8 @@ mod tests {
 
     #[test]
     fn bad_laser_values_are_rejected_by_key() {
-        let cases: &[(&str, fn(&mut LrfConfig))] = &[
+        type Spoil = fn(&mut LrfConfig);
+        let cases: &[(&str, Spoil)] = &[
             ("n_beams = 0", |c| c.n_beams = 0),
             ("fov_rad = -1", |c| c.fov_rad = -1.0),
             ("fov_rad = 7", |c| c.fov_rad = 7.0),
@@ -334,5 +335,4 @@ mod tests {
         assert_eq!(c.n_beams, 360);
         assert_eq!(LrfConfig::default().fov_rad, TAU);
     }
-
 }

@@ -147,7 +147,7 @@ impl Default for NavigatorConfig {
 
 /// A configuration value that cannot work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("navigator configuration: {field} = {value}: {reason}")]
+#[error("navigator.{field} = {value}: {reason}")]
 pub struct ConfigError {
     pub field: &'static str,
     pub value: f64,

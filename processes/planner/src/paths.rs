@@ -14,8 +14,8 @@ use crate::tsp::DistanceMatrix;
 use serde::{Deserialize, Serialize};
 use std::cell::OnceCell;
 use vantage_grid::occupancy::{CellState, classify};
-use vantage_robot::RobotDescription;
 use vantage_grid::{Grid, GridGeometry, dijkstra, inflate};
+use vantage_robot::RobotDescription;
 
 /// How travel costs are computed from a grid.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -824,7 +824,8 @@ mod tests {
 
     #[test]
     fn bad_planner_values_are_rejected_by_key() {
-        let cases: &[(&str, fn(&mut PlannerConfig))] = &[
+        type Spoil = fn(&mut PlannerConfig);
+        let cases: &[(&str, Spoil)] = &[
             ("time_limit_s = 0", |c| c.time_limit_s = 0.0),
             ("no_goal_grace_s = -1", |c| c.no_goal_grace_s = -1.0),
             ("retry_interval_s = 0", |c| c.retry_interval_s = 0.0),
@@ -846,5 +847,4 @@ mod tests {
             assert!(e.starts_with(expected), "{e} (expected {expected})");
         }
     }
-
 }

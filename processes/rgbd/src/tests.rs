@@ -228,7 +228,8 @@ fn frames_do_not_depend_on_the_number_of_render_threads() {
 
 #[test]
 fn bad_camera_values_are_rejected_by_key() {
-    let cases: &[(&str, fn(&mut RgbdConfig))] = &[
+    type Spoil = fn(&mut RgbdConfig);
+    let cases: &[(&str, Spoil)] = &[
         ("render_threads = 0", |c| c.render_threads = 0),
         ("width = 0", |c| c.width = 0),
         ("height = 0", |c| c.height = 0),

@@ -275,7 +275,8 @@ fn wandering_through_builtin_environments_never_enters_an_obstacle() {
 
 #[test]
 fn bad_configuration_values_are_rejected_by_key() {
-    let cases: &[(&str, fn(&mut SimConfig))] = &[
+    type Spoil = fn(&mut SimConfig);
+    let cases: &[(&str, Spoil)] = &[
         ("tick_hz = 0", |c| c.tick_hz = 0.0),
         ("tick_hz = 5000", |c| c.tick_hz = 5000.0),
         ("max_lin_mps = -1", |c| c.max_lin_mps = -1.0),

@@ -195,7 +195,7 @@ impl Default for SlamConfig {
 
 /// A configuration that cannot work, with the field that is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("slam configuration: {field}: {message}")]
+#[error("slam.{field}: {message}")]
 pub struct SlamConfigError {
     pub field: &'static str,
     pub message: String,

@@ -236,7 +236,8 @@ impl VoxelMap {
         let mut n = 0;
         let mut run: Option<(u64, u32)> = None;
         // The horizontal ray slope of each column, the same for every row.
-        let slope_x: Vec<f64> = (0..view.pinhole.width).map(|u| (u as f64 - view.pinhole.cx) / view.pinhole.fx).collect();
+        let slope_x: Vec<f64> =
+            (0..view.pinhole.width).map(|u| (u as f64 - view.pinhole.cx) / view.pinhole.fx).collect();
         for v in (0..view.pinhole.height).step_by(step) {
             let yo = (v as f64 - view.pinhole.cy) / view.pinhole.fy;
             for u in (0..view.pinhole.width).step_by(step) {
@@ -401,7 +402,16 @@ mod tests {
         let (w, h) = (16, 12);
         let depth = vec![2.0f32; w * h];
         let view = DepthView {
-            pinhole: Pinhole { width: w, height: h, fx: 10.0, fy: 10.0, cx: 7.5, cy: 5.5, range_min_m: 0.5, range_max_m: 4.5 },
+            pinhole: Pinhole {
+                width: w,
+                height: h,
+                fx: 10.0,
+                fy: 10.0,
+                cx: 7.5,
+                cy: 5.5,
+                range_min_m: 0.5,
+                range_max_m: 4.5,
+            },
             depth_m: &depth,
         };
         let camera = Pose3 { translation: [0.0, 0.0, 1.0], rotation_wxyz: [1.0, 0.0, 0.0, 0.0] };

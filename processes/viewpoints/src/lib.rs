@@ -62,7 +62,7 @@ pub const MAX_HEADINGS: usize = 8;
 #[derive(Debug, thiserror::Error)]
 pub enum ViewpointError {
     /// A configuration value is out of range.
-    #[error("invalid viewpoint configuration: {0}")]
+    #[error("viewpoints configuration: {0}")]
     Config(String),
     /// The grid's cells do not match its geometry.
     #[error("the grid has {got} cells but its geometry has {expected}")]

@@ -28,7 +28,11 @@ impl ConfigError {
 
 /// A finite number greater than zero.
 pub fn positive(key: &str, value: f64) -> Result<(), ConfigError> {
-    if value.is_finite() && value > 0.0 { Ok(()) } else { Err(ConfigError::new(key, value, "must be a finite number > 0")) }
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(key, value, "must be a finite number > 0"))
+    }
 }
 
 /// A finite number at least zero.
@@ -61,7 +65,11 @@ pub fn at_least(key: &str, value: u64, min: u64) -> Result<(), ConfigError> {
 
 /// `low` strictly below `high`, reported on `high_key`.
 pub fn below(low_key: &str, low: f64, high_key: &str, high: f64) -> Result<(), ConfigError> {
-    if low < high { Ok(()) } else { Err(ConfigError::new(high_key, high, format!("must be greater than {low_key} ({low})"))) }
+    if low < high {
+        Ok(())
+    } else {
+        Err(ConfigError::new(high_key, high, format!("must be greater than {low_key} ({low})")))
+    }
 }
 
 #[cfg(test)]

@@ -353,7 +353,8 @@ mod tests {
 
     #[test]
     fn bad_values_are_named_with_their_table() {
-        let cases: &[(&str, fn(&mut RobotDescription))] = &[
+        type Spoil = fn(&mut RobotDescription);
+        let cases: &[(&str, Spoil)] = &[
             ("robot.body.radius_m = 0", |d| d.body.radius_m = 0.0),
             ("robot.body.clearance_margin_m = -1", |d| d.body.clearance_margin_m = -1.0),
             ("robot.occupancy.occupied_at = 20", |d| d.occupancy.occupied_at = 20),
