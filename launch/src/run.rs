@@ -23,9 +23,8 @@ use vantage_runtime::{RunControl, StageArgs, cleanup_run, write_atomic};
 use vantage_world::{Environment, GroundTruthGrid};
 
 /// The ground-truth raster the maps are scored against: the grid's resolution, at the laser's
-/// height.
+/// height (`robot.lrf.height_m`).
 const GROUND_TRUTH_RESOLUTION_M: f64 = 0.05;
-const LRF_HEIGHT_M: f64 = 0.3;
 
 /// How long the processes have to stop in order after a Ctrl-C.
 const INTERRUPT_GRACE_S: f64 = 10.0;
@@ -121,6 +120,15 @@ fn spawn(spec_name: &str, command: &[String], stage_id: u32, common: &[String], 
     })
 }
 
+/// The map files' thresholds: the robot description's occupancy thresholds.
+fn map_thresholds(robot: &vantage_robot::RobotDescription) -> vantage_slam::MapThresholds {
+    vantage_slam::MapThresholds {
+        free_at: robot.occupancy.free_at,
+        occupied_at: robot.occupancy.occupied_at,
+        ..vantage_slam::MapThresholds::default()
+    }
+}
+
 /// Runs a pipeline to its end and writes its outputs.
 pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     let wall_start = Instant::now();
@@ -138,9 +146,14 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     for set in &opts.sets {
         launch.set_from_arg(set)?;
     }
+    // Every configuration is checked before any process starts: a bad value fails here, at once.
+    let robot = launch.check_configs()?;
     std::fs::create_dir_all(opts.out.join("logs"))
         .with_context(|| format!("cannot create output folder {}", opts.out.display()))?;
     std::fs::create_dir_all(opts.out.join("config"))?;
+    let robot_path = opts.out.join("config").join("robot.toml");
+    let robot_text = toml::to_string(&robot).context("cannot serialise the robot description")?;
+    write_text(&robot_path, &robot_text)?;
 
     let prefix = unique_prefix();
     let mut control = RunControl::new(&prefix)?;
@@ -153,19 +166,20 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         seed: opts.seed,
         env: opts.env.clone(),
         config: None,
+        robot: None,
         out_dir: Some(opts.out.clone()),
         start_timeout_s: opts.ready_timeout_s.max(60.0),
     };
     let progress = Arc::new(Mutex::new(Progress::default()));
     let abort = Arc::new(AtomicBool::new(false));
     // The ground truth the run is scored against: the surfaces to cover and, at the end, the map.
-    let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, LRF_HEIGHT_M);
+    let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, robot.lrf.height_m);
     let recorder = {
         let (progress, abort) = (progress.clone(), abort.clone());
         let config = RecorderConfig {
             max_sim_time_s: opts.max_sim_time_s,
             n_objects: env.objects.len(),
-            surfaces: SurfaceCoverage::sample(&env, &truth, ViewLimits::default()),
+            surfaces: SurfaceCoverage::sample(&env, &truth, ViewLimits::of_camera(&robot.camera)),
         };
         std::thread::Builder::new()
             .name("recorder".into())
@@ -190,6 +204,8 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             opts.env.clone(),
             "--config".into(),
             config_path.display().to_string(),
+            "--robot".into(),
+            robot_path.display().to_string(),
             "--out-dir".into(),
             opts.out.display().to_string(),
         ];
@@ -349,9 +365,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     );
     let semantic = recording.as_ref().and_then(|rec| rec.objects.as_deref()).map(eval::semantic_objects);
     if let Some(rec) = &recording {
-        add_sections(&mut report, rec, &env, &truth, semantic.as_deref());
+        add_sections(&mut report, rec, &env, &truth, &robot, semantic.as_deref());
     }
-    write_outputs(&opts.out, &mut report, recording.as_ref(), semantic.as_deref());
+    write_outputs(&opts.out, &mut report, recording.as_ref(), semantic.as_deref(), &robot);
     Ok(RunOutcome { report, out: opts.out.clone() })
 }
 
@@ -362,6 +378,7 @@ fn add_sections(
     rec: &Recording,
     env: &Environment,
     truth: &GroundTruthGrid,
+    robot: &vantage_robot::RobotDescription,
     semantic: Option<&[vantage_detector::SemanticObject]>,
 ) {
     let mut insert = |name: &str, value: Result<serde_json::Value, serde_json::Error>| match value {
@@ -370,7 +387,7 @@ fn add_sections(
         }
         Err(e) => eprintln!("[vantage] cannot make the {name} section of report.json: {e}"),
     };
-    if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), truth, rec.pose_source) {
+    if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), truth, &robot.occupancy, rec.pose_source) {
         insert("slam", serde_json::to_value(slam));
     }
     if let Some(surfaces) = &rec.surfaces {
@@ -398,7 +415,9 @@ fn write_outputs(
     report: &mut RunReport,
     rec: Option<&Recording>,
     semantic: Option<&[vantage_detector::SemanticObject]>,
+    robot: &vantage_robot::RobotDescription,
 ) {
+    let thresholds = map_thresholds(robot);
     let mut writers: Vec<OutputWriter> = Vec::new();
     if let Some(rec) = rec {
         writers.push((
@@ -413,7 +432,7 @@ fn write_outputs(
                         geometry: vantage_grid::GridGeometry::new(g.resolution_m, g.origin, g.width, g.height),
                         cells: g.cells.clone(),
                     };
-                    vantage_slam::write_map_yaml_pgm(&grid, &out.join("map"), &vantage_slam::MapThresholds::default())?;
+                    vantage_slam::write_map_yaml_pgm(&grid, &out.join("map"), &thresholds)?;
                     Ok(())
                 }),
             ));
@@ -584,5 +603,32 @@ fn build_report(
         missing_stage_reports,
         output_files: Vec::new(),
         sections: Default::default(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bad_set_is_rejected_before_any_process_starts() {
+        let out = std::env::temp_dir().join(format!("vantage-bad-set-{}", std::process::id()));
+        let opts = RunOptions {
+            env: "A".into(),
+            pipeline: "mission".into(),
+            strategy: None,
+            max_sim_time_s: 1.0,
+            seed: 1,
+            out: out.clone(),
+            realtime: None,
+            swaps: Vec::new(),
+            sets: vec!["robot.lrf.n_beams=0".into()],
+            ready_timeout_s: 1.0,
+            progress_every_s: 0.0,
+        };
+        let err = run(&opts).expect_err("n_beams = 0 cannot run");
+        assert!(err.to_string().contains("robot.lrf.n_beams = 0"), "{err}");
+        // Nothing was started: not even the output folder, where the process logs go, exists.
+        assert!(!out.exists(), "{} was created", out.display());
     }
 }

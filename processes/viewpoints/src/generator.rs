@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use vantage_geometry::{Pose2, point_distance};
 use vantage_grid::Grid;
+use vantage_robot::RobotDescription;
 pub use vantage_vocab::{NavState, ViewpointKind, ViewpointTriggers};
 
 /// Cells of unknown margin kept around the known part of the map.
@@ -238,14 +239,14 @@ pub struct GeneratorOutput {
 /// The name of the generator's recorded input stream (`vantage_record`).
 pub const STREAM: &str = "viewpoints";
 /// Its format version: bump it whenever [`Recorded`] or a type inside it changes.
-pub const STREAM_VERSION: u32 = 2;
+pub const STREAM_VERSION: u32 = 3;
 
-/// One record of the generator's stream: first its configuration, then one step per tick, its
-/// input and what it returned. Replaying the inputs through a new [`Generator`] must give the
-/// same outputs.
+/// One record of the generator's stream: first its configuration (with the robot description
+/// applied to it), then one step per tick, its input and what it returned. Replaying the inputs
+/// through a new [`Generator`] must give the same outputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Recorded {
-    Config(ViewpointConfig),
+    Config { config: ViewpointConfig, robot: RobotDescription },
     Step { input: GeneratorInput, output: GeneratorOutput },
 }
 

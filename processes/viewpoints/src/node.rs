@@ -6,7 +6,7 @@ use vantage_detector::ClassTable;
 use vantage_msg::services::{DEPTH, GRID, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS};
 use vantage_msg::{MAX_VIEWPOINT_HEADINGS, ObjectFlags, Viewpoint as ViewpointMsg};
 use vantage_record::StreamWriter;
-use vantage_runtime::convert::{grid_from_msg, pose_from_msg};
+use vantage_runtime::convert::{grid_from_msg, pinhole_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
     CameraFrame, Generator, GeneratorInput, NavReport, ObjectReport, Recorded, STREAM, STREAM_VERSION, TourTarget,
@@ -19,12 +19,14 @@ const RECORD_ENV: &str = "VANTAGE_RECORD_INPUTS";
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut cfg: ViewpointConfig = args.load_config()?;
     cfg.seed = args.stream_seed(5);
+    let robot = args.robot()?;
+    cfg.apply_robot(&robot);
     let mut generator = Generator::new(&cfg)?;
     // With VANTAGE_RECORD_INPUTS=DIR, every step goes to DIR/viewpoints.stream for replay tests.
     let mut recording = match std::env::var_os(RECORD_ENV) {
         Some(dir) => {
             let mut w = StreamWriter::create(&Path::new(&dir).join("viewpoints.stream"), STREAM, STREAM_VERSION)?;
-            w.write(&Recorded::Config(cfg.clone()))?;
+            w.write(&Recorded::Config { config: cfg.clone(), robot })?;
             Some(w)
         }
         None => None,
@@ -60,13 +62,14 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         for f in frames.take(tick)? {
             let f = f.payload();
             if let Some(robot) = tracker.pose_at(f.header.stamp_ns) {
+                let camera = pinhole_from_msg(f);
                 input.frames.push(CameraFrame {
                     stamp_ns: f.header.stamp_ns,
                     robot,
                     mount_x_m: f64::from(f.mount_x_m),
-                    hfov_rad: 2.0 * (0.5 * f64::from(f.width) / f64::from(f.fx)).atan(),
-                    range_min_m: f64::from(f.range_min_m),
-                    range_max_m: f64::from(f.range_max_m),
+                    hfov_rad: camera.hfov_rad(),
+                    range_min_m: camera.range_min_m,
+                    range_max_m: camera.range_max_m,
                 });
             }
         }

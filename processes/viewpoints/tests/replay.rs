@@ -15,8 +15,12 @@ fn stream(name: &str) -> PathBuf {
 fn two_rooms_mission_replays_step_for_step() {
     let path = stream("two_rooms_int_s6.viewpoints.stream");
     let records: Vec<Recorded> = vantage_record::read_stream(&path, STREAM, STREAM_VERSION).unwrap();
-    let Some(Recorded::Config(cfg)) = records.first() else { panic!("{}: no configuration first", path.display()) };
-    let mut generator = Generator::new(cfg).unwrap();
+    let Some(Recorded::Config { config, robot }) = records.first() else {
+        panic!("{}: no configuration first", path.display())
+    };
+    let mut cfg = config.clone();
+    cfg.apply_robot(robot);
+    let mut generator = Generator::new(&cfg).unwrap();
     let (mut n_published, mut last) = (0, None);
     let mut kinds_seen = [false; 3];
     for (k, record) in records[1..].iter().enumerate() {

@@ -30,10 +30,10 @@ mod stats;
 
 pub use config::{StageArgs, load_config};
 pub use control::{RunControl, StageSeen};
-pub use vantage_record::{WriteError, write_atomic};
 pub use iox::{cleanup_run, iox_config, monotonic_ns, run_files};
 pub use ports::{Input, Output};
 pub use pose_tracker::PoseTracker;
+pub use vantage_record::{WriteError, write_atomic};
 
 /// Direct access to iceoryx2 services for tools that do not follow the clock (the latency
 /// harness in `perf/`). Stages use [`Stage`] instead.
