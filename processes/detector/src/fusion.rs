@@ -32,6 +32,7 @@ use crate::camera::{FrameError, FrameView, Transform};
 use crate::classes::ClassTable;
 use crate::detect::Detection;
 use crate::{DetectorConfig, MAX_OBJECTS};
+use vantage_vocab::MissionPhase;
 
 /// Where an object stands in the map.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -77,6 +78,11 @@ impl SemanticObject {
     pub fn in_map(&self) -> bool {
         self.status == ObjectStatus::Confirmed
     }
+
+    /// The bearing from the object to where the camera stood for its most confident observation.
+    pub fn seen_from_rad(&self) -> f64 {
+        (self.seen_from_m[1] - self.position_m[1]).atan2(self.seen_from_m[0] - self.position_m[0])
+    }
 }
 
 /// The fusion state of an object that the outputs do not carry.
@@ -108,6 +114,8 @@ pub struct SemanticMap {
     association_distance_m: f64,
     reject_after_misses: u32,
     occlusion_margin_m: f64,
+    /// `DetectorConfig::verify_while_mapping`.
+    verify_while_mapping: bool,
     /// Observations may verify objects (see [`SemanticMap::set_verifying`]).
     verifying: bool,
     objects: Vec<SemanticObject>,
@@ -134,6 +142,7 @@ impl SemanticMap {
             association_distance_m: config.association_distance_m,
             reject_after_misses: config.reject_after_misses,
             occlusion_margin_m: config.occlusion_margin_m,
+            verify_while_mapping: config.verify_while_mapping,
             verifying: true,
             objects: Vec::new(),
             tracks: Vec::new(),
@@ -171,6 +180,15 @@ impl SemanticMap {
     /// Grows by one whenever the content changes.
     pub fn version(&self) -> u64 {
         self.version
+    }
+
+    /// The planner's mission phase (`None` without a planner, or for a code this build does not
+    /// know): a sequential mission verifies the low-confidence objects only after its geometric
+    /// mapping (paper 6.2), so while it explores or covers, observations do not verify (unless
+    /// `verify_while_mapping`). Every other phase verifies.
+    pub fn set_phase(&mut self, phase: Option<MissionPhase>) {
+        let mapping = matches!(phase, Some(MissionPhase::Exploring | MissionPhase::Covering));
+        self.set_verifying(self.verify_while_mapping || !mapping);
     }
 
     /// Whether later observations verify low-confidence objects (on when the map is made).

@@ -4,7 +4,7 @@
 
 use vantage_detector::{Camera, Detector, DetectorConfig, FrameView, SemanticMap};
 use vantage_msg::services::{DEPTH, MISSION, OBJECTS, ODOMETRY, POSE_ESTIMATE};
-use vantage_msg::{MAX_OBJECTS, MapObject, MissionPhase, ObjectFlags};
+use vantage_msg::{MAX_OBJECTS, MapObject, ObjectFlags};
 use vantage_runtime::convert::{camera_pose, pinhole_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 
@@ -33,10 +33,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         for p in poses.take(tick)? {
             tracker.set_estimate(p.payload().header.stamp_ns, pose_from_msg(&p.payload().pose));
         }
-        // A sequential mission verifies only after its geometric mapping (paper 6.2).
         if let Some(m) = missions.latest(tick)? {
-            let mapping = matches!(m.payload().phase(), Ok(MissionPhase::Exploring | MissionPhase::Covering));
-            map.set_verifying(config.verify_while_mapping || !mapping);
+            map.set_phase(m.payload().phase().ok());
         }
         let mut changed = false;
         let mut source_ns = tick.woke_ns;
@@ -81,8 +79,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         best_confidence: o.best_confidence,
                         first_confidence: o.first_confidence,
                         n_observations: o.n_observations,
-                        seen_from_rad: (o.seen_from_m[1] - o.position_m[1]).atan2(o.seen_from_m[0] - o.position_m[0])
-                            as f32,
+                        seen_from_rad: o.seen_from_rad() as f32,
                         first_seen_ns: o.first_seen_ns,
                         verified_ns: o.verified_ns.unwrap_or(0),
                     };

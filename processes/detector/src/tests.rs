@@ -331,6 +331,37 @@ fn with_verification_off_a_confident_observation_fuses_but_does_not_verify() {
 }
 
 #[test]
+fn a_sequential_missions_mapping_phases_do_not_verify_and_every_other_phase_does() {
+    use vantage_vocab::MissionPhase;
+    let chair = class("chair");
+    let verifies = |config: &DetectorConfig, phase: Option<MissionPhase>| {
+        let mut map = SemanticMap::new(config);
+        map.set_phase(phase);
+        map.update(&[detection(chair, [2.0, 1.0, 0.4], 0.3, 2.0)], 1_000);
+        map.update(&[detection(chair, [2.0, 1.0, 0.4], 0.9, 2.0)], 2_000);
+        map.objects()[0].verified
+    };
+    let config = DetectorConfig::default();
+    for phase in MissionPhase::ALL {
+        let mapping = matches!(phase, MissionPhase::Exploring | MissionPhase::Covering);
+        assert_eq!(verifies(&config, Some(*phase)), !mapping, "{phase}");
+    }
+    assert!(verifies(&config, None), "without a planner");
+    let always = DetectorConfig { verify_while_mapping: true, ..DetectorConfig::default() };
+    assert!(verifies(&always, Some(MissionPhase::Exploring)));
+}
+
+#[test]
+fn the_seen_from_bearing_points_from_the_object_to_the_camera() {
+    let mut map = SemanticMap::new(&DetectorConfig::default());
+    let mut d = detection(class("chair"), [2.0, 1.0, 0.4], 0.6, 2.0);
+    d.camera_m = [2.0, 3.0];
+    map.update(&[d], 1_000);
+    let bearing = map.objects()[0].seen_from_rad();
+    assert!((bearing - std::f64::consts::FRAC_PI_2).abs() < 1e-12, "{bearing}");
+}
+
+#[test]
 fn nearer_observations_weigh_more() {
     let mut map = SemanticMap::new(&DetectorConfig::default());
     let chair = class("chair");
