@@ -40,14 +40,24 @@ pub struct StageArgs {
     pub start_timeout_s: f64,
 }
 
+/// A seed for stream `stream` of the stage named `stage_name` in a run with seed `seed`: the
+/// name's FNV-1a hash and the stream number mixed into the run's seed, then SplitMix64's
+/// finaliser, so that nearby inputs give unrelated seeds.
+pub fn stream_seed(seed: u64, stage_name: &str, stream: u64) -> u64 {
+    let name =
+        stage_name.bytes().fold(0xCBF2_9CE4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01B3));
+    let mut z = seed ^ name ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
 impl StageArgs {
-    /// A seed for one random stream of this stage, distinct per stage and per stream.
+    /// A seed for one random stream of this stage, distinct per stage and per stream: see
+    /// [`stream_seed`]. It follows the stage's name, not its position in the launch file, so
+    /// that adding, removing or reordering processes changes no other stage's draws.
     pub fn stream_seed(&self, stream: u64) -> u64 {
-        let mut z = self.seed ^ (u64::from(self.stage_id) << 32) ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        // SplitMix64 finaliser: nearby inputs give unrelated seeds.
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        stream_seed(self.seed, &self.stage_name, stream)
     }
 
     /// The stage's configuration: the file given with `--config`, or `T::default()`.
@@ -74,4 +84,35 @@ impl StageArgs {
 pub fn load_config<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
     toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stream_seeds_follow_the_stage_name_not_its_position() {
+        assert_eq!(stream_seed(1, "slam", 3), stream_seed(1, "slam", 3));
+        let all = [
+            stream_seed(1, "slam", 3),
+            stream_seed(1, "sim", 3),
+            stream_seed(2, "slam", 3),
+            stream_seed(1, "slam", 4),
+            stream_seed(1, "slaM", 3),
+        ];
+        for (i, a) in all.iter().enumerate() {
+            for b in &all[i + 1..] {
+                assert_ne!(a, b);
+            }
+        }
+        use clap::Parser;
+        #[derive(Debug, clap::Parser)]
+        struct Flags {
+            #[command(flatten)]
+            stage: StageArgs,
+        }
+        let at = |id: &str| Flags::parse_from(["x", "--stage-name", "slam", "--stage-id", id, "--seed", "1"]).stage;
+        assert_eq!(at("3").stream_seed(3), at("7").stream_seed(3), "the position in the launch file does not count");
+        assert_eq!(at("3").stream_seed(3), stream_seed(1, "slam", 3));
+    }
 }

@@ -28,7 +28,7 @@ mod pose_tracker;
 mod stage;
 mod stats;
 
-pub use config::{StageArgs, load_config};
+pub use config::{StageArgs, load_config, stream_seed};
 pub use control::{RunControl, StageSeen};
 pub use iox::{cleanup_run, iox_config, monotonic_ns, run_files};
 pub use ports::{Input, Output};
