@@ -66,6 +66,11 @@ pub struct ProcessSpec {
 pub const CLOCK_OWNER: &str = "sim";
 
 impl LaunchFile {
+    /// The names of the built-in pipelines.
+    pub fn builtin_names() -> Vec<&'static str> {
+        BUILTIN.iter().map(|(n, _)| *n).collect()
+    }
+
     /// A built-in pipeline name (`drive`) or a path to a launch file.
     pub fn load(name_or_path: &str) -> anyhow::Result<LaunchFile> {
         if let Some((name, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {

@@ -5,6 +5,7 @@
 //! environment and the simulator's ground-truth pose) to score a run, but it never feeds
 //! anything back into the pipeline except the clock's start and stop commands.
 
+pub mod contract;
 pub mod eval;
 pub mod launchfile;
 pub mod recorder;
@@ -38,6 +39,14 @@ pub enum Cmd {
     /// List the built-in environments.
     Envs {
         /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print the contract a replacement process follows: every service with its settings and who
+    /// publishes and subscribes it in each built-in pipeline, every message's layout (offsets,
+    /// types, units), the codes, and the lockstep protocol (the same as shared/msg/contract.md).
+    Contract {
+        /// Print JSON (as in shared/msg/contract.json) instead of Markdown.
         #[arg(long)]
         json: bool,
     },
@@ -165,6 +174,11 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
         Cmd::Run(args) => run_command(args),
         Cmd::Envs { json } => {
             print!("{}", envs_listing(json)?);
+            Ok(0)
+        }
+        Cmd::Contract { json } => {
+            let doc = contract::document()?;
+            print!("{}", if json { contract::to_json(&doc)? } else { contract::to_markdown(&doc) });
             Ok(0)
         }
         Cmd::SlamLog { file, odom_noise, scans_only, seed, out } => {

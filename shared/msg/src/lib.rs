@@ -18,6 +18,7 @@
 //! nodes, no ports) and nothing about the algorithms that fill them.
 
 mod clock;
+pub mod contract;
 mod header;
 mod mapping;
 mod planning;

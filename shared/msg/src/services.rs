@@ -4,6 +4,7 @@
 //! crate), so the names below are the same in every run.
 
 use crate::*;
+use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
 use std::marker::PhantomData;
 
 /// A publish-subscribe service carrying messages of type `T`.
@@ -91,12 +92,34 @@ pub const MISSION: Topic<MissionState> = Topic::new("vantage/planner/mission", 1
 pub const PATH: Topic<PlannedPath> = Topic::new("vantage/navigator/path", 4, 8);
 pub const NAV_STATUS: Topic<NavStatus> = Topic::new("vantage/navigator/status", 16, 8);
 
-/// One row of [`ALL`]: a service's name, payload type name and payload size.
+/// One row of [`ALL`]: a service, its constant's name and its payload type.
 #[derive(Debug, Clone, Copy)]
 pub struct ServiceInfo {
     pub name: &'static str,
-    pub type_name: &'static str,
+    /// The constant's name in this module (`SCAN`).
+    pub constant: &'static str,
+    /// The payload's Rust type (`LaserScan`).
+    pub message: &'static str,
     pub payload_bytes: usize,
+    /// The service's settings, without its payload type.
+    pub settings: Topic<()>,
+    /// The payload's iceoryx2 type details (type name, size, alignment).
+    pub type_detail: fn() -> TypeDetail,
+}
+
+impl<T: ?Sized> Topic<T> {
+    /// The same settings without the payload type.
+    const fn erased(&self) -> Topic<()> {
+        Topic {
+            name: self.name,
+            subscriber_buffer: self.subscriber_buffer,
+            max_subscribers: self.max_subscribers,
+            max_publishers: self.max_publishers,
+            max_borrowed: self.max_borrowed,
+            history: self.history,
+            _payload: PhantomData,
+        }
+    }
 }
 
 macro_rules! service_table {
@@ -105,8 +128,11 @@ macro_rules! service_table {
         pub const ALL: &[ServiceInfo] = &[
             $(ServiceInfo {
                 name: $topic.name,
-                type_name: stringify!($t),
+                constant: stringify!($topic),
+                message: stringify!($t),
                 payload_bytes: std::mem::size_of::<$t>(),
+                settings: $topic.erased(),
+                type_detail: || TypeDetail::new::<$t>(TypeVariant::FixedSize),
             }),*
         ];
     };
