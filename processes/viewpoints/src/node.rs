@@ -4,9 +4,9 @@
 use std::path::Path;
 use vantage_detector::ClassTable;
 use vantage_msg::services::{DEPTH, GRID, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS};
-use vantage_msg::{MAX_VIEWPOINT_HEADINGS, ObjectFlags, Viewpoint as ViewpointMsg};
+use vantage_msg::{ObjectFlags, Viewpoint as ViewpointMsg};
 use vantage_record::StreamWriter;
-use vantage_runtime::convert::{grid_from_msg, pinhole_from_msg, pose_from_msg};
+use vantage_runtime::convert::{grid_from_msg, pinhole_from_msg, pose_from_msg, viewpoint_to_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
     CameraFrame, Generator, GeneratorInput, NavReport, ObjectReport, Recorded, STREAM, STREAM_VERSION, TourTarget,
@@ -140,21 +140,6 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
 }
 
 fn to_msg(p: &Viewpoint) -> ViewpointMsg {
-    let mut v = ViewpointMsg {
-        id: p.id,
-        kind: p.kind.code(),
-        x_m: p.pos[0],
-        y_m: p.pos[1],
-        n_headings: p.headings_rad.len().min(MAX_VIEWPOINT_HEADINGS) as u8,
-        n_objects: p.objects.len().min(MAX_VIEWPOINT_HEADINGS) as u8,
-        n_targets: p.targets.len() as u32,
-        ..Default::default()
-    };
-    for (dst, h) in v.headings_rad.iter_mut().zip(&p.headings_rad) {
-        *dst = *h as f32;
-    }
-    for (dst, id) in v.object_ids.iter_mut().zip(&p.objects) {
-        *dst = *id;
-    }
-    v
+    let headings = p.headings_rad.iter().map(|h| *h as f32);
+    viewpoint_to_msg(p.id, p.kind, p.pos, headings, &p.objects, p.targets.len() as u32)
 }

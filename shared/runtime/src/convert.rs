@@ -3,7 +3,9 @@
 
 use vantage_geometry::{Pose2, Pose3};
 use vantage_grid::{Grid, GridGeometry};
-use vantage_msg::{DepthFrame, MAX_GRID_CELLS, OccupancyGrid, Pose2Msg};
+use vantage_msg::{
+    DepthFrame, MAX_GRID_CELLS, MAX_VIEWPOINT_HEADINGS, OccupancyGrid, Pose2Msg, Viewpoint, ViewpointKind,
+};
 use vantage_robot::Pinhole;
 
 pub fn pose_from_msg(p: &Pose2Msg) -> Pose2 {
@@ -64,6 +66,31 @@ pub fn grid_to_msg(grid: &Grid<i8>, m: &mut OccupancyGrid) -> Result<(), String>
     Ok(())
 }
 
+/// A viewpoint message from its parts: the generator's viewpoints and the planner's tour stops
+/// both go through here. Headings and objects beyond the message's `MAX_VIEWPOINT_HEADINGS`
+/// are dropped; `n_targets` is the number of coverage targets it sees (0 where unknown).
+pub fn viewpoint_to_msg(
+    id: u32,
+    kind: ViewpointKind,
+    position: [f64; 2],
+    headings_rad: impl IntoIterator<Item = f32>,
+    object_ids: &[u32],
+    n_targets: u32,
+) -> Viewpoint {
+    let mut v =
+        Viewpoint { id, kind: kind.code(), x_m: position[0], y_m: position[1], n_targets, ..Default::default() };
+    let mut n_headings = 0u8;
+    for (dst, h) in v.headings_rad.iter_mut().zip(headings_rad) {
+        *dst = h;
+        n_headings += 1;
+    }
+    v.n_headings = n_headings;
+    let n_objects = object_ids.len().min(MAX_VIEWPOINT_HEADINGS);
+    v.object_ids[..n_objects].copy_from_slice(&object_ids[..n_objects]);
+    v.n_objects = n_objects as u8;
+    v
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -72,5 +99,19 @@ mod tests {
     fn poses_round_trip() {
         let p = Pose2::new(1.0, -2.0, 0.5);
         assert_eq!(pose_from_msg(&pose_to_msg(&p)), p);
+    }
+
+    #[test]
+    fn viewpoint_parts_beyond_the_message_capacity_are_dropped() {
+        let headings: Vec<f32> = (0..12).map(|k| k as f32 * 0.1).collect();
+        let objects: Vec<u32> = (100..112).collect();
+        let v = viewpoint_to_msg(7, ViewpointKind::Verification, [1.5, -2.0], headings.iter().copied(), &objects, 3);
+        assert_eq!((v.id, v.kind(), v.x_m, v.y_m, v.n_targets), (7, Ok(ViewpointKind::Verification), 1.5, -2.0, 3));
+        assert_eq!(usize::from(v.n_headings), MAX_VIEWPOINT_HEADINGS);
+        assert_eq!(usize::from(v.n_objects), MAX_VIEWPOINT_HEADINGS);
+        assert_eq!(v.headings_rad[..], headings[..MAX_VIEWPOINT_HEADINGS]);
+        assert_eq!(v.object_ids[..], objects[..MAX_VIEWPOINT_HEADINGS]);
+        let short = viewpoint_to_msg(1, ViewpointKind::Coverage, [0.0, 0.0], [0.5], &[], 0);
+        assert_eq!((short.n_headings, short.n_objects, short.headings_rad[1]), (1, 0, 0.0));
     }
 }
