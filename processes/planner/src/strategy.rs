@@ -72,7 +72,7 @@ impl FromStr for Strategy {
 }
 
 /// A viewpoint offered by the generator.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Candidate {
     /// Stable while the viewpoint exists; new viewpoints get new ids.
     pub id: u32,
@@ -87,7 +87,7 @@ pub struct Candidate {
 }
 
 /// The generator's completion flags.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct SetStatus {
     /// The generator has published at least once (before that nothing is known).
     pub generated: bool,
@@ -107,7 +107,7 @@ impl SetStatus {
 }
 
 /// What the navigator says about a target.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum NavOutcome {
     /// At the viewpoint (and turned to its headings).
     Arrived,
@@ -131,7 +131,7 @@ impl NavOutcome {
 }
 
 /// The navigator's latest report.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct NavReport {
     /// The target it is about ([`Target::seq`]).
     pub target_seq: u64,
@@ -290,7 +290,7 @@ impl fmt::Debug for PlannerInput<'_> {
 }
 
 /// The viewpoint the robot drives to.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Target {
     /// Grows by one whenever the target changes; the navigator reports against it.
     pub seq: u64,
@@ -298,7 +298,7 @@ pub struct Target {
 }
 
 /// Counts for the run's report.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Counters {
     /// Targets reached, by [`ViewpointKind::index`].
     pub n_reached: [u32; 3],
@@ -313,7 +313,7 @@ pub struct Counters {
 }
 
 /// One tick's output.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlannerOutput {
     pub phase: MissionPhase,
     /// The tour from the robot, in order (the target first).
