@@ -8,6 +8,12 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// The recorded input stream `name` in the repository's `tests/streams` (see its README), which
+/// the libraries' replay tests read. It is part of the repository, so it is never skipped.
+pub fn recorded_stream(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("streams").join(name)
+}
+
 /// The reference data folder, `../shared/data` beside the repository: TSPLIB instances, the
 /// CARMEN laser logs, HouseExpo, the KTH ROS maps and the COCO names.
 pub fn reference_data_dir() -> PathBuf {

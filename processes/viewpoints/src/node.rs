@@ -74,13 +74,16 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             }
         }
         if let Some(o) = objects.latest(tick)? {
-            let reports = o.payload().objects().iter().map(|o| ObjectReport {
-                id: o.id,
-                position: [o.position_m[0], o.position_m[1]],
-                low_confidence: ObjectFlags::from_bits_truncate(o.flags).contains(ObjectFlags::LOW_CONFIDENCE),
-                verified: ObjectFlags::from_bits_truncate(o.flags).contains(ObjectFlags::VERIFIED),
-                verify_distance_m: classes.d_verify_m(o.class_id),
-                seen_from_rad: Some(f64::from(o.seen_from_rad)),
+            let reports = o.payload().objects().iter().map(|o| {
+                let flags = ObjectFlags::from_bits_truncate(o.flags);
+                ObjectReport {
+                    id: o.id,
+                    position: [o.position_m[0], o.position_m[1]],
+                    low_confidence: flags.contains(ObjectFlags::LOW_CONFIDENCE),
+                    verified: flags.contains(ObjectFlags::VERIFIED),
+                    verify_distance_m: classes.d_verify_m(o.class_id),
+                    seen_from_rad: Some(f64::from(o.seen_from_rad)),
+                }
             });
             input.objects = Some(reports.collect());
         }

@@ -4,16 +4,11 @@
 //! when it is deliberate, record the stream again (see `tests/streams/README.md`).
 #![allow(clippy::unwrap_used)]
 
-use std::path::PathBuf;
 use vantage_viewpoints::{Generator, Recorded, STREAM, STREAM_VERSION, ViewpointKind};
-
-fn stream(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/streams").join(name)
-}
 
 #[test]
 fn two_rooms_mission_replays_step_for_step() {
-    let path = stream("two_rooms_int_s6.viewpoints.stream");
+    let path = vantage_tests::recorded_stream("two_rooms_int_s6.viewpoints.stream");
     let records: Vec<Recorded> = vantage_record::read_stream(&path, STREAM, STREAM_VERSION).unwrap();
     let Some(Recorded::Config { config, robot }) = records.first() else {
         panic!("{}: no configuration first", path.display())
