@@ -391,6 +391,16 @@ pub fn to_markdown(doc: &ContractDocument) -> String {
     for t in &m.types {
         type_section(&mut out, t);
     }
+    out.push_str(
+        "\n## The stage report\n\nThe payload of `vantage/stats`: one JSON object `StageReport`, UTF-8, \
+         in one sample.\n",
+    );
+    for o in &m.stage_report {
+        let _ = write!(out, "\n### {}\n\n| field | type | unit | meaning |\n|---|---|---|---|\n", o.name);
+        for f in &o.fields {
+            let _ = writeln!(out, "| `{}` | {} | {} | {} |", f.name, f.json_type, f.unit.unwrap_or(""), f.meaning);
+        }
+    }
     out.push_str("\n## Codes\n");
     for v in &m.vocabularies {
         let values: Vec<String> = v.values.iter().map(|c| format!("{} = `{}`", c.value, c.name)).collect();
@@ -414,15 +424,18 @@ mod tests {
     }
 
     const REGENERATE: &str = "cargo run --release -p vantage-launch -- contract --json > shared/msg/contract.json \
-                              && cargo run --release -p vantage-launch -- contract > shared/msg/contract.md";
+                              && cargo run --release -p vantage-launch -- contract > shared/msg/contract.md \
+                              && cargo run --release -p vantage-launch -- contract --python > python/vantage_stage/messages.py";
 
     #[test]
     fn checked_in_contract_matches_the_generated_one() {
         let doc = document().expect("the contract builds");
-        for (file, generated) in
-            [("contract.json", to_json(&doc).expect("the contract serialises")), ("contract.md", to_markdown(&doc))]
-        {
-            let path = repo().join("shared/msg").join(file);
+        for (file, generated) in [
+            ("shared/msg/contract.json", to_json(&doc).expect("the contract serialises")),
+            ("shared/msg/contract.md", to_markdown(&doc)),
+            ("python/vantage_stage/messages.py", crate::python_contract::to_python(&doc)),
+        ] {
+            let path = repo().join(file);
             let checked_in = std::fs::read_to_string(&path).unwrap_or_default();
             let first_difference = checked_in
                 .lines()
@@ -433,7 +446,7 @@ mod tests {
                 .unwrap_or_else(|| "one is longer".to_string());
             assert!(
                 checked_in == generated,
-                "shared/msg/{file} differs from the contract generated from shared/msg ({first_difference}): \
+                "{file} differs from the contract generated from shared/msg ({first_difference}): \
                  a message layout, service setting or port changed. If that is deliberate, regenerate it \
                  with\n  {REGENERATE}\nand commit it (bump the `/vN` of a changed message's type name)."
             );

@@ -8,6 +8,7 @@
 pub mod contract;
 pub mod eval;
 pub mod launchfile;
+pub mod python_contract;
 pub mod recorder;
 pub mod report;
 pub mod run;
@@ -47,8 +48,11 @@ pub enum Cmd {
     /// types, units), the codes, and the lockstep protocol (the same as shared/msg/contract.md).
     Contract {
         /// Print JSON (as in shared/msg/contract.json) instead of Markdown.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "python")]
         json: bool,
+        /// Print a Python module of ctypes structures (as in python/vantage_stage/messages.py).
+        #[arg(long)]
+        python: bool,
     },
     /// Check an environment file and summarise it.
     CheckEnv { file: PathBuf },
@@ -176,9 +180,14 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
             print!("{}", envs_listing(json)?);
             Ok(0)
         }
-        Cmd::Contract { json } => {
+        Cmd::Contract { json, python } => {
             let doc = contract::document()?;
-            print!("{}", if json { contract::to_json(&doc)? } else { contract::to_markdown(&doc) });
+            let text = match (json, python) {
+                (true, _) => contract::to_json(&doc)?,
+                (_, true) => python_contract::to_python(&doc),
+                _ => contract::to_markdown(&doc),
+            };
+            print!("{text}");
             Ok(0)
         }
         Cmd::SlamLog { file, odom_noise, scans_only, seed, out } => {

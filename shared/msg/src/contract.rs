@@ -16,7 +16,7 @@ use serde::Serialize;
 use std::mem::{align_of, offset_of, size_of};
 
 /// The version of this document's format; grows when its structure changes.
-pub const CONTRACT_FORMAT: u32 = 1;
+pub const CONTRACT_FORMAT: u32 = 2;
 
 /// The whole contract of the message crate.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -34,6 +34,27 @@ pub struct Contract {
     pub vocabularies: Vec<Vocabulary>,
     /// Array capacities and special values.
     pub constants: Vec<Constant>,
+    /// The JSON objects of the final stage report on `vantage/stats`, the report first.
+    pub stage_report: Vec<JsonObject>,
+}
+
+/// One JSON object of the stage report: its fields in the order they are written.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct JsonObject {
+    pub name: &'static str,
+    pub fields: Vec<JsonField>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct JsonField {
+    pub name: &'static str,
+    /// `string`, `integer`, `number`, another object's name, `array of` one, or `object of number
+    /// or null` (name to value).
+    #[serde(rename = "type")]
+    pub json_type: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unit: Option<&'static str>,
+    pub meaning: &'static str,
 }
 
 /// One publish-subscribe service: its name, its payload and the settings every port must open it
@@ -419,7 +440,58 @@ pub const PROTOCOL: &[&str] = &[
 ];
 
 /// The stage report's encoding on [`services::STATS`].
-const STATS_ENCODING: &str = "bincode 2 (serde, standard configuration) of vantage_msg::StageReport";
+const STATS_ENCODING: &str = "UTF-8 JSON of one StageReport object (see the stage report)";
+
+/// The fields of the stage report's JSON objects (`crate::StageReport` and the types it holds);
+/// a test serialises a report and compares its keys with these.
+pub fn stage_report_fields() -> Vec<JsonObject> {
+    fn f(name: &'static str, json_type: &'static str, meaning: &'static str) -> JsonField {
+        JsonField { name, json_type, unit: unit_of(name), meaning }
+    }
+    let latency = |name, meaning| f(name, "LatencySummary", meaning);
+    vec![
+        JsonObject {
+            name: "StageReport",
+            fields: vec![
+                f("stage", "string", "the stage's name (--stage-name)"),
+                f("stage_id", "integer", "the stage's id (--stage-id)"),
+                f("pid", "integer", "the process id"),
+                f("ticks", "integer", "ticks handled, the shutdown tick included"),
+                latency("tick_compute", "wall time per tick from waking for the ClockTick to TICK_DONE"),
+                f("inputs", "array of InputReport", "one per subscribed service"),
+                f("outputs", "array of OutputReport", "one per published service"),
+                f("extra", "object of number or null", "stage-specific figures by name (null: not finite)"),
+            ],
+        },
+        JsonObject {
+            name: "InputReport",
+            fields: vec![
+                f("service", "string", "the service name"),
+                f("received", "integer", "messages received"),
+                latency("hop_latency", "receive time minus the message's header.publish_ns"),
+                latency("end_to_end_latency", "receive time minus the message's header.source_ns"),
+            ],
+        },
+        JsonObject {
+            name: "OutputReport",
+            fields: vec![
+                f("service", "string", "the service name"),
+                f("published", "integer", "messages published"),
+                latency("compute_time", "header.publish_ns minus header.compute_start_ns"),
+            ],
+        },
+        JsonObject {
+            name: "LatencySummary",
+            fields: vec![
+                f("count", "integer", "samples; 0 and all figures 0 when there were none"),
+                f("mean_ns", "integer", "the mean"),
+                f("p50_ns", "integer", "the median"),
+                f("p99_ns", "integer", "the 99th percentile"),
+                f("max_ns", "integer", "the largest sample"),
+            ],
+        },
+    ]
+}
 
 fn service<T: ?Sized>(
     topic: &Topic<T>,
@@ -592,6 +664,7 @@ pub fn contract() -> Contract {
         types: type_layouts(),
         vocabularies: vocabularies(),
         constants: constants(),
+        stage_report: stage_report_fields(),
     }
 }
 

@@ -1,7 +1,10 @@
-//! The final report each stage publishes on [`crate::services::STATS`], bincode-encoded: the one
-//! variable-length message of the pipeline.
+//! The final report each stage publishes on [`crate::services::STATS`]: the one variable-length
+//! message of the pipeline, as UTF-8 JSON so that a stage in any language can write it (the
+//! contract lists its fields: [`crate::contract::stage_report_fields`]).
 
-use serde::{Deserialize, Serialize};
+use serde::de::{MapAccess, Visitor};
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 /// Percentiles and the mean of a latency distribution, nanoseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -44,18 +47,48 @@ pub struct StageReport {
     pub tick_compute: LatencySummary,
     pub inputs: Vec<InputReport>,
     pub outputs: Vec<OutputReport>,
-    /// Stage-specific figures (e.g. ray-casting time per scan), name and value.
+    /// Stage-specific figures (e.g. ray-casting time per scan), name and value. In JSON an
+    /// object in this order, with `null` for a value that is not a finite number.
+    #[serde(serialize_with = "extra_to_object", deserialize_with = "extra_from_object", default)]
     pub extra: Vec<(String, f64)>,
 }
 
 impl StageReport {
+    /// The report as UTF-8 JSON, as it travels on [`crate::services::STATS`].
     pub fn encode(&self) -> Vec<u8> {
-        bincode::serde::encode_to_vec(self, bincode::config::standard()).unwrap_or_default()
+        serde_json::to_vec(self).expect("a stage report has string keys and serialisable values")
     }
 
+    /// Reads a report from its JSON bytes; the error names the offending line and column.
     pub fn decode(bytes: &[u8]) -> Result<StageReport, String> {
-        bincode::serde::decode_from_slice(bytes, bincode::config::standard())
-            .map(|(r, _)| r)
-            .map_err(|e| format!("malformed stage report: {e}"))
+        serde_json::from_slice(bytes).map_err(|e| format!("malformed stage report (JSON expected): {e}"))
     }
+}
+
+fn extra_to_object<S: Serializer>(extra: &[(String, f64)], serializer: S) -> Result<S::Ok, S::Error> {
+    let mut map = serializer.serialize_map(Some(extra.len()))?;
+    for (name, value) in extra {
+        map.serialize_entry(name, &Some(*value).filter(|v| v.is_finite()))?;
+    }
+    map.end()
+}
+
+fn extra_from_object<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Vec<(String, f64)>, D::Error> {
+    struct InOrder;
+    impl<'de> Visitor<'de> for InOrder {
+        type Value = Vec<(String, f64)>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object of figure names and numbers (or null)")
+        }
+
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+            let mut out = Vec::new();
+            while let Some((name, value)) = map.next_entry::<String, Option<f64>>()? {
+                out.push((name, value.unwrap_or(f64::NAN)));
+            }
+            Ok(out)
+        }
+    }
+    deserializer.deserialize_map(InOrder)
 }

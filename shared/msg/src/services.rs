@@ -62,7 +62,7 @@ impl<T: ?Sized> Topic<T> {
 pub const CLOCK: Topic<ClockTick> = Topic::new("vantage/clock", 16, 32);
 pub const CONTROL: Topic<Control> = Topic::new("vantage/control", 8, 8).history(4);
 pub const ACK: Topic<StageAck> = Topic::new("vantage/ack", 128, 4).publishers(MAX_STAGES as usize).borrowed(8);
-/// Each stage's final report, bincode-encoded [`crate::StageReport`] in a byte slice.
+/// Each stage's final report, a [`crate::StageReport`] as UTF-8 JSON in a byte slice.
 pub const STATS: Topic<[u8]> = Topic::new("vantage/stats", 64, 4).publishers(MAX_STAGES as usize).borrowed(8);
 
 /// Event service the simulator notifies after each tick.

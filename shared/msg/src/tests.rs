@@ -64,9 +64,8 @@ fn service_names_are_unique() {
     assert_eq!(names.len(), n);
 }
 
-#[test]
-fn stage_report_round_trips_through_bincode() {
-    let report = StageReport {
+fn sample_report() -> StageReport {
+    StageReport {
         stage: "lrf".into(),
         stage_id: 2,
         pid: 42,
@@ -74,10 +73,50 @@ fn stage_report_round_trips_through_bincode() {
         tick_compute: LatencySummary { count: 10, mean_ns: 6, p50_ns: 5, p99_ns: 9, max_ns: 10 },
         inputs: vec![InputReport { service: "a".into(), received: 3, ..Default::default() }],
         outputs: vec![OutputReport { service: "b".into(), published: 4, ..Default::default() }],
-        extra: vec![("raycast_ns".into(), 1.5)],
-    };
+        extra: vec![("raycast_ns".into(), 1.5), ("beams".into(), 360.0)],
+    }
+}
+
+#[test]
+fn stage_report_round_trips_through_json_and_names_what_is_wrong() {
+    let report = sample_report();
     assert_eq!(StageReport::decode(&report.encode()), Ok(report));
-    assert!(StageReport::decode(&[0xff, 0xff]).is_err());
+    let err = StageReport::decode(&[0xff, 0xff]).expect_err("not JSON");
+    assert!(err.contains("JSON expected") && err.contains("line 1"), "{err}");
+}
+
+#[test]
+fn stage_report_extras_are_an_object_in_order_with_null_for_not_finite() {
+    let mut report = sample_report();
+    report.extra.push(("ratio".into(), f64::NAN));
+    let json: serde_json::Value = serde_json::from_slice(&report.encode()).expect("JSON");
+    assert_eq!(json["extra"], serde_json::json!({"raycast_ns": 1.5, "beams": 360.0, "ratio": null}));
+    let back = StageReport::decode(&report.encode()).expect("decodes");
+    let names: Vec<&str> = back.extra.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["raycast_ns", "beams", "ratio"]);
+    assert!(back.extra[2].1.is_nan());
+}
+
+#[test]
+fn the_contract_lists_every_key_of_the_stage_report_json() {
+    let json: serde_json::Value = serde_json::from_slice(&sample_report().encode()).expect("JSON");
+    let objects = contract::stage_report_fields();
+    let listed = |name: &str| -> Vec<&str> {
+        let object = objects.iter().find(|o| o.name == name).expect("listed object");
+        object.fields.iter().map(|f| f.name).collect()
+    };
+    let keys = |v: &serde_json::Value| -> Vec<String> {
+        v.as_object().expect("an object").keys().cloned().collect::<Vec<_>>()
+    };
+    let sorted = |mut v: Vec<String>| {
+        v.sort();
+        v
+    };
+    let expect = |name: &str| sorted(listed(name).into_iter().map(String::from).collect());
+    assert_eq!(sorted(keys(&json)), expect("StageReport"));
+    assert_eq!(sorted(keys(&json["inputs"][0])), expect("InputReport"));
+    assert_eq!(sorted(keys(&json["outputs"][0])), expect("OutputReport"));
+    assert_eq!(sorted(keys(&json["tick_compute"])), expect("LatencySummary"));
 }
 
 #[test]
