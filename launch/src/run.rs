@@ -98,11 +98,19 @@ fn write_config(dir: &Path, name: &str, table: &toml::Table) -> anyhow::Result<P
     Ok(path)
 }
 
+/// Each `--flag value` pair of the common flags as its environment variable (`--run-prefix P`:
+/// `VANTAGE_RUN_PREFIX=P`), for programs that read the environment rather than flags.
+fn flag_variables(common: &[String]) -> Vec<(String, String)> {
+    let name = |flag: &str| format!("VANTAGE_{}", flag.trim_start_matches("--").replace('-', "_").to_ascii_uppercase());
+    common.chunks_exact(2).map(|pair| (name(&pair[0]), pair[1].clone())).collect()
+}
+
 fn spawn(spec_name: &str, command: &[String], stage_id: u32, common: &[String], log: &Path) -> anyhow::Result<Child> {
     let log_file = File::create(log).with_context(|| format!("cannot create log {}", log.display()))?;
     let err_file = log_file.try_clone()?;
     let program = resolve_program(&command[0]);
     let mut cmd = Command::new(&program);
+    cmd.envs(flag_variables(common));
     cmd.args(&command[1..])
         .args(common)
         .env("VANTAGE_STAGE_ID", stage_id.to_string())
@@ -609,6 +617,17 @@ fn build_report(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_common_flag_is_also_an_environment_variable() {
+        let common: Vec<String> = ["--run-prefix", "p_", "--stage-name", "planner", "--out-dir", "runs/x"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let vars = flag_variables(&common);
+        let expected = [("VANTAGE_RUN_PREFIX", "p_"), ("VANTAGE_STAGE_NAME", "planner"), ("VANTAGE_OUT_DIR", "runs/x")];
+        assert_eq!(vars, expected.map(|(k, v)| (k.to_string(), v.to_string())));
+    }
 
     #[test]
     fn a_bad_set_is_rejected_before_any_process_starts() {
