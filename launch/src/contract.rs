@@ -8,7 +8,9 @@
 
 use crate::launchfile::{CLOCK_OWNER, LaunchFile};
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
+use vantage_msg::LAUNCHER_STAGE_ID;
 use vantage_msg::contract::{Contract, FieldLayout, TypeLayout};
 use vantage_msg::services::*;
 
@@ -95,6 +97,9 @@ pub const PROCESS_PORTS: &[ProcessPorts] = &[
             VIEWPOINTS.name,
             TOUR.name,
             NAV_STATUS.name,
+            SCAN.name,
+            CMD_VEL.name,
+            PATH.name,
         ],
         publishes: &[],
         subscribes_when: &[],
@@ -238,6 +243,24 @@ pub fn participants(launch: &LaunchFile) -> anyhow::Result<Vec<Participant>> {
         });
     }
     Ok(out)
+}
+
+/// The stage ids that subscribe each service in a launch file (the launcher's recorder as
+/// [`LAUNCHER_STAGE_ID`]): a built-in process by its command, a swapped one as the built-in
+/// process of its name; a process of neither kind is left out.
+pub fn subscribers_by_service(launch: &LaunchFile) -> BTreeMap<&'static str, Vec<u32>> {
+    let mut out: BTreeMap<&'static str, Vec<u32>> = BTreeMap::new();
+    for (p, id) in launch.processes.iter().zip(launch.stage_ids()) {
+        let command = p.command.first().map(String::as_str).unwrap_or_default();
+        let Ok(ports) = process_ports(command).or_else(|_| process_ports(&p.name)) else { continue };
+        for service in ports.subscribes {
+            out.entry(service).or_default().push(id);
+        }
+    }
+    for service in process_ports(RECORDER).map(|p| p.subscribes).unwrap_or_default() {
+        out.entry(service).or_default().push(LAUNCHER_STAGE_ID);
+    }
+    out
 }
 
 fn names_with(participants: &[Participant], has: impl Fn(&Ports) -> bool) -> Vec<String> {

@@ -8,14 +8,17 @@
 pub mod contract;
 pub mod eval;
 pub mod launchfile;
+pub mod profile;
 pub mod python_contract;
 pub mod recorder;
 pub mod report;
 pub mod run;
 pub mod surfaces;
 pub mod table;
+pub mod timeline;
+pub mod usage;
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 use std::io::Write;
 use std::path::PathBuf;
@@ -53,6 +56,13 @@ pub enum Cmd {
         /// Print a Python module of ctypes structures (as in python/vantage_stage/messages.py).
         #[arg(long)]
         python: bool,
+    },
+    /// Where a run's time went, from its report.json: per stage tick compute, CPU time, peak
+    /// memory, share of the clock and deadline misses; compute per output; hop latency per input;
+    /// and the laser and camera chains end to end.
+    Profile {
+        /// A run's output folder (or its report.json).
+        run_dir: PathBuf,
     },
     /// Check an environment file and summarise it.
     CheckEnv { file: PathBuf },
@@ -164,6 +174,9 @@ pub struct RunArgs {
     /// Print a progress line every this many wall seconds (0 for none).
     #[arg(long, default_value_t = 5.0)]
     pub progress: f64,
+    /// trace.json covers the last this many seconds of simulated time.
+    #[arg(long, default_value_t = 60.0)]
+    pub trace_window: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -178,6 +191,14 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
         Cmd::Run(args) => run_command(args),
         Cmd::Envs { json } => {
             print!("{}", envs_listing(json)?);
+            Ok(0)
+        }
+        Cmd::Profile { run_dir } => {
+            let path = if run_dir.is_dir() { run_dir.join("report.json") } else { run_dir };
+            let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+            let report: serde_json::Value = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a report (JSON expected)", path.display()))?;
+            print!("{}", profile::profile_text(&report));
             Ok(0)
         }
         Cmd::Contract { json, python } => {
@@ -226,7 +247,6 @@ fn slam_log_command(
     seed: u64,
     out: Option<PathBuf>,
 ) -> anyhow::Result<i32> {
-    use anyhow::Context;
     anyhow::ensure!(noise.is_finite() && noise >= 0.0, "--odom-noise must be a non-negative number, got {noise}");
     let stem = file.file_name().map(|n| n.to_string_lossy().replace(".gz", "").replace(".log", "")).unwrap_or_default();
     let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/slam-log-{stem}")));
@@ -250,7 +270,6 @@ fn viewpoints_command(
     out: &std::path::Path,
     scale: usize,
 ) -> anyhow::Result<i32> {
-    use anyhow::Context;
     let grid = vantage_slam::read_map_yaml(map)?;
     let classes = vantage_detector::ClassTable::builtin()?;
     let reports = match objects {
@@ -342,9 +361,15 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         sets: args.sets,
         ready_timeout_s: args.ready_timeout,
         progress_every_s: args.progress,
+        trace_window_s: args.trace_window,
     };
     let outcome = run::run(&opts)?;
     let r = &outcome.report;
+    if let Ok(value) = serde_json::to_value(r) {
+        for line in profile::summary_lines(&value) {
+            eprintln!("[vantage] {line}");
+        }
+    }
     eprintln!(
         "[vantage] {}: {} after {:.1} s simulated in {:.1} s wall ({:.1}x), distance {:.1} m, collisions {}; outputs in {}",
         r.status,
@@ -409,6 +434,7 @@ fn table_command(
                 sets: sets.to_vec(),
                 ready_timeout_s: 60.0,
                 progress_every_s: 0.0,
+                trace_window_s: 60.0,
             };
             let outcome = run::run(&opts)?;
             let row = table::TableRow::from_report(&env_name, strategy, &outcome.report, run_out);

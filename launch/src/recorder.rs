@@ -5,11 +5,13 @@
 //! is done.
 
 use crate::surfaces::{FrameGeometry, SurfaceCoverage};
+use crate::timeline::Timeline;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use vantage_msg::services::{
-    CONTACT, DEPTH, GRID, GROUND_TRUTH, MISSION, NAV_STATUS, OBJECTS, ODOMETRY, POSE_ESTIMATE, TOUR, VIEWPOINTS,
+    CMD_VEL, CONTACT, DEPTH, GRID, GROUND_TRUTH, MISSION, NAV_STATUS, OBJECTS, ODOMETRY, PATH, POSE_ESTIMATE, SCAN,
+    TOUR, VIEWPOINTS,
 };
 use vantage_msg::{
     MapObject, MissionState, NavState, Pose2Msg, PoseSource, StageReport, StopReason, UnknownCode, ViewpointKind,
@@ -44,6 +46,8 @@ pub struct RecorderConfig {
     pub n_objects: usize,
     /// The ground-truth surface samples the camera's frames are scored on.
     pub surfaces: SurfaceCoverage,
+    /// Where the run's wall time goes (`trace.json` and each stage's share of the clock).
+    pub timeline: Timeline,
 }
 
 /// A ground-truth object counts as seen by the camera when at least this many of its pixels (the
@@ -142,6 +146,7 @@ pub struct Recording {
     pub target_m: Option<[f64; 2]>,
     /// The tour targets the navigator arrived at, in order.
     pub visited: Vec<VisitedViewpoint>,
+    pub timeline: Option<Timeline>,
 }
 
 /// Runs the recorder until the shutdown tick, or until `abort` is set.
@@ -165,7 +170,13 @@ pub fn run(
     let mut viewpoints = stage.input(&VIEWPOINTS)?;
     let mut tours = stage.input(&TOUR)?;
     let mut nav_statuses = stage.input(&NAV_STATUS)?;
+    // Read only for the timeline: when each was published.
+    let mut scans = stage.input(&SCAN)?;
+    let mut commands = stage.input(&CMD_VEL)?;
+    let mut paths = stage.input(&PATH)?;
     stage.ready()?;
+    control.keep_tick_acks();
+    let mut timeline = config.timeline;
 
     let mut rec = Recording { seen_by_camera: vec![false; config.n_objects], ..Default::default() };
     let mut surfaces = config.surfaces.clone();
@@ -178,16 +189,35 @@ pub fn run(
     let mut targets_by_seq: BTreeMap<u64, (Option<ViewpointKind>, [f64; 2])> = BTreeMap::new();
     let keep_waiting = || !abort.load(Ordering::Relaxed);
     while let Some(tick) = stage.next_tick_while(&keep_waiting)? {
+        // The acknowledgements of the last tick first: they close it.
+        control.poll()?;
+        for ack in control.take_tick_acks() {
+            let h = &ack.header;
+            timeline.ack(h.stage_id, h.tick, h.tick * tick.period_ns, h.publish_ns, ack.compute_ns);
+        }
+        timeline.clock(tick.tick, tick.sim_time_ns, tick.clock_start_ns, tick.clock_publish_ns);
+        for s in scans.take(&tick)? {
+            timeline.message(SCAN.name, &s.payload().header);
+        }
+        for s in commands.take(&tick)? {
+            timeline.message(CMD_VEL.name, &s.payload().header);
+        }
+        for s in paths.take(&tick)? {
+            timeline.message(PATH.name, &s.payload().header);
+        }
         for s in odometry.take(&tick)? {
+            timeline.message(ODOMETRY.name, &s.payload().header);
             odom_by_tick.insert(s.payload().header.tick, s.payload().pose);
         }
         for s in estimates.take(&tick)? {
+            timeline.message(POSE_ESTIMATE.name, &s.payload().header);
             est_by_stamp.insert(s.payload().header.stamp_ns, s.payload().pose);
             rec.pose_source = Some(s.payload().source());
         }
         for frame in depth.take(&tick)? {
             pixel_counts.iter_mut().for_each(|c| *c = 0);
             let f = frame.payload();
+            timeline.message(DEPTH.name, &f.header);
             for (d, id) in f.depths().iter().zip(f.instances()) {
                 if *id != 0 && *d > 0.0 && *d <= SEEN_RANGE_M && usize::from(*id) <= config.n_objects {
                     pixel_counts[usize::from(*id)] += 1;
@@ -201,7 +231,11 @@ pub fn run(
                 surfaces.observe(&FrameGeometry { pinhole: pinhole_from_msg(f), depth_m: f.depths(), camera });
             }
         }
-        if let Some(g) = grids.latest(&tick)? {
+        let new_grids = grids.take(&tick)?;
+        for g in &new_grids {
+            timeline.message(GRID.name, &g.payload().header);
+        }
+        if let Some(g) = new_grids.last() {
             let g = g.payload();
             rec.grid = Some(GridSnapshot {
                 resolution_m: g.resolution_m,
@@ -213,11 +247,16 @@ pub fn run(
                 version: g.version,
             });
         }
-        if let Some(o) = objects.latest(&tick)? {
+        let new_objects = objects.take(&tick)?;
+        for o in &new_objects {
+            timeline.message(OBJECTS.name, &o.payload().header);
+        }
+        if let Some(o) = new_objects.last() {
             rec.objects = Some(o.payload().objects().to_vec());
         }
         for s in ground_truth.take(&tick)? {
             let gt = s.payload();
+            timeline.message(GROUND_TRUTH.name, &gt.header);
             if let Some(prev) = last_gt {
                 rec.distance_m += (gt.pose.x_m - prev.x_m).hypot(gt.pose.y_m - prev.y_m);
             }
@@ -234,17 +273,27 @@ pub fn run(
             });
         }
         for s in contacts.take(&tick)? {
+            timeline.message(CONTACT.name, &s.payload().header);
             rec.collisions = rec.collisions.max(s.payload().collisions_total);
         }
-        if let Some(m) = mission.latest(&tick)? {
+        let missions = mission.take(&tick)?;
+        for m in &missions {
+            timeline.message(MISSION.name, &m.payload().header);
+        }
+        if let Some(m) = missions.last() {
             rec.mission = Some(*m.payload());
         }
-        if let Some(v) = viewpoints.latest(&tick)? {
+        let sets = viewpoints.take(&tick)?;
+        for v in &sets {
+            timeline.message(VIEWPOINTS.name, &v.payload().header);
+        }
+        if let Some(v) = sets.last() {
             rec.viewpoints = Some(ViewpointsSummary::from_msg(v.payload()));
         }
         // Every tour, not only the latest: a target may last a single tick.
         for t in tours.take(&tick)? {
             let t = t.payload();
+            timeline.message(TOUR.name, &t.header);
             // A target replaced while the robot was near it was reached, even when the navigator
             // did not get to say so (the planner counts it the same way).
             if let (Some((seq, (kind, position_m))), Some(robot)) = (targets_by_seq.last_key_value(), last_gt)
@@ -267,6 +316,7 @@ pub fn run(
         }
         for n in nav_statuses.take(&tick)? {
             let n = n.payload();
+            timeline.message(NAV_STATUS.name, &n.header);
             if n.state() != Ok(NavState::Arrived) || rec.visited.iter().any(|v| v.target_seq == n.target_seq) {
                 continue;
             }
@@ -307,6 +357,7 @@ pub fn run(
         row.estimate = est_by_stamp.get(&row.stamp_ns).copied();
     }
     rec.surfaces = Some(surfaces);
+    rec.timeline = Some(timeline);
     rec.report = stage.report();
     stage.finish(rec.last_tick)?;
     Ok(rec)

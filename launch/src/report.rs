@@ -40,6 +40,11 @@ pub struct ProcessEntry {
     pub pid: u32,
     /// "exit 0", "exit 3", "signal 9", or "running" if it had to be killed and did not exit.
     pub exit_status: String,
+    /// CPU time of all its threads (user and system), and of that in user mode, seconds; its peak
+    /// resident memory, MiB (measured from `/proc`: see `usage.rs`).
+    pub cpu_time_s: f64,
+    pub user_time_s: f64,
+    pub peak_rss_mib: f64,
     pub log: String,
 }
 
@@ -64,6 +69,13 @@ pub struct StageEntry {
     pub ticks: u64,
     /// Wall time per tick, from wake-up to acknowledgement.
     pub tick_compute: LatencyUs,
+    /// Real time only: ticks whose compute exceeded the tick period, and ticks skipped.
+    pub deadline_misses: u64,
+    pub ticks_skipped: u64,
+    /// Lockstep only: the share of the run's wall time during which the clock waited for this
+    /// stage (its acknowledgement was the last of a tick), or for the simulator's own tick.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clock_share: Option<f64>,
     pub inputs: Vec<InputEntry>,
     pub outputs: Vec<OutputEntry>,
     pub extra: BTreeMap<String, f64>,
@@ -75,6 +87,9 @@ impl From<&StageReport> for StageEntry {
             name: r.stage.clone(),
             ticks: r.ticks,
             tick_compute: r.tick_compute.into(),
+            deadline_misses: r.deadline_misses,
+            ticks_skipped: r.ticks_skipped,
+            clock_share: None,
             inputs: r
                 .inputs
                 .iter()

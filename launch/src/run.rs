@@ -9,7 +9,10 @@ use crate::report::{
     Coverage2dSection, MissionSection, OutputFile, ProcessEntry, RunReport, StageEntry, message_counts,
 };
 use crate::surfaces::{SurfaceCoverage, ViewLimits};
+use crate::timeline::Timeline;
+use crate::usage::ProcessUsage;
 use anyhow::Context;
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::Write;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
@@ -50,6 +53,8 @@ pub struct RunOptions {
     pub ready_timeout_s: f64,
     /// Print a progress line every this many wall seconds (0: never).
     pub progress_every_s: f64,
+    /// `trace.json` holds the last this many seconds of simulated time.
+    pub trace_window_s: f64,
 }
 
 /// How a run ended.
@@ -72,6 +77,19 @@ struct Proc {
     child: Child,
     status: Option<ExitStatus>,
     log: PathBuf,
+    usage: ProcessUsage,
+    /// Usage samples taken (the peak memory is read on every fifth).
+    samples: u32,
+}
+
+impl Proc {
+    /// Samples the CPU time (and on every fifth call the peak memory): call it before every
+    /// `try_wait`, so that the last sample is taken from the exited process before it is reaped.
+    fn sample_usage(&mut self) {
+        let dir = Path::new("/proc").join(self.child.id().to_string());
+        self.usage.update(&dir, self.samples.is_multiple_of(5));
+        self.samples += 1;
+    }
 }
 
 fn status_text(status: Option<ExitStatus>) -> String {
@@ -188,6 +206,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             max_sim_time_s: opts.max_sim_time_s,
             n_objects: env.objects.len(),
             surfaces: SurfaceCoverage::sample(&env, &truth, ViewLimits::of_camera(&robot.camera)),
+            timeline: Timeline::new(opts.trace_window_s, crate::contract::subscribers_by_service(&launch)),
         };
         std::thread::Builder::new()
             .name("recorder".into())
@@ -226,6 +245,8 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
                 child,
                 status: None,
                 log,
+                usage: ProcessUsage::default(),
+                samples: 0,
             }),
             Err(e) => {
                 failure = Some(format!("{e:#}"));
@@ -332,6 +353,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         abort.store(true, Ordering::Relaxed);
     }
     for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+        p.sample_usage();
         p.status = wait_with_timeout(&mut p.child, Duration::from_secs(5));
         if p.status.is_none() {
             let _ = p.child.kill();
@@ -372,11 +394,33 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         &prefix,
     );
     let semantic = recording.as_ref().and_then(|rec| rec.objects.as_deref()).map(eval::semantic_objects);
+    if let Some(timeline) = recording.as_ref().and_then(|rec| rec.timeline.as_ref()) {
+        add_clock_shares(&mut report, timeline);
+    }
     if let Some(rec) = &recording {
         add_sections(&mut report, rec, &env, &truth, &robot, semantic.as_deref());
     }
     write_outputs(&opts.out, &mut report, recording.as_ref(), semantic.as_deref(), &robot);
     Ok(RunOutcome { report, out: opts.out.clone() })
+}
+
+/// The stage ids of the run's processes (and the launcher's recorder) with their names.
+fn stage_names(report: &RunReport) -> BTreeMap<u32, String> {
+    let mut names: BTreeMap<u32, String> = report.processes.iter().map(|p| (p.stage_id, p.name.clone())).collect();
+    names.insert(LAUNCHER_STAGE_ID, "launcher".into());
+    names
+}
+
+/// Each stage's share of the run's wall time during which the clock waited for it (lockstep).
+fn add_clock_shares(report: &mut RunReport, timeline: &Timeline) {
+    let names = stage_names(report);
+    let wall_ns = report.wall_time_s * 1e9;
+    for (id, held) in timeline.held_ns() {
+        let Some(name) = names.get(id) else { continue };
+        if let Some(stage) = report.stages.iter_mut().find(|s| &s.name == name) {
+            stage.clock_share = Some(*held as f64 / wall_ns.max(1.0));
+        }
+    }
 }
 
 /// Adds the sections computed from the recording: SLAM's scores, the 3D coverage, the object
@@ -454,6 +498,16 @@ fn write_outputs(
                 }),
             ));
         }
+        if let Some(timeline) = &rec.timeline {
+            let names = stage_names(report);
+            writers.push((
+                &["trace.json"],
+                Box::new(move |out| {
+                    let json = serde_json::to_string(&timeline.trace_events(&names))? + "\n";
+                    Ok(write_text(&out.join("trace.json"), &json)?)
+                }),
+            ));
+        }
         if let Some(picture) = MissionPicture::from_recording(rec) {
             writers.push((&["mission.png"], Box::new(move |out| picture.write_png(&out.join("mission.png")))));
         }
@@ -509,6 +563,7 @@ fn write_text(path: &Path, text: &str) -> Result<(), vantage_runtime::WriteError
 fn reap(procs: &mut [Proc], control: &RunControl, running: bool) -> Option<String> {
     let mut failure = None;
     for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+        p.sample_usage();
         let Ok(Some(status)) = p.child.try_wait() else { continue };
         p.status = Some(status);
         let said_goodbye = control.seen.get(&p.stage_id).is_some_and(|s| s.exiting);
@@ -603,6 +658,9 @@ fn build_report(
                 command: p.command.clone(),
                 pid: p.child.id(),
                 exit_status: status_text(p.status),
+                cpu_time_s: p.usage.cpu_time_s,
+                user_time_s: p.usage.user_time_s,
+                peak_rss_mib: p.usage.peak_rss_mib,
                 log: p.log.strip_prefix(&opts.out).unwrap_or(&p.log).display().to_string(),
             })
             .collect(),
@@ -644,6 +702,7 @@ mod tests {
             sets: vec!["robot.lrf.n_beams=0".into()],
             ready_timeout_s: 1.0,
             progress_every_s: 0.0,
+            trace_window_s: 60.0,
         };
         let err = run(&opts).expect_err("n_beams = 0 cannot run");
         assert!(err.to_string().contains("robot.lrf.n_beams = 0"), "{err}");

@@ -270,6 +270,9 @@ class Stage:
         self._extra: Dict[str, float] = {}
         self._ticks = 0
         self._tick_compute = _Latencies()
+        self._deadline_misses = 0
+        self._ticks_skipped = 0
+        self._last_tick: Optional[int] = None
         self._ack = self._service(m.ACK, m.StageAck).publisher_builder().create()
         self._ack_sequence = 0
         self._ack_notifier = self._event(m.ACK_EVENT).notifier_builder().create()
@@ -375,6 +378,11 @@ class Stage:
         self._tick_compute.record(compute_ns)
         if tick.lockstep:
             self._send_ack(m.AckKind.TICK_DONE, tick.tick, compute_ns)
+        else:
+            self._deadline_misses += compute_ns > tick.period_ns
+            expected = tick.tick if self._last_tick is None else self._last_tick + 1
+            self._ticks_skipped += max(0, tick.tick - expected)
+        self._last_tick = tick.tick
 
     def report(self) -> Dict[str, Any]:
         """The stage report so far, as the JSON object of the contract's StageReport."""
@@ -385,6 +393,8 @@ class Stage:
             "pid": self.pid,
             "ticks": self._ticks,
             "tick_compute": self._tick_compute.summary(),
+            "deadline_misses": self._deadline_misses,
+            "ticks_skipped": self._ticks_skipped,
             "inputs": [p.report() for p in self._inputs],
             "outputs": [p.report() for p in self._outputs],
             "extra": finite,

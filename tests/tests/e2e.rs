@@ -49,6 +49,56 @@ fn run_drive(test: &str, seed: u64, sim_time_s: f64) -> (PathBuf, Value) {
 }
 
 #[test]
+fn a_run_profiles_its_processes_and_writes_a_bounded_trace_of_its_ticks() {
+    let (out, r) =
+        run_to("trace", &["--env", "A", "--pipeline", "slam", "--max-sim-time", "12", "--trace-window", "5"]);
+    // CPU time and peak memory, measured from /proc, for every process.
+    for p in r["processes"].as_array().unwrap() {
+        assert!(p["cpu_time_s"].as_f64().unwrap() > 0.0, "{p}");
+        assert!(p["peak_rss_mib"].as_f64().unwrap() > 1.0, "{p}");
+    }
+    // In lockstep the clock waits for someone all the time: the shares add up to at most 1.
+    let shares: f64 = r["stages"].as_array().unwrap().iter().filter_map(|s| s["clock_share"].as_f64()).sum();
+    assert!(shares > 0.2 && shares <= 1.0, "{shares}");
+    let trace: Value = serde_json::from_str(&std::fs::read_to_string(out.join("trace.json")).unwrap()).unwrap();
+    let events = trace["traceEvents"].as_array().unwrap();
+    let of = |ph: &str| events.iter().filter(|e| e["ph"] == ph).collect::<Vec<_>>();
+    let names: Vec<&str> = of("M").iter().map(|e| e["args"]["name"].as_str().unwrap()).collect();
+    for process in ["sim", "lrf", "rgbd", "driver", "slam", "launcher"] {
+        assert!(names.contains(&process), "{names:?}");
+    }
+    // A slice per tick and process, only from the last 5 s of the 12 (100 ticks at 20 Hz, plus one).
+    let slices = of("X");
+    let sim_ticks: Vec<u64> =
+        slices.iter().filter(|e| e["pid"] == 0).map(|e| e["args"]["tick"].as_u64().unwrap()).collect();
+    assert!((100..=102).contains(&sim_ticks.len()), "{}", sim_ticks.len());
+    assert!(sim_ticks.iter().all(|t| *t >= 139), "{sim_ticks:?}");
+    for e in &slices {
+        assert!(e["ts"].as_f64().unwrap() >= 0.0 && e["dur"].as_f64().unwrap() >= 0.0, "{e}");
+        assert!(e["pid"].is_u64() && e["tid"].is_u64(), "{e}");
+    }
+    // Every flow starts and finishes once, later than it started, on the subscriber's process.
+    let (starts, ends) = (of("s"), of("f"));
+    assert!(!starts.is_empty() && starts.len() == ends.len());
+    let mut by_id = std::collections::BTreeMap::new();
+    for s in &starts {
+        assert!(by_id.insert(s["id"].as_u64().unwrap(), *s).is_none(), "id used twice: {s}");
+    }
+    for f in &ends {
+        let s = by_id.remove(&f["id"].as_u64().unwrap()).unwrap_or_else(|| panic!("a finish without a start: {f}"));
+        assert_eq!(s["name"], f["name"]);
+        assert!(f["ts"].as_f64().unwrap() >= s["ts"].as_f64().unwrap(), "{s} {f}");
+    }
+    assert!(ends.iter().any(|f| f["name"] == "vantage/lrf/scan"), "scans reach SLAM");
+    // `vantage profile` reads it back.
+    let profile = vantage(&["profile", out.to_str().unwrap()]);
+    assert!(profile.status.success(), "{}", String::from_utf8_lossy(&profile.stderr));
+    let text = String::from_utf8(profile.stdout).unwrap();
+    assert!(text.lines().any(|l| l.starts_with("slam ")), "{text}");
+    assert!(text.contains("scan at SLAM") && text.contains("frame at the detector"), "{text}");
+}
+
+#[test]
 fn drive_pipeline_runs_twenty_simulated_seconds_and_reports() {
     let (out, r) = run_drive("drive20", 1, 20.0);
     assert_eq!(r["status"], "ok", "{r:#}");

@@ -46,6 +46,8 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
 
     let mut published_version = u64::MAX;
     let mut last_grid_ns: Option<u64> = None;
+    // The source stamp of the oldest scan integrated since the last grid went out.
+    let mut grid_source_ns: Option<u64> = None;
     let mut n_depth_points = 0usize;
     stage.run_loop(|stage, tick| {
         for o in odometry.take(tick)? {
@@ -76,6 +78,8 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
                 mount_x_m: f64::from(s.mount_x_m),
             };
             let step = slam.step(&view, prior, stamp);
+            // The next grid holds this scan: its latency counts from the oldest scan it holds.
+            grid_source_ns.get_or_insert(s.header.source_ns);
             let pose = if source == PoseSource::GroundTruth { prior } else { step.pose };
             tracker.set_estimate(stamp, pose);
             pose_out.publish_stamped(tick, stamp, s.header.source_ns, |m| {
@@ -98,7 +102,7 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
         let due = last_grid_ns.is_none_or(|t| tick.sim_time_ns >= t + GRID_MIN_PERIOD_NS);
         if slam.version() != published_version && (due || tick.shutdown) {
             let mut result = Ok(());
-            grid_out.publish(tick, tick.woke_ns, |m| {
+            grid_out.publish(tick, grid_source_ns.take().unwrap_or(tick.woke_ns), |m| {
                 match slam.occupancy_into(&mut m.cells) {
                     Some(g) => {
                         m.resolution_m = g.resolution_m;

@@ -458,6 +458,8 @@ pub fn stage_report_fields() -> Vec<JsonObject> {
                 f("pid", "integer", "the process id"),
                 f("ticks", "integer", "ticks handled, the shutdown tick included"),
                 latency("tick_compute", "wall time per tick from waking for the ClockTick to TICK_DONE"),
+                f("deadline_misses", "integer", "in real time, ticks whose compute exceeded the tick period"),
+                f("ticks_skipped", "integer", "in real time, clock ticks skipped while busy with an earlier one"),
                 f("inputs", "array of InputReport", "one per subscribed service"),
                 f("outputs", "array of OutputReport", "one per published service"),
                 f("extra", "object of number or null", "stage-specific figures by name (null: not finite)"),

@@ -45,6 +45,12 @@ pub struct StageReport {
     pub ticks: u64,
     /// Wall time per tick from wake-up to acknowledgement.
     pub tick_compute: LatencySummary,
+    /// In real time: ticks whose compute took longer than the tick period (0 in lockstep).
+    #[serde(default)]
+    pub deadline_misses: u64,
+    /// In real time: clock ticks that arrived while the stage was busy and that it skipped.
+    #[serde(default)]
+    pub ticks_skipped: u64,
     pub inputs: Vec<InputReport>,
     pub outputs: Vec<OutputReport>,
     /// Stage-specific figures (e.g. ray-casting time per scan), name and value. In JSON an

@@ -33,6 +33,8 @@ pub struct RunControl {
     pub seen: BTreeMap<u32, StageSeen>,
     /// Reports that could not be decoded, with the reason.
     pub bad_reports: Vec<String>,
+    /// Every `TICK_DONE` read, when asked for ([`RunControl::keep_tick_acks`]).
+    tick_acks: Option<Vec<StageAck>>,
 }
 
 impl RunControl {
@@ -48,7 +50,27 @@ impl RunControl {
         let control = open_service(&node, &CONTROL)?.publisher_builder().create().map_err(|e| err(CONTROL.name)(&e))?;
         let acks = open_service(&node, &ACK)?.subscriber_builder().create().map_err(|e| err(ACK.name)(&e))?;
         let stats = open_byte_service(&node, &STATS)?.subscriber_builder().create().map_err(|e| err(STATS.name)(&e))?;
-        Ok(RunControl { node, control, acks, stats, sequence: 0, seen: BTreeMap::new(), bad_reports: Vec::new() })
+        Ok(RunControl {
+            node,
+            control,
+            acks,
+            stats,
+            sequence: 0,
+            seen: BTreeMap::new(),
+            bad_reports: Vec::new(),
+            tick_acks: None,
+        })
+    }
+
+    /// From now on, keeps every `TICK_DONE` acknowledgement [`RunControl::poll`] reads, for
+    /// [`RunControl::take_tick_acks`].
+    pub fn keep_tick_acks(&mut self) {
+        self.tick_acks.get_or_insert_with(Vec::new);
+    }
+
+    /// The `TICK_DONE` acknowledgements kept since the last call, in the order they came.
+    pub fn take_tick_acks(&mut self) -> Vec<StageAck> {
+        self.tick_acks.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     /// Reads every pending acknowledgement and report.
@@ -59,7 +81,12 @@ impl RunControl {
             seen.pid = ack.pid;
             match ack.kind {
                 ack_kind::READY => seen.ready = true,
-                ack_kind::TICK_DONE => seen.last_tick_done = Some(ack.header.tick),
+                ack_kind::TICK_DONE => {
+                    seen.last_tick_done = Some(ack.header.tick);
+                    if let Some(kept) = &mut self.tick_acks {
+                        kept.push(ack);
+                    }
+                }
                 ack_kind::EXITING => seen.exiting = true,
                 _ => {}
             }

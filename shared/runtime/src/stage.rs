@@ -42,8 +42,9 @@ pub struct Tick {
     pub lockstep: bool,
     /// Monotonic time at which this stage woke for the tick.
     pub woke_ns: u64,
-    /// Monotonic time at which the simulator published the tick.
+    /// Monotonic time at which the simulator published the tick, and at which it started it.
     pub clock_publish_ns: u64,
+    pub clock_start_ns: u64,
 }
 
 impl Tick {
@@ -114,6 +115,12 @@ pub struct Stage {
     role: Role,
     ticks: u64,
     tick_compute: Histogram,
+    /// Real time only: ticks whose compute took longer than the tick period, and clock ticks
+    /// that came while the stage was busy and were skipped.
+    deadline_misses: u64,
+    ticks_skipped: u64,
+    /// The last tick handled, to count skipped ones.
+    last_tick: Option<u64>,
     extra: Vec<(String, f64)>,
 }
 
@@ -215,6 +222,9 @@ impl Stage {
             role,
             ticks: 0,
             tick_compute: Histogram::new(),
+            deadline_misses: 0,
+            ticks_skipped: 0,
+            last_tick: None,
             extra: Vec::new(),
         };
         if owner {
@@ -330,6 +340,7 @@ impl Stage {
                     lockstep: t.mode == clock_mode::LOCKSTEP,
                     woke_ns,
                     clock_publish_ns: t.header.publish_ns,
+                    clock_start_ns: t.header.compute_start_ns,
                 }));
             }
             follower.listener.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| transport(CLOCK_EVENT)(&e))?;
@@ -351,6 +362,12 @@ impl Stage {
         let compute_ns = monotonic_ns().saturating_sub(tick.woke_ns);
         self.ticks += 1;
         self.tick_compute.record_ns(compute_ns);
+        if !tick.lockstep {
+            self.deadline_misses += u64::from(compute_ns > tick.period_ns);
+            let expected = self.last_tick.map_or(tick.tick, |t| t + 1);
+            self.ticks_skipped += tick.tick.saturating_sub(expected);
+        }
+        self.last_tick = Some(tick.tick);
         if tick.lockstep && matches!(self.role, Role::Follower(_)) {
             self.send_ack(ack_kind::TICK_DONE, tick.tick, compute_ns)?;
         }
@@ -367,6 +384,8 @@ impl Stage {
             pid: self.pid,
             ticks: self.ticks,
             tick_compute: self.tick_compute.summary(),
+            deadline_misses: self.deadline_misses,
+            ticks_skipped: self.ticks_skipped,
             inputs: inputs.iter().map(|p| p.input_report()).collect(),
             outputs: outputs.iter().map(|p| p.output_report()).collect(),
             extra: self.extra.clone(),
@@ -462,6 +481,7 @@ impl Stage {
             lockstep,
             woke_ns: monotonic_ns(),
             clock_publish_ns: 0,
+            clock_start_ns: 0,
         }
     }
 
@@ -559,6 +579,7 @@ mod tests {
             lockstep: true,
             woke_ns: 0,
             clock_publish_ns: 0,
+            clock_start_ns: 0,
         }
     }
 
