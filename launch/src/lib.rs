@@ -160,6 +160,11 @@ pub struct RunArgs {
     /// Print a progress line every this many wall seconds (0 for none).
     #[arg(long, default_value_t = 5.0)]
     pub progress: f64,
+    /// The run's iceoryx2 prefix [default: one no other run uses]. For a process that joins from
+    /// outside, such as the iceoryx2 tunnel of a stage on another host (`scripts/tunnel`); the
+    /// caller keeps it unique, and the run removes its files at the end as usual.
+    #[arg(long, value_name = "PREFIX")]
+    pub run_prefix: Option<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -333,6 +338,7 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         sets: args.sets,
         ready_timeout_s: args.ready_timeout,
         progress_every_s: args.progress,
+        run_prefix: args.run_prefix,
     };
     let outcome = run::run(&opts)?;
     let r = &outcome.report;
@@ -400,6 +406,7 @@ fn table_command(
                 sets: sets.to_vec(),
                 ready_timeout_s: 60.0,
                 progress_every_s: 0.0,
+                run_prefix: None,
             };
             let outcome = run::run(&opts)?;
             let row = table::TableRow::from_report(&env_name, strategy, &outcome.report, run_out);

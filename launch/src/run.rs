@@ -50,6 +50,8 @@ pub struct RunOptions {
     pub ready_timeout_s: f64,
     /// Print a progress line every this many wall seconds (0: never).
     pub progress_every_s: f64,
+    /// The run's iceoryx2 prefix; `None` picks one no other run uses.
+    pub run_prefix: Option<String>,
 }
 
 /// How a run ended.
@@ -148,6 +150,13 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     }
     // Every configuration is checked before any process starts: a bad value fails here, at once.
     let robot = launch.check_configs()?;
+    let prefix = match &opts.run_prefix {
+        Some(prefix) => {
+            vantage_runtime::iox_config(prefix).context("--run-prefix")?;
+            prefix.clone()
+        }
+        None => unique_prefix(),
+    };
     std::fs::create_dir_all(opts.out.join("logs"))
         .with_context(|| format!("cannot create output folder {}", opts.out.display()))?;
     std::fs::create_dir_all(opts.out.join("config"))?;
@@ -155,7 +164,6 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     let robot_text = toml::to_string(&robot).context("cannot serialise the robot description")?;
     write_text(&robot_path, &robot_text)?;
 
-    let prefix = unique_prefix();
     let mut control = RunControl::new(&prefix)?;
 
     // The recorder joins first, so that it never misses the first tick.
@@ -625,10 +633,33 @@ mod tests {
             sets: vec!["robot.lrf.n_beams=0".into()],
             ready_timeout_s: 1.0,
             progress_every_s: 0.0,
+            run_prefix: None,
         };
         let err = run(&opts).expect_err("n_beams = 0 cannot run");
         assert!(err.to_string().contains("robot.lrf.n_beams = 0"), "{err}");
         // Nothing was started: not even the output folder, where the process logs go, exists.
+        assert!(!out.exists(), "{} was created", out.display());
+    }
+
+    #[test]
+    fn a_run_prefix_that_is_no_file_name_is_rejected_before_any_process_starts() {
+        let out = std::env::temp_dir().join(format!("vantage-bad-prefix-{}", std::process::id()));
+        let opts = RunOptions {
+            env: "A".into(),
+            pipeline: "drive".into(),
+            strategy: None,
+            max_sim_time_s: 1.0,
+            seed: 1,
+            out: out.clone(),
+            realtime: None,
+            swaps: Vec::new(),
+            sets: Vec::new(),
+            ready_timeout_s: 1.0,
+            progress_every_s: 0.0,
+            run_prefix: Some("a/b_".into()),
+        };
+        let err = run(&opts).expect_err("a prefix with a slash names no file");
+        assert!(format!("{err:#}").contains("--run-prefix"), "{err:#}");
         assert!(!out.exists(), "{} was created", out.display());
     }
 }
