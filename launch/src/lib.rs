@@ -177,6 +177,11 @@ pub struct RunArgs {
     /// trace.json covers the last this many seconds of simulated time.
     #[arg(long, default_value_t = 60.0)]
     pub trace_window: f64,
+    /// The run's iceoryx2 prefix [default: one no other run uses]. For a process that joins from
+    /// outside, such as the iceoryx2 tunnel of a stage on another host (`scripts/tunnel`); the
+    /// caller keeps it unique, and the run removes its files at the end as usual.
+    #[arg(long, value_name = "PREFIX")]
+    pub run_prefix: Option<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -362,6 +367,7 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         ready_timeout_s: args.ready_timeout,
         progress_every_s: args.progress,
         trace_window_s: args.trace_window,
+        run_prefix: args.run_prefix,
     };
     let outcome = run::run(&opts)?;
     let r = &outcome.report;
@@ -435,6 +441,7 @@ fn table_command(
                 ready_timeout_s: 60.0,
                 progress_every_s: 0.0,
                 trace_window_s: 60.0,
+                run_prefix: None,
             };
             let outcome = run::run(&opts)?;
             let row = table::TableRow::from_report(&env_name, strategy, &outcome.report, run_out);
