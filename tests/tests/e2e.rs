@@ -455,7 +455,7 @@ fn a_mission_stopped_after_a_tenth_of_a_second_writes_its_report_and_every_outpu
         .collect();
     // No object map yet, so no semantic_map.json.
     let names: Vec<&str> = files.iter().map(|f| f.0).collect();
-    assert_eq!(names, ["report.json", "trajectory.csv", "map.pgm", "map.yaml", "mission.png"]);
+    assert_eq!(names, ["report.json", "trajectory.csv", "map.pgm", "map.yaml", "trace.json", "mission.png"]);
     for (file, status) in files {
         assert_eq!(status, "written", "{file}");
         assert!(out.join(file).is_file(), "{file} missing");
