@@ -13,6 +13,7 @@ pub mod python_contract;
 pub mod recorder;
 pub mod report;
 pub mod run;
+pub mod stall;
 pub mod surfaces;
 pub mod table;
 pub mod timeline;
@@ -177,6 +178,10 @@ pub struct RunArgs {
     /// trace.json covers the last this many seconds of simulated time.
     #[arg(long, default_value_t = 60.0)]
     pub trace_window: f64,
+    /// In lockstep, stop the run and name the stage when no tick has completed for this many
+    /// seconds of wall time.
+    #[arg(long, default_value_t = 10.0)]
+    pub stall_timeout: f64,
     /// The run's iceoryx2 prefix [default: one no other run uses]. For a process that joins from
     /// outside, such as the iceoryx2 tunnel of a stage on another host (`scripts/tunnel`); the
     /// caller keeps it unique, and the run removes its files at the end as usual.
@@ -367,6 +372,7 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         ready_timeout_s: args.ready_timeout,
         progress_every_s: args.progress,
         trace_window_s: args.trace_window,
+        stall_timeout_s: args.stall_timeout,
         run_prefix: args.run_prefix,
     };
     let outcome = run::run(&opts)?;
@@ -441,6 +447,7 @@ fn table_command(
                 ready_timeout_s: 60.0,
                 progress_every_s: 0.0,
                 trace_window_s: 60.0,
+                stall_timeout_s: 10.0,
                 run_prefix: None,
             };
             let outcome = run::run(&opts)?;

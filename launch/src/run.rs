@@ -8,6 +8,7 @@ use crate::report::mission_png::MissionPicture;
 use crate::report::{
     Coverage2dSection, MissionSection, OutputFile, ProcessEntry, RunReport, StageEntry, message_counts,
 };
+use crate::stall::{Stall, StallWatch};
 use crate::surfaces::{SurfaceCoverage, ViewLimits};
 use crate::timeline::Timeline;
 use crate::usage::ProcessUsage;
@@ -55,6 +56,8 @@ pub struct RunOptions {
     pub progress_every_s: f64,
     /// `trace.json` holds the last this many seconds of simulated time.
     pub trace_window_s: f64,
+    /// In lockstep, stop the run when no tick has completed for this many wall seconds.
+    pub stall_timeout_s: f64,
     /// The run's iceoryx2 prefix; `None` picks one no other run uses.
     pub run_prefix: Option<String>,
 }
@@ -295,14 +298,18 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         }
     }
 
-    if failure.is_none() {
-        let participants: Vec<u32> = ids.iter().copied().filter(|id| *id != 0).chain([LAUNCHER_STAGE_ID]).collect();
-        if let Err(e) = control.start(&participants, opts.realtime.is_none(), opts.realtime.unwrap_or(1.0)) {
-            failure = Some(format!("cannot start the clock: {e}"));
-        }
+    let participants: Vec<u32> = ids.iter().copied().filter(|id| *id != 0).chain([LAUNCHER_STAGE_ID]).collect();
+    if failure.is_none()
+        && let Err(e) = control.start(&participants, opts.realtime.is_none(), opts.realtime.unwrap_or(1.0))
+    {
+        failure = Some(format!("cannot start the clock: {e}"));
     }
     if failure.is_none() {
         let mut last_progress = Instant::now();
+        // In lockstep the launcher names a stage that stops acknowledging; in real time nobody
+        // acknowledges, and a slow stage counts deadline misses instead.
+        let stall_timeout = Duration::from_secs_f64(opts.stall_timeout_s.max(0.1));
+        let mut stalls = opts.realtime.is_none().then(|| StallWatch::new(&participants, stall_timeout, Instant::now()));
         loop {
             if let Err(e) = control.poll() {
                 failure = Some(format!("the launcher's control services failed: {e}"));
@@ -311,6 +318,16 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             if let Some(f) = reap(&mut procs, &control, true) {
                 failure = Some(f);
                 break;
+            }
+            if let Some(watch) = &mut stalls
+                && interrupted_at.is_none()
+            {
+                let last_done =
+                    participants.iter().map(|id| (*id, control.seen.get(id).and_then(|s| s.last_tick_done)));
+                if let Some(stall) = watch.check(&last_done.collect(), Instant::now()) {
+                    failure = Some(stall_message(&stall, &procs, opts.stall_timeout_s));
+                    break;
+                }
             }
             if procs.iter().all(|p| p.status.is_some()) {
                 break;
@@ -410,6 +427,30 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     }
     write_outputs(&opts.out, &mut report, recording.as_ref(), semantic.as_deref(), &robot);
     Ok(RunOutcome { report, out: opts.out.clone() })
+}
+
+/// Names the stalled stages with their pids: "lockstep stalled at tick 812: no acknowledgement
+/// from slam (pid 4242) for 10.0 s ...".
+fn stall_message(stall: &Stall, procs: &[Proc], timeout_s: f64) -> String {
+    let who: Vec<String> = stall
+        .waiting_for
+        .iter()
+        .map(|id| match procs.iter().find(|p| p.stage_id == *id) {
+            Some(p) => format!("{} (pid {})", p.name, p.child.id()),
+            None => "the launcher's recorder".to_string(),
+        })
+        .collect();
+    let what = if stall.waiting_for == [vantage_msg::SIM_STAGE_ID] {
+        "the next tick never came from"
+    } else {
+        "no acknowledgement from"
+    };
+    format!(
+        "lockstep stalled at tick {}: {what} {} for {:.1} s (--stall-timeout {timeout_s}); the run was stopped",
+        stall.tick,
+        who.join(", "),
+        stall.waited.as_secs_f64()
+    )
 }
 
 /// The stage ids of the run's processes (and the launcher's recorder) with their names.
@@ -711,6 +752,7 @@ mod tests {
             ready_timeout_s: 1.0,
             progress_every_s: 0.0,
             trace_window_s: 60.0,
+            stall_timeout_s: 10.0,
             run_prefix: None,
         };
         let err = run(&opts).expect_err("n_beams = 0 cannot run");
@@ -735,6 +777,7 @@ mod tests {
             ready_timeout_s: 1.0,
             progress_every_s: 0.0,
             trace_window_s: 60.0,
+            stall_timeout_s: 10.0,
             run_prefix: Some("a/b_".into()),
         };
         let err = run(&opts).expect_err("a prefix with a slash names no file");

@@ -216,6 +216,42 @@ fn killing_a_process_stops_the_run_and_cleans_up() {
 }
 
 #[test]
+fn a_stopped_stage_is_named_within_the_stall_timeout_and_nothing_is_left_running() {
+    let out = out_dir("stall");
+    let mut launcher = Command::new(bin_dir().join("vantage"))
+        .args(["run", "--env", "A", "--pipeline", "slam", "--max-sim-time", "600", "--stall-timeout", "2"])
+        .args(["--progress", "0", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let needle = out.join("config").join("slam.toml").to_str().unwrap().to_string();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let slam_pid = loop {
+        if let Some(pid) = pids_with(&needle).first() {
+            break *pid;
+        }
+        assert!(Instant::now() < deadline, "slam never started");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::thread::sleep(Duration::from_millis(1500));
+    let stopped_at = Instant::now();
+    assert!(Command::new("kill").args(["-STOP", &slam_pid.to_string()]).status().unwrap().success());
+    let status = launcher.wait().unwrap();
+    let took = stopped_at.elapsed();
+    assert!(!status.success(), "a stalled run fails");
+    assert!(took < Duration::from_secs(8), "took {took:?} to notice a 2 s stall");
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut launcher.stderr.take().unwrap(), &mut stderr).unwrap();
+    let named = format!("no acknowledgement from slam (pid {slam_pid}) for 2.");
+    assert!(stderr.contains("lockstep stalled at tick") && stderr.contains(&named), "{stderr}");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["status"], "failed");
+    assert!(r["sim_time_s"].as_f64().unwrap() > 0.0 && r["ticks"].as_u64().unwrap() > 0, "{r}");
+    assert!(pids_with(out.to_str().unwrap()).is_empty(), "processes of the run are still alive");
+}
+
+#[test]
 fn unknown_environment_and_bad_swap_are_clear_errors() {
     let out = vantage(&["run", "--env", "Z", "--progress", "0", "--out", out_dir("badenv").to_str().unwrap()]);
     assert!(!out.status.success());
