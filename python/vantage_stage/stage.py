@@ -265,6 +265,8 @@ class Stage:
         self.stage_id = self.args.stage_id
         self.name = self.args.stage_name
         self.pid = os.getpid()
+        # The launcher; when it dies this process is handed to another parent and stops.
+        self._parent_pid = os.getppid()
         self._inputs: List[Input] = []
         self._outputs: List[Output] = []
         self._extra: Dict[str, float] = {}
@@ -361,6 +363,8 @@ class Stage:
                     woke_ns=monotonic_ns(),
                 )
             self._clock_listener.timed_wait(iox2.Duration.from_millis(100))
+            if os.getppid() != self._parent_pid:
+                raise StageError(f"{self.name}: the launcher (pid {self._parent_pid}) is gone: this stage stops with it")
             try:
                 self._node.wait(iox2.Duration.from_millis(0))
             except iox2.NodeWaitFailure as e:

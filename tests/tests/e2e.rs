@@ -252,6 +252,33 @@ fn a_stopped_stage_is_named_within_the_stall_timeout_and_nothing_is_left_running
 }
 
 #[test]
+fn the_stages_of_a_killed_launcher_stop_within_two_seconds() {
+    let out = out_dir("orphans");
+    let mut launcher = Command::new(bin_dir().join("vantage"))
+        .args(["run", "--env", "A", "--strategy", "int", "--max-sim-time", "600", "--progress", "0", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let needle = out.to_str().unwrap().to_string();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while pids_with(&needle).len() < 8 {
+        assert!(Instant::now() < deadline, "the processes never started");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(1000));
+    launcher.kill().unwrap();
+    launcher.wait().unwrap();
+    let killed_at = Instant::now();
+    while !pids_with(&needle).is_empty() {
+        assert!(killed_at.elapsed() < Duration::from_secs(2), "still running: {:?}", pids_with(&needle));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let log = std::fs::read_to_string(out.join("logs/slam.log")).unwrap();
+    assert!(log.contains("the launcher (pid") && log.contains("is gone"), "{log}");
+}
+
+#[test]
 fn unknown_environment_and_bad_swap_are_clear_errors() {
     let out = vantage(&["run", "--env", "Z", "--progress", "0", "--out", out_dir("badenv").to_str().unwrap()]);
     assert!(!out.status.success());

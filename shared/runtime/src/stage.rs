@@ -27,6 +27,8 @@ pub enum StageError {
     Transport(String),
     #[error("termination requested")]
     Interrupted,
+    #[error("the launcher (pid {0}) is gone: this stage stops with it")]
+    Orphaned(u32),
     #[error("timed out: {0}")]
     Timeout(String),
 }
@@ -106,6 +108,8 @@ pub struct Stage {
     stage_id: u32,
     stage_name: String,
     pid: u32,
+    /// The process that started this one, when it started.
+    parent_pid: u32,
     timeout: Duration,
     ports: Vec<SharedStats>,
     ack: Publisher<Svc, StageAck, ()>,
@@ -213,6 +217,7 @@ impl Stage {
             stage_id: args.stage_id,
             stage_name: args.stage_name.clone(),
             pid: std::process::id(),
+            parent_pid: std::os::unix::process::parent_id(),
             timeout: Duration::from_secs_f64(args.start_timeout_s.max(0.1)),
             ports: Vec::new(),
             ack,
@@ -280,7 +285,13 @@ impl Stage {
         }
     }
 
+    /// Fails on a termination request, or when the process that started this stage (the
+    /// launcher) has died: the stage was handed to another parent, and stops rather than stay an
+    /// orphan. Checked at least every 100 ms while the stage waits.
     fn check_termination(&self) -> Result<(), StageError> {
+        if std::os::unix::process::parent_id() != self.parent_pid {
+            return Err(StageError::Orphaned(self.parent_pid));
+        }
         self.node.wait(Duration::ZERO).map_err(|_| StageError::Interrupted)
     }
 
@@ -455,6 +466,7 @@ impl Stage {
                 return Ok(start);
             }
             self.node.wait(Duration::from_millis(2)).map_err(|_| StageError::Interrupted)?;
+            self.check_termination()?;
             if Instant::now() > deadline {
                 return Err(StageError::Timeout("no start command from the launcher".into()));
             }
@@ -536,6 +548,7 @@ impl Stage {
                     return Ok(());
                 }
                 self.node.wait((due - elapsed).min(Duration::from_millis(5))).map_err(|_| StageError::Interrupted)?;
+                self.check_termination()?;
             }
         }
         let mut missing = start.participants_mask;
