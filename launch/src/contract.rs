@@ -82,6 +82,25 @@ pub const PROCESS_PORTS: &[ProcessPorts] = &[
         subscribes_when: &[],
     },
     ProcessPorts {
+        process: "recorder",
+        subscribes: &[
+            GRID.name,
+            SCAN.name,
+            DEPTH.name,
+            POSE_ESTIMATE.name,
+            GROUND_TRUTH.name,
+            ODOMETRY.name,
+            PATH.name,
+            VIEWPOINTS.name,
+            TOUR.name,
+            OBJECTS.name,
+            MISSION.name,
+            ACK.name,
+        ],
+        publishes: &[],
+        subscribes_when: &[],
+    },
+    ProcessPorts {
         process: RECORDER,
         subscribes: &[
             GROUND_TRUTH.name,
@@ -511,10 +530,13 @@ mod tests {
             for (use_, s) in p.services.iter().zip(&doc.messages.services) {
                 assert!(use_.publishers.len() <= s.max_publishers, "{}: {} publishers", p.name, s.name);
                 assert!(use_.subscribers.len() <= s.max_subscribers, "{}: {} subscribers", p.name, s.name);
-                // What a process reads, another one of the pipeline writes (the recorder reads
-                // everything it can score, whether the pipeline has it or not).
+                // What a process reads, another one of the pipeline writes (the launcher's
+                // recorder reads everything it can score, and the recorder process everything it
+                // can record, whether the pipeline has it or not).
                 let read_by_a_process = p.participants.iter().any(|q| {
-                    q.role != Role::RunControl && q.process != Some(RECORDER) && q.ports.subscribes.contains(&s.name)
+                    q.role != Role::RunControl
+                        && !matches!(q.process, Some(RECORDER | "recorder"))
+                        && q.ports.subscribes.contains(&s.name)
                 });
                 if read_by_a_process {
                     assert!(!use_.publishers.is_empty(), "{}: nobody publishes {}", p.name, s.name);
@@ -529,7 +551,7 @@ mod tests {
         let mission = doc.pipelines.iter().find(|p| p.name == "mission").expect("the mission pipeline");
         let tour = mission.services.iter().find(|s| s.service == TOUR.name).expect("the tour");
         assert_eq!(tour.publishers, ["planner"]);
-        assert_eq!(tour.subscribers, ["viewpoints", "navigator", "launcher (recorder)"]);
+        assert_eq!(tour.subscribers, ["viewpoints", "navigator", "recorder", "launcher (recorder)"]);
         let control = mission.services.iter().find(|s| s.service == CONTROL.name).expect("control");
         assert_eq!(control.subscribers, ["sim"]);
     }

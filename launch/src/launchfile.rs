@@ -305,6 +305,7 @@ fn check_process_config(name: &str, table: &toml::Table, robot: &RobotDescriptio
             c.apply_robot(robot);
             Ok(c.validate()?)
         }
+        "recorder" => Ok(parse::<vantage_recorder::RecorderConfig>(name, table)?.validate()?),
         _ => Ok(()),
     }
 }

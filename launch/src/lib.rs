@@ -164,6 +164,9 @@ pub struct RunArgs {
     /// Print a progress line every this many wall seconds (0 for none).
     #[arg(long, default_value_t = 5.0)]
     pub progress: f64,
+    /// Leave out the pipeline's `recorder` process (no run.mcap).
+    #[arg(long)]
+    pub no_record: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -342,6 +345,7 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         sets: args.sets,
         ready_timeout_s: args.ready_timeout,
         progress_every_s: args.progress,
+        record: !args.no_record,
     };
     let outcome = run::run(&opts)?;
     let r = &outcome.report;
@@ -409,6 +413,7 @@ fn table_command(
                 sets: sets.to_vec(),
                 ready_timeout_s: 60.0,
                 progress_every_s: 0.0,
+                record: true,
             };
             let outcome = run::run(&opts)?;
             let row = table::TableRow::from_report(&env_name, strategy, &outcome.report, run_out);

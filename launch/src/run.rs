@@ -50,6 +50,8 @@ pub struct RunOptions {
     pub ready_timeout_s: f64,
     /// Print a progress line every this many wall seconds (0: never).
     pub progress_every_s: f64,
+    /// Keep the pipeline's `recorder` process (`run.mcap`); false leaves it out.
+    pub record: bool,
 }
 
 /// How a run ended.
@@ -145,6 +147,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         if Path::new(&opts.env).exists() { anyhow::anyhow!("{e}") } else { anyhow::anyhow!("{}", e.message) }
     })?;
     let mut launch = LaunchFile::load(&opts.pipeline)?;
+    if !opts.record {
+        launch.processes.retain(|p| p.name != RECORDER_PROCESS);
+    }
     for swap in &opts.swaps {
         launch.swap(swap)?;
     }
@@ -461,6 +466,15 @@ fn write_outputs(
     report.output_files = std::iter::once(OutputFile::written(REPORT_FILE))
         .chain(writers.iter().flat_map(|(files, _)| files.iter().map(|f| OutputFile::pending(f))))
         .collect();
+    // The recorder process wrote its file before it exited.
+    if report.processes.iter().any(|p| p.name == RECORDER_PROCESS) {
+        let mcap = vantage_recorder::FILE_NAME;
+        report.output_files.push(if out.join(mcap).is_file() {
+            OutputFile::written(mcap)
+        } else {
+            OutputFile::failed(mcap, "the recorder process wrote no file (see logs/recorder.log)".into())
+        });
+    }
     let first = write_report(out, report);
     let mut failed = Vec::new();
     if let Err(e) = &first {
@@ -493,6 +507,9 @@ fn write_outputs(
 }
 
 const REPORT_FILE: &str = "report.json";
+
+/// The process that writes `run.mcap` (`vantage_recorder::FILE_NAME`) itself.
+const RECORDER_PROCESS: &str = "recorder";
 
 fn write_report(out: &Path, report: &RunReport) -> anyhow::Result<()> {
     let json = serde_json::to_string_pretty(report)? + "\n";
@@ -644,6 +661,7 @@ mod tests {
             sets: vec!["robot.lrf.n_beams=0".into()],
             ready_timeout_s: 1.0,
             progress_every_s: 0.0,
+            record: true,
         };
         let err = run(&opts).expect_err("n_beams = 0 cannot run");
         assert!(err.to_string().contains("robot.lrf.n_beams = 0"), "{err}");

@@ -346,6 +346,7 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     let ta = std::fs::read(a.join("trajectory.csv")).unwrap();
     let tb = std::fs::read(b.join("trajectory.csv")).unwrap();
     assert!(ta == tb, "two lockstep missions with one seed differ");
+    recordings_have_every_channel_and_match(&a, &b, &r);
     // The planner's last mission state and the viewpoint generator's last sets.
     let m = &r["mission"];
     let termination = m["termination"].as_str().unwrap();
@@ -383,6 +384,68 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
 
+/// One message of `run.mcap`: its topic, schema name, log time, publish time and data.
+type McapMessage = (String, String, u64, u64, Vec<u8>);
+
+fn read_mcap(out: &Path) -> Vec<McapMessage> {
+    let bytes = std::fs::read(out.join(vantage_recorder::FILE_NAME)).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            let schema = m.channel.schema.as_ref().map(|s| (s.name.clone(), s.encoding.clone()));
+            let (schema, encoding) = schema.unwrap_or_default();
+            assert_eq!((encoding.as_str(), m.channel.message_encoding.as_str()), ("jsonschema", "json"));
+            (m.channel.topic.clone(), schema, m.log_time, m.publish_time, m.data.to_vec())
+        })
+        .collect()
+}
+
+/// `run.mcap` of two lockstep missions with one seed: every channel is there with its schema
+/// and messages stamped with simulated time, and both files hold the same messages. Only the
+/// per-tick compute times (`/stages/NAME/compute`) are wall time, so there the two files agree
+/// on the stamps and not on the values, and the files' bytes differ by those.
+fn recordings_have_every_channel_and_match(a: &Path, b: &Path, report: &Value) {
+    let (ma, mb) = (read_mcap(a), read_mcap(b));
+    for (topic, schema) in vantage_recorder::CHANNELS {
+        let n = ma.iter().filter(|m| m.0 == *topic && m.1 == *schema).count();
+        assert!(n > 0, "no {schema} messages on {topic}");
+    }
+    // Every stage that acknowledges ticks (all but the simulator) has its compute series.
+    for p in report["processes"].as_array().unwrap().iter().filter(|p| p["name"] != "sim") {
+        let topic = vantage_recorder::compute_topic(p["name"].as_str().unwrap());
+        let n = ma.iter().filter(|m| m.0 == topic && m.1 == vantage_recorder::COMPUTE_SCHEMA).count();
+        assert!(n > 100, "{topic}: {n} messages");
+    }
+    for (topic, _, log_time, publish_time, data) in &ma {
+        assert_eq!(log_time, publish_time, "{topic}");
+        let json: Value = serde_json::from_slice(data).unwrap();
+        if let Some(t) = json.get("timestamp") {
+            let stamp_ns = t["sec"].as_u64().unwrap() * 1_000_000_000 + t["nsec"].as_u64().unwrap();
+            assert_eq!(stamp_ns, *log_time, "{topic}: the log time is the message's stamp");
+        }
+    }
+    assert_eq!(ma.len(), mb.len(), "as many messages in both recordings");
+    for (x, y) in ma.iter().zip(&mb) {
+        if x.0.starts_with("/stages/") {
+            assert_eq!((&x.0, x.2), (&y.0, y.2), "compute series stamped alike");
+        } else {
+            assert!(x == y, "{} at {} ns differs between two runs with one seed", x.0, x.2);
+        }
+    }
+}
+
+#[test]
+fn without_compute_times_two_lockstep_recordings_are_byte_identical() {
+    let args =
+        ["--env", "A", "--pipeline", "semantic", "--max-sim-time", "15", "--set", "recorder.compute_times=false"];
+    let (a, _) = run_to("mcap_bytes_a", &args);
+    let (b, _) = run_to("mcap_bytes_b", &args);
+    let (fa, fb) = (std::fs::read(a.join("run.mcap")).unwrap(), std::fs::read(b.join("run.mcap")).unwrap());
+    assert!(fa.len() > 10_000 && fa == fb, "{} and {} bytes", fa.len(), fb.len());
+    assert!(!read_mcap(&a).iter().any(|m| m.0.starts_with("/stages/")));
+}
+
 /// Regression: a mission stopped before SLAM had mapped anything failed to draw `mission.png`
 /// of the empty map, and the launcher then wrote no `report.json` at all. Now the report comes
 /// first, with the run's true figures, and every output is written.
@@ -405,7 +468,7 @@ fn a_mission_stopped_after_a_tenth_of_a_second_writes_its_report_and_every_outpu
         .collect();
     // No object map yet, so no semantic_map.json.
     let names: Vec<&str> = files.iter().map(|f| f.0).collect();
-    assert_eq!(names, ["report.json", "trajectory.csv", "map.pgm", "map.yaml", "mission.png"]);
+    assert_eq!(names, ["report.json", "trajectory.csv", "map.pgm", "map.yaml", "mission.png", "run.mcap"]);
     for (file, status) in files {
         assert_eq!(status, "written", "{file}");
         assert!(out.join(file).is_file(), "{file} missing");

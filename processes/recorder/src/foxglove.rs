@@ -252,10 +252,16 @@ pub struct SceneEntity {
     pub lifetime: Duration,
     pub frame_locked: bool,
     pub metadata: Vec<KeyValuePair>,
-    pub spheres: Vec<SpherePrimitive>,
+    /// Primitives of kinds the recorder does not draw: always empty, and present because a
+    /// JSON message has no defaults for missing fields.
+    pub arrows: Vec<Value>,
     pub cubes: Vec<CubePrimitive>,
+    pub spheres: Vec<SpherePrimitive>,
+    pub cylinders: Vec<Value>,
     pub lines: Vec<LinePrimitive>,
+    pub triangles: Vec<Value>,
     pub texts: Vec<TextPrimitive>,
+    pub models: Vec<Value>,
 }
 
 impl SceneEntity {
@@ -268,10 +274,14 @@ impl SceneEntity {
             lifetime: Duration { sec: 0, nsec: 0 },
             frame_locked: false,
             metadata: Vec::new(),
-            spheres: Vec::new(),
+            arrows: Vec::new(),
             cubes: Vec::new(),
+            spheres: Vec::new(),
+            cylinders: Vec::new(),
             lines: Vec::new(),
+            triangles: Vec::new(),
             texts: Vec::new(),
+            models: Vec::new(),
         }
     }
 }
@@ -406,10 +416,14 @@ fn scene_entity() -> Value {
             "lifetime": duration(),
             "frame_locked": boolean(),
             "metadata": array(object("foxglove.KeyValuePair", json!({ "key": string(), "value": string() }))),
-            "spheres": array(primitive("foxglove.SpherePrimitive")),
+            "arrows": array(json!({ "type": "object", "title": "foxglove.ArrowPrimitive" })),
             "cubes": array(primitive("foxglove.CubePrimitive")),
+            "spheres": array(primitive("foxglove.SpherePrimitive")),
+            "cylinders": array(json!({ "type": "object", "title": "foxglove.CylinderPrimitive" })),
             "lines": array(line),
+            "triangles": array(json!({ "type": "object", "title": "foxglove.TriangleListPrimitive" })),
             "texts": array(text),
+            "models": array(json!({ "type": "object", "title": "foxglove.ModelPrimitive" })),
         }),
     )
 }
@@ -594,6 +608,9 @@ mod tests {
             assert_eq!(s["type"], "object");
         }
         assert!(schema("foxglove.Nope").is_none());
+        let entity = serde_json::to_value(SceneEntity::new(Time::from_ns(0), "map", "x".into())).expect("serialises");
+        let update = schema("foxglove.SceneUpdate").expect("a schema");
+        assert_eq!(fields(&entity), fields(&update["properties"]["entities"]["items"]["properties"]));
     }
 
     #[test]

@@ -54,6 +54,9 @@ pub struct RecorderConfig {
     pub queue_capacity: usize,
     /// The zstd level of the file's chunks (0: zstd's default).
     pub compression_level: u32,
+    /// Record each stage's per-tick compute time (wall time: the one part of the file that
+    /// differs between two lockstep runs).
+    pub compute_times: bool,
 }
 
 impl Default for RecorderConfig {
@@ -65,12 +68,13 @@ impl Default for RecorderConfig {
             depth_image_step: 2,
             pose_hz: 10.0,
             cloud_frames_hz: 2.0,
-            cloud_every_s: 10.0,
+            cloud_every_s: 30.0,
             voxel_size_m: 0.1,
             cloud_pixel_step: 4,
             cloud_min_points: 3,
             queue_capacity: 128,
             compression_level: 0,
+            compute_times: true,
         }
     }
 }
@@ -259,13 +263,6 @@ pub struct MissionRecord {
     pub complete: [bool; 3],
 }
 
-impl MissionRecord {
-    /// Equal apart from the stamp: the recorder writes the mission only when it changes.
-    pub fn same_state(&self, other: &MissionRecord) -> bool {
-        MissionRecord { stamp_ns: 0, ..self.clone() } == MissionRecord { stamp_ns: 0, ..other.clone() }
-    }
-}
-
 /// One stage's compute time for one tick, from its acknowledgement.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ComputeRecord {
@@ -350,7 +347,20 @@ pub struct Schedule {
     poses: [Every; 3],
     last_viewpoints_version: Option<u64>,
     last_mission: Option<MissionRecord>,
+    last_tour: Option<TourRecord>,
+    last_objects: Option<ObjectsRecord>,
     mounts_written: Vec<&'static str>,
+}
+
+/// Whether `new` differs from `last` apart from its stamp (`unstamped` clears it); if so it
+/// becomes the last.
+fn changed<T: Clone + PartialEq>(last: &mut Option<T>, new: &T, unstamped: impl Fn(&T) -> T) -> bool {
+    let new = unstamped(new);
+    if last.as_ref() == Some(&new) {
+        return false;
+    }
+    *last = Some(new);
+    true
 }
 
 impl Schedule {
@@ -364,6 +374,8 @@ impl Schedule {
             poses: [Every::hz(config.pose_hz); 3],
             last_viewpoints_version: None,
             last_mission: None,
+            last_tour: None,
+            last_objects: None,
             mounts_written: Vec::new(),
         }
     }
@@ -405,11 +417,18 @@ impl Schedule {
 
     /// The mission is written when its state changes.
     pub fn mission_due(&mut self, m: &MissionRecord) -> bool {
-        let due = !self.last_mission.as_ref().is_some_and(|last| last.same_state(m));
-        if due {
-            self.last_mission = Some(m.clone());
-        }
-        due
+        changed(&mut self.last_mission, m, |m| MissionRecord { stamp_ns: 0, ..m.clone() })
+    }
+
+    /// The tour is written when its stops or its target change (the planner publishes it
+    /// every tick).
+    pub fn tour_due(&mut self, t: &TourRecord) -> bool {
+        changed(&mut self.last_tour, t, |t| TourRecord { stamp_ns: 0, ..t.clone() })
+    }
+
+    /// The objects are written when one of them changes.
+    pub fn objects_due(&mut self, o: &ObjectsRecord) -> bool {
+        changed(&mut self.last_objects, o, |o| ObjectsRecord { stamp_ns: 0, ..o.clone() })
     }
 
     /// A sensor's mount is written once.

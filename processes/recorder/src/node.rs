@@ -169,15 +169,18 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         if let Some(t) = tours.latest(tick)? {
             let t = t.payload();
             let n = (t.n_stops as usize).min(MAX_VIEWPOINTS);
-            rec.send(Record::Tour(TourRecord {
+            let tour = TourRecord {
                 stamp_ns: t.header.stamp_ns,
                 stops: t.stops[..n].iter().map(mark).collect(),
                 target: (t.has_target != 0).then(|| mark(&t.target)),
-            }))?;
+            };
+            if schedule.tour_due(&tour) {
+                rec.send(Record::Tour(tour))?;
+            }
         }
         if let Some(o) = objects.latest(tick)? {
             let o = o.payload();
-            rec.send(Record::Objects(ObjectsRecord {
+            let objects = ObjectsRecord {
                 stamp_ns: o.header.stamp_ns,
                 objects: o
                     .objects()
@@ -191,7 +194,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                         flags: m.flags().ok(),
                     })
                     .collect(),
-            }))?;
+            };
+            if schedule.objects_due(&objects) {
+                rec.send(Record::Objects(objects))?;
+            }
         }
         if let Some(m) = missions.latest(tick)? {
             let m = m.payload();
@@ -215,20 +221,26 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 rec.send(Record::Mission(m.clone()))?;
             }
         }
-        // Each stage's acknowledgement of an earlier tick carries that tick's compute time.
+        // Each stage's acknowledgement of an earlier tick carries that tick's compute time. They
+        // arrive in the order the stages finished, so they are written in stage order.
+        let mut computes: Vec<ComputeRecord> = Vec::new();
         for a in acks.take(tick)? {
             let a = a.payload();
-            if a.kind != ack_kind::TICK_DONE {
+            if a.kind != ack_kind::TICK_DONE || !config.compute_times {
                 continue;
             }
             let ticks_ago = tick.tick.saturating_sub(a.header.tick);
-            rec.send(Record::Compute(ComputeRecord {
+            computes.push(ComputeRecord {
                 stamp_ns: tick.sim_time_ns.saturating_sub(ticks_ago * tick.period_ns),
                 tick: a.header.tick,
                 stage_id: a.header.stage_id,
                 stage: stage_name(a),
                 compute_ns: a.compute_ns,
-            }))?;
+            });
+        }
+        computes.sort_by_key(|c| (c.tick, c.stage_id));
+        for c in computes {
+            rec.send(Record::Compute(c))?;
         }
         if tick.shutdown
             && let Some(rec) = recorder.take()

@@ -71,6 +71,12 @@ fn viewpoints_and_mission_are_written_on_change_and_mounts_once() {
     assert!(!s.mission_due(&MissionRecord { stamp_ns: 50_000_000, ..m.clone() }), "only the stamp differs");
     assert!(s.mission_due(&MissionRecord { n_replans: 2, ..m.clone() }));
     assert!(s.mount_due(LASER_FRAME) && !s.mount_due(LASER_FRAME) && s.mount_due(CAMERA_FRAME));
+    let tour = TourRecord { stamp_ns: 0, stops: vec![vp(2, ViewpointKind::Coverage, 1.0)], target: None };
+    assert!(s.tour_due(&tour));
+    assert!(!s.tour_due(&TourRecord { stamp_ns: 50_000_000, ..tour.clone() }), "republished unchanged");
+    assert!(s.tour_due(&TourRecord { target: Some(vp(3, ViewpointKind::Exploration, 0.0)), ..tour }));
+    let objects = ObjectsRecord { stamp_ns: 0, objects: vec![] };
+    assert!(s.objects_due(&objects) && !s.objects_due(&ObjectsRecord { stamp_ns: 9, ..objects }));
 }
 
 #[test]
