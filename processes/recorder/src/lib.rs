@@ -68,11 +68,11 @@ impl Default for RecorderConfig {
             depth_image_step: 2,
             pose_hz: 10.0,
             cloud_frames_hz: 2.0,
-            cloud_every_s: 30.0,
+            cloud_every_s: 10.0,
             voxel_size_m: 0.1,
             cloud_pixel_step: 4,
             cloud_min_points: 3,
-            queue_capacity: 128,
+            queue_capacity: 1024,
             compression_level: 0,
             compute_times: true,
         }
@@ -299,7 +299,8 @@ pub enum Record {
     Tour(TourRecord),
     Objects(ObjectsRecord),
     Mission(MissionRecord),
-    Compute(ComputeRecord),
+    /// The compute times of one tick's acknowledgements, in stage order.
+    Compute(Vec<ComputeRecord>),
 }
 
 // ---- What is due. ----
@@ -993,8 +994,11 @@ impl<W: Write + Seek> McapFile<W> {
             Record::Tour(t) => self.write("/planner/tour", "foxglove.SceneUpdate", t.stamp_ns, &tour_message(&t)),
             Record::Objects(o) => self.write("/objects", "foxglove.SceneUpdate", o.stamp_ns, &objects_message(&o)),
             Record::Mission(m) => self.write("/mission", "vantage.Mission", m.stamp_ns, &mission_message(&m)),
-            Record::Compute(c) => {
-                self.write(&compute_topic(&c.stage), COMPUTE_SCHEMA, c.stamp_ns, &compute_message(&c))
+            Record::Compute(computes) => {
+                for c in &computes {
+                    self.write(&compute_topic(&c.stage), COMPUTE_SCHEMA, c.stamp_ns, &compute_message(c))?;
+                }
+                Ok(())
             }
         }
     }

@@ -238,9 +238,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 compute_ns: a.compute_ns,
             });
         }
-        computes.sort_by_key(|c| (c.tick, c.stage_id));
-        for c in computes {
-            rec.send(Record::Compute(c))?;
+        if !computes.is_empty() {
+            computes.sort_by_key(|c| (c.tick, c.stage_id));
+            rec.send(Record::Compute(computes))?;
         }
         if tick.shutdown
             && let Some(rec) = recorder.take()

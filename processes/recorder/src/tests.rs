@@ -315,13 +315,13 @@ fn sample_records() -> Vec<Record> {
             image: i % 20 == 0,
             cloud_camera: Some(Pose3::sensor_on_robot(&pose, 0.1, 1.0, 0.2)),
         }));
-        records.push(Record::Compute(ComputeRecord {
+        records.push(Record::Compute(vec![ComputeRecord {
             stamp_ns,
             tick: i,
             stage_id: 2,
             stage: "slam".into(),
             compute_ns: 1000 * i,
-        }));
+        }]));
     }
     records.extend([
         Record::Grid(GridRecord {
