@@ -1,7 +1,12 @@
 //! The recorder's decisions and conversions, and a whole file written and read back.
 
 use super::*;
+use crate::foxglove as fg;
 use serde_json::Value;
+use std::collections::BTreeMap;
+use vantage_geometry::{Pose2, Pose3};
+use vantage_robot::Pinhole;
+use vantage_vocab::{MissionPhase, ObjectFlags, Termination, ViewpointKind, ViewpointTriggers};
 
 fn json<T: Serialize>(v: &T) -> Value {
     serde_json::to_value(v).expect("serialises")

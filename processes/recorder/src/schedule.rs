@@ -1,0 +1,141 @@
+//! What is due: rates on simulated stamps, versions and changes.
+
+use crate::RecorderConfig;
+use crate::records::{MissionRecord, ObjectsRecord, PoseKind, TourRecord};
+
+/// A rate in simulated time: due at the first stamp and then once per period, on a fixed grid
+/// of stamps (so that the choice does not drift with the message timing).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Every {
+    period_ns: u64,
+    next_ns: Option<u64>,
+    never: bool,
+}
+
+impl Every {
+    pub fn period_s(period_s: f64) -> Every {
+        Every { period_ns: (period_s * 1e9).round() as u64, next_ns: None, never: false }
+    }
+
+    /// `hz` per second; 0 never.
+    pub fn hz(hz: f64) -> Every {
+        if hz > 0.0 { Every::period_s(1.0 / hz) } else { Every { period_ns: 0, next_ns: None, never: true } }
+    }
+
+    /// Whether a message stamped `stamp_ns` is due; if so, the next one is due a period later.
+    pub fn due(&mut self, stamp_ns: u64) -> bool {
+        if self.never || self.next_ns.is_some_and(|next| stamp_ns < next) {
+            return false;
+        }
+        self.next_ns = Some(match self.period_ns {
+            0 => stamp_ns + 1,
+            p => (stamp_ns / p + 1) * p,
+        });
+        true
+    }
+}
+
+/// Decides what the recorder writes: the node asks it about every message it takes.
+#[derive(Debug, Clone)]
+pub struct Schedule {
+    grid: Every,
+    last_grid_version: Option<u64>,
+    scan: Every,
+    image: Every,
+    cloud_frames: Every,
+    poses: [Every; 3],
+    last_viewpoints_version: Option<u64>,
+    last_mission: Option<MissionRecord>,
+    last_tour: Option<TourRecord>,
+    last_objects: Option<ObjectsRecord>,
+    mounts_written: Vec<&'static str>,
+}
+
+/// Whether `new` differs from `last` apart from its stamp (`unstamped` clears it); if so it
+/// becomes the last.
+fn changed<T: Clone + PartialEq>(last: &mut Option<T>, new: &T, unstamped: impl Fn(&T) -> T) -> bool {
+    let new = unstamped(new);
+    if last.as_ref() == Some(&new) {
+        return false;
+    }
+    *last = Some(new);
+    true
+}
+
+impl Schedule {
+    pub fn new(config: &RecorderConfig) -> Schedule {
+        Schedule {
+            grid: Every::period_s(config.grid_every_s),
+            last_grid_version: None,
+            scan: Every::hz(config.scan_hz),
+            image: Every::hz(config.depth_image_hz),
+            cloud_frames: Every::hz(config.cloud_frames_hz),
+            poses: [Every::hz(config.pose_hz); 3],
+            last_viewpoints_version: None,
+            last_mission: None,
+            last_tour: None,
+            last_objects: None,
+            mounts_written: Vec::new(),
+        }
+    }
+
+    /// A grid of a version not yet written, at most every `grid_every_s`. The node keeps the
+    /// newest unwritten grid and asks again on later ticks (and writes it at the end).
+    pub fn grid_due(&mut self, version: u64, stamp_ns: u64) -> bool {
+        if self.last_grid_version == Some(version) || !self.grid.due(stamp_ns) {
+            return false;
+        }
+        self.last_grid_version = Some(version);
+        true
+    }
+
+    /// Whether the grid of `version` was already written.
+    pub fn grid_written(&self, version: u64) -> bool {
+        self.last_grid_version == Some(version)
+    }
+
+    pub fn scan_due(&mut self, stamp_ns: u64) -> bool {
+        self.scan.due(stamp_ns)
+    }
+
+    /// Whether a depth frame goes into the depth image, the point cloud, both or neither.
+    pub fn depth_due(&mut self, stamp_ns: u64) -> (bool, bool) {
+        (self.image.due(stamp_ns), self.cloud_frames.due(stamp_ns))
+    }
+
+    pub fn pose_due(&mut self, kind: PoseKind, stamp_ns: u64) -> bool {
+        self.poses[kind as usize].due(stamp_ns)
+    }
+
+    /// Viewpoint sets are written when their version changes.
+    pub fn viewpoints_due(&mut self, version: u64) -> bool {
+        let due = self.last_viewpoints_version != Some(version);
+        self.last_viewpoints_version = Some(version);
+        due
+    }
+
+    /// The mission is written when its state changes.
+    pub fn mission_due(&mut self, m: &MissionRecord) -> bool {
+        changed(&mut self.last_mission, m, |m| MissionRecord { stamp_ns: 0, ..m.clone() })
+    }
+
+    /// The tour is written when its stops or its target change (the planner publishes it
+    /// every tick).
+    pub fn tour_due(&mut self, t: &TourRecord) -> bool {
+        changed(&mut self.last_tour, t, |t| TourRecord { stamp_ns: 0, ..t.clone() })
+    }
+
+    /// The objects are written when one of them changes.
+    pub fn objects_due(&mut self, o: &ObjectsRecord) -> bool {
+        changed(&mut self.last_objects, o, |o| ObjectsRecord { stamp_ns: 0, ..o.clone() })
+    }
+
+    /// A sensor's mount is written once.
+    pub fn mount_due(&mut self, frame: &'static str) -> bool {
+        let due = !self.mounts_written.contains(&frame);
+        if due {
+            self.mounts_written.push(frame);
+        }
+        due
+    }
+}
