@@ -187,6 +187,9 @@ pub struct RunArgs {
     /// caller keeps it unique, and the run removes its files at the end as usual.
     #[arg(long, value_name = "PREFIX")]
     pub run_prefix: Option<String>,
+    /// Leave out the pipeline's `recorder` process (no run.mcap).
+    #[arg(long)]
+    pub no_record: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -374,6 +377,7 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         trace_window_s: args.trace_window,
         stall_timeout_s: args.stall_timeout,
         run_prefix: args.run_prefix,
+        record: !args.no_record,
     };
     let outcome = run::run(&opts)?;
     let r = &outcome.report;
@@ -449,6 +453,7 @@ fn table_command(
                 trace_window_s: 60.0,
                 stall_timeout_s: 10.0,
                 run_prefix: None,
+                record: true,
             };
             let outcome = run::run(&opts)?;
             let row = table::TableRow::from_report(&env_name, strategy, &outcome.report, run_out);
