@@ -65,6 +65,15 @@ pub enum Cmd {
         /// A run's output folder (or its report.json).
         run_dir: PathBuf,
     },
+    /// Remove the iceoryx2 resources of runs whose launcher is gone (iceoryx2's dead-node
+    /// cleanup, then the run's remaining files), and say what was removed. `vantage run` does the
+    /// same before it starts.
+    Clean {
+        /// Clean this prefix (for example one given to `vantage run --run-prefix`) even when it
+        /// is not a launcher's, provided none of its nodes is alive.
+        #[arg(long)]
+        prefix: Option<String>,
+    },
     /// Check an environment file and summarise it.
     CheckEnv { file: PathBuf },
     /// Run the SLAM library on a CARMEN log (FLASER and ODOM lines) and score it against the
@@ -204,6 +213,16 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
         Cmd::Run(args) => run_command(args),
         Cmd::Envs { json } => {
             print!("{}", envs_listing(json)?);
+            Ok(0)
+        }
+        Cmd::Clean { prefix } => {
+            let reports = run::clean_dead_runs(prefix.as_deref())?;
+            for r in &reports {
+                println!("{}", run::clean_line(r));
+            }
+            if reports.is_empty() {
+                println!("nothing to clean");
+            }
             Ok(0)
         }
         Cmd::Profile { run_dir } => {

@@ -23,7 +23,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use vantage_msg::{LAUNCHER_STAGE_ID, StopReason};
-use vantage_runtime::{RunControl, StageArgs, cleanup_run, write_atomic};
+use vantage_runtime::{CleanReport, RunControl, StageArgs, clean_run, cleanup_run, write_atomic};
 use vantage_world::{Environment, GroundTruthGrid};
 
 /// The ground-truth raster the maps are scored against: the grid's resolution, at the laser's
@@ -110,6 +110,27 @@ fn status_text(status: Option<ExitStatus>) -> String {
     }
 }
 
+/// Cleans the runs whose launcher process is gone (and `extra`, if given and no node of it is
+/// alive): see [`vantage_runtime::clean_run`]. Runs of a live launcher are left alone.
+pub fn clean_dead_runs(extra: Option<&str>) -> anyhow::Result<Vec<CleanReport>> {
+    let mut prefixes: Vec<String> = vantage_runtime::launcher_run_prefixes()
+        .into_iter()
+        .filter(|(_, pid)| !Path::new("/proc").join(pid.to_string()).exists())
+        .map(|(prefix, _)| prefix)
+        .collect();
+    prefixes.extend(extra.map(str::to_string));
+    let reports: anyhow::Result<Vec<CleanReport>> = prefixes.iter().map(|p| clean_run(p)).collect();
+    Ok(reports?.into_iter().filter(|r| r.dead_nodes + r.files > 0 || r.alive_nodes > 0).collect())
+}
+
+/// One line on what was cleaned of a run.
+pub fn clean_line(r: &CleanReport) -> String {
+    if r.alive_nodes > 0 {
+        return format!("{}: {} nodes still alive, left alone", r.prefix, r.alive_nodes);
+    }
+    format!("{}: removed the resources of {} dead nodes and {} files", r.prefix, r.dead_nodes, r.files)
+}
+
 /// A prefix no other run on this machine uses: the process id and the monotonic clock.
 fn unique_prefix() -> String {
     format!("vtg{}_{}_", std::process::id(), vantage_runtime::monotonic_ns() % 1_000_000_000_000)
@@ -191,6 +212,12 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         }
         None => unique_prefix(),
     };
+    // What runs of dead launchers left behind (a `kill -9`) goes first; a failure to clean is
+    // reported and does not stop this run.
+    match clean_dead_runs(None) {
+        Ok(reports) => reports.iter().for_each(|r| eprintln!("[vantage] cleaned {}", clean_line(r))),
+        Err(e) => eprintln!("[vantage] cannot clean the leftovers of earlier runs: {e:#}"),
+    }
     std::fs::create_dir_all(opts.out.join("logs"))
         .with_context(|| format!("cannot create output folder {}", opts.out.display()))?;
     std::fs::create_dir_all(opts.out.join("config"))?;

@@ -276,6 +276,15 @@ fn the_stages_of_a_killed_launcher_stop_within_two_seconds() {
     }
     let log = std::fs::read_to_string(out.join("logs/slam.log")).unwrap();
     assert!(log.contains("the launcher (pid") && log.contains("is gone"), "{log}");
+    // What the dead launcher left in shared memory, `vantage clean` removes and names.
+    let prefix = format!("vtg{}_", launcher.id());
+    let left = vantage_runtime::run_files(&prefix);
+    assert!(!left.is_empty(), "a kill -9 leaves the launcher's own node behind");
+    let clean = vantage(&["clean"]);
+    assert!(clean.status.success(), "{}", String::from_utf8_lossy(&clean.stderr));
+    let said = String::from_utf8(clean.stdout).unwrap();
+    assert!(said.contains(&prefix) && said.contains("removed"), "{said}");
+    assert!(vantage_runtime::run_files(&prefix).is_empty(), "{:?}", vantage_runtime::run_files(&prefix));
 }
 
 #[test]

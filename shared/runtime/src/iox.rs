@@ -62,3 +62,85 @@ pub fn node(prefix: &str, name: &str) -> anyhow::Result<Node<ipc::Service>> {
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("cannot create iceoryx2 node: {e:?}"))
 }
+
+/// What [`clean_run`] found and removed for one run prefix.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CleanReport {
+    pub prefix: String,
+    /// Dead nodes whose stale resources iceoryx2 removed.
+    pub dead_nodes: usize,
+    /// Nodes still alive (then nothing else is removed).
+    pub alive_nodes: usize,
+    /// Files of the prefix removed after the dead nodes' cleanup.
+    pub files: usize,
+}
+
+/// Cleans the iceoryx2 resources of the run with `prefix`: iceoryx2's own dead-node cleanup
+/// first, then, when no node of the run is alive, every file left that carries the prefix.
+pub fn clean_run(prefix: &str) -> anyhow::Result<CleanReport> {
+    let config = iox_config(prefix)?;
+    let mut report = CleanReport { prefix: prefix.to_string(), ..Default::default() };
+    let mut failures = Vec::new();
+    Node::<ipc::Service>::list(&config, |state| {
+        match state {
+            NodeState::Alive(_) => report.alive_nodes += 1,
+            NodeState::Dead(view) => match view.blocking_remove_stale_resources(std::time::Duration::from_secs(1)) {
+                Ok(()) => report.dead_nodes += 1,
+                Err(e) => failures.push(format!("{e:?}")),
+            },
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| anyhow::anyhow!("cannot list the nodes of run {prefix}: {e:?}"))?;
+    anyhow::ensure!(failures.is_empty(), "cannot clean a dead node of run {prefix}: {}", failures.join(", "));
+    if report.alive_nodes == 0 {
+        report.files = cleanup_run(prefix);
+    }
+    Ok(report)
+}
+
+/// The prefixes of the launcher's runs (`vtg<pid>_<n>_`) that have files in shared memory or
+/// under iceoryx2's root, with the launcher's pid, sorted.
+pub fn launcher_run_prefixes() -> Vec<(String, u32)> {
+    let root = Config::default().global.root_path().to_string();
+    let mut files = Vec::new();
+    for dir in ["/dev/shm".to_string(), root] {
+        collect_prefixed(StdPath::new(&dir), "vtg", &mut files);
+    }
+    let mut prefixes: Vec<(String, u32)> = files
+        .iter()
+        .filter_map(|p| p.file_name()?.to_str().and_then(launcher_prefix_of).map(|(s, pid)| (s.to_string(), pid)))
+        .collect();
+    prefixes.sort();
+    prefixes.dedup();
+    prefixes
+}
+
+/// `vtg<pid>_<digits>_` at the start of a file name, and the pid.
+fn launcher_prefix_of(name: &str) -> Option<(&str, u32)> {
+    let mut parts = name.strip_prefix("vtg")?.splitn(3, '_');
+    let (pid, n) = (parts.next()?, parts.next()?);
+    parts.next()?;
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    if !(digits(pid) && digits(n)) {
+        return None;
+    }
+    Some((&name[..3 + pid.len() + 1 + n.len() + 1], pid.parse().ok()?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn launcher_prefixes_are_read_from_file_names() {
+        assert_eq!(
+            launcher_prefix_of("vtg4859_318324427379_9204dd_node.0_10_0.global_mgmt"),
+            Some(("vtg4859_318324427379_", 4859))
+        );
+        assert_eq!(launcher_prefix_of("vtgprobe_9204dd_node"), None);
+        assert_eq!(launcher_prefix_of("iox2_9204dd_node"), None);
+        assert_eq!(launcher_prefix_of("vtg12_x_"), None);
+    }
+}

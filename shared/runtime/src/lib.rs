@@ -30,7 +30,7 @@ mod stats;
 
 pub use config::{StageArgs, load_config, stream_seed};
 pub use control::{RunControl, StageSeen};
-pub use iox::{cleanup_run, iox_config, monotonic_ns, run_files};
+pub use iox::{CleanReport, clean_run, cleanup_run, iox_config, launcher_run_prefixes, monotonic_ns, run_files};
 pub use ports::{Input, Output};
 pub use pose_tracker::PoseTracker;
 pub use vantage_record::{WriteError, write_atomic};
