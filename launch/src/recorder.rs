@@ -7,6 +7,7 @@
 use crate::surfaces::{FrameGeometry, SurfaceCoverage};
 use crate::timeline::Timeline;
 use std::collections::BTreeMap;
+use std::io::Write as _;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use vantage_msg::services::{
@@ -35,6 +36,7 @@ pub struct TrajectoryRow {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Progress {
     pub sim_time_s: f64,
+    pub tick: u64,
     pub distance_m: f64,
     pub collisions: u32,
 }
@@ -48,7 +50,13 @@ pub struct RecorderConfig {
     pub surfaces: SurfaceCoverage,
     /// Where the run's wall time goes (`trace.json` and each stage's share of the clock).
     pub timeline: Timeline,
+    /// `trajectory.csv` is written here every [`CHECKPOINT_EVERY_S`] of simulated time while the
+    /// run goes, so that a run whose launcher is killed keeps its trajectory so far.
+    pub checkpoint_dir: Option<std::path::PathBuf>,
 }
+
+/// Long runs write their trajectory (and the launcher its report) this often, simulated seconds.
+pub const CHECKPOINT_EVERY_S: f64 = 60.0;
 
 /// A ground-truth object counts as seen by the camera when at least this many of its pixels (the
 /// detector's default minimum)
@@ -188,6 +196,7 @@ pub fn run(
     // Each tour target by its sequence number: kind and position.
     let mut targets_by_seq: BTreeMap<u64, (Option<ViewpointKind>, [f64; 2])> = BTreeMap::new();
     let keep_waiting = || !abort.load(Ordering::Relaxed);
+    let mut next_checkpoint_s = CHECKPOINT_EVERY_S;
     while let Some(tick) = stage.next_tick_while(&keep_waiting)? {
         // The acknowledgements of the last tick first: they close it.
         control.poll()?;
@@ -332,7 +341,12 @@ pub fn run(
         rec.last_tick = tick.tick;
         rec.sim_time_s = tick.time_s();
         if let Ok(mut p) = progress.lock() {
-            *p = Progress { sim_time_s: rec.sim_time_s, distance_m: rec.distance_m, collisions: rec.collisions };
+            *p = Progress {
+                sim_time_s: rec.sim_time_s,
+                tick: rec.last_tick,
+                distance_m: rec.distance_m,
+                collisions: rec.collisions,
+            };
         }
         if rec.stop_reason.is_none() && !tick.shutdown {
             let reason = if rec.mission.is_some_and(|m| m.done != 0) {
@@ -347,20 +361,38 @@ pub fn run(
                 rec.stop_reason = Some(reason);
             }
         }
+        if let Some(dir) = &config.checkpoint_dir
+            && tick.time_s() >= next_checkpoint_s
+            && !tick.shutdown
+        {
+            next_checkpoint_s += CHECKPOINT_EVERY_S;
+            let mut rows = rec.rows.clone();
+            fill_rows(&mut rows, &odom_by_tick, &est_by_stamp);
+            let csv = trajectory_csv(&rows);
+            if let Err(e) = vantage_runtime::write_atomic(&dir.join("trajectory.csv"), |w| w.write_all(csv.as_bytes()))
+            {
+                eprintln!("[vantage] checkpoint: {e}");
+            }
+        }
         stage.tick_done(&tick)?;
         if tick.shutdown {
             break;
         }
     }
-    for row in &mut rec.rows {
-        row.odometry = odom_by_tick.get(&row.tick).copied();
-        row.estimate = est_by_stamp.get(&row.stamp_ns).copied();
-    }
+    fill_rows(&mut rec.rows, &odom_by_tick, &est_by_stamp);
     rec.surfaces = Some(surfaces);
     rec.timeline = Some(timeline);
     rec.report = stage.report();
     stage.finish(rec.last_tick)?;
     Ok(rec)
+}
+
+/// Joins each row with the odometry of its tick and the estimate of its stamp.
+fn fill_rows(rows: &mut [TrajectoryRow], odometry: &BTreeMap<u64, Pose2Msg>, estimates: &BTreeMap<u64, Pose2Msg>) {
+    for row in rows {
+        row.odometry = odometry.get(&row.tick).copied();
+        row.estimate = estimates.get(&row.stamp_ns).copied();
+    }
 }
 
 /// `trajectory.csv`: one row per tick, fixed decimals so that equal runs give equal bytes.

@@ -250,6 +250,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             n_objects: env.objects.len(),
             surfaces: SurfaceCoverage::sample(&env, &truth, ViewLimits::of_camera(&robot.camera)),
             timeline: Timeline::new(opts.trace_window_s, crate::contract::subscribers_by_service(&launch)),
+            checkpoint_dir: Some(opts.out.clone()),
         };
         std::thread::Builder::new()
             .name("recorder".into())
@@ -341,6 +342,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         // In lockstep the launcher names a stage that stops acknowledging; in real time nobody
         // acknowledges, and a slow stage counts deadline misses instead.
         let stall_timeout = Duration::from_secs_f64(opts.stall_timeout_s.max(0.1));
+        let mut next_checkpoint_s = recorder::CHECKPOINT_EVERY_S;
         let mut stalls = opts.realtime.is_none().then(|| StallWatch::new(&participants, stall_timeout, Instant::now()));
         loop {
             if let Err(e) = control.poll() {
@@ -350,6 +352,11 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             if let Some(f) = reap(&mut procs, &control, true) {
                 failure = Some(f);
                 break;
+            }
+            let now = progress.lock().map(|p| *p).unwrap_or_default();
+            if now.sim_time_s >= next_checkpoint_s {
+                next_checkpoint_s += recorder::CHECKPOINT_EVERY_S;
+                write_checkpoint(opts, &env, &launch, &procs, now, wall_start, &prefix);
             }
             if let Some(watch) = &mut stalls
                 && interrupted_at.is_none()
@@ -459,6 +466,34 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     }
     write_outputs(&opts.out, &mut report, recording.as_ref(), semantic.as_deref(), &robot);
     Ok(RunOutcome { report, out: opts.out.clone() })
+}
+
+/// `report.json` while the run goes: status and termination `running`, the figures reached so
+/// far, the processes; the final report replaces it.
+fn write_checkpoint(
+    opts: &RunOptions,
+    env: &Environment,
+    launch: &LaunchFile,
+    procs: &[Proc],
+    now: Progress,
+    wall_start: Instant,
+    prefix: &str,
+) {
+    let mut report = build_report(opts, env, launch, procs, None, &[], None, false, wall_start, prefix);
+    report.status = "running".into();
+    report.termination = "running".into();
+    report.sim_time_s = now.sim_time_s;
+    report.speedup = now.sim_time_s / report.wall_time_s.max(1e-9);
+    report.ticks = now.tick;
+    report.distance_m = now.distance_m;
+    report.collisions = now.collisions;
+    report.missing_stage_reports.clear();
+    let written = serde_json::to_string_pretty(&report)
+        .map_err(anyhow::Error::from)
+        .and_then(|json| Ok(write_text(&opts.out.join(REPORT_FILE), &(json + "\n"))?));
+    if let Err(e) = written {
+        eprintln!("[vantage] checkpoint: cannot write {REPORT_FILE}: {e:#}");
+    }
 }
 
 /// Names the stalled stages with their pids: "lockstep stalled at tick 812: no acknowledgement

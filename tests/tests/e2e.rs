@@ -252,7 +252,7 @@ fn a_stopped_stage_is_named_within_the_stall_timeout_and_nothing_is_left_running
 }
 
 #[test]
-fn the_stages_of_a_killed_launcher_stop_within_two_seconds() {
+fn a_killed_launcher_leaves_its_last_checkpoint_and_its_stages_stop_within_two_seconds() {
     let out = out_dir("orphans");
     let mut launcher = Command::new(bin_dir().join("vantage"))
         .args(["run", "--env", "A", "--strategy", "int", "--max-sim-time", "600", "--progress", "0", "--out"])
@@ -266,7 +266,11 @@ fn the_stages_of_a_killed_launcher_stop_within_two_seconds() {
         assert!(Instant::now() < deadline, "the processes never started");
         std::thread::sleep(Duration::from_millis(50));
     }
-    std::thread::sleep(Duration::from_millis(1000));
+    // The first checkpoint comes after 60 simulated seconds: report.json and trajectory.csv.
+    while !out.join("report.json").is_file() {
+        assert!(Instant::now() < deadline, "no checkpoint after 60 s of wall time");
+        std::thread::sleep(Duration::from_millis(50));
+    }
     launcher.kill().unwrap();
     launcher.wait().unwrap();
     let killed_at = Instant::now();
@@ -276,6 +280,12 @@ fn the_stages_of_a_killed_launcher_stop_within_two_seconds() {
     }
     let log = std::fs::read_to_string(out.join("logs/slam.log")).unwrap();
     assert!(log.contains("the launcher (pid") && log.contains("is gone"), "{log}");
+    // The checkpoint has the figures reached, each file whole.
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!((&r["status"], &r["termination"]), (&json!("running"), &json!("running")), "{r}");
+    assert!(r["sim_time_s"].as_f64().unwrap() >= 60.0 && r["distance_m"].as_f64().unwrap() > 1.0, "{r}");
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(csv.lines().count() >= 1200 && csv.ends_with('\n'), "{} rows", csv.lines().count());
     // What the dead launcher left in shared memory, `vantage clean` removes and names.
     let prefix = format!("vtg{}_", launcher.id());
     let left = vantage_runtime::run_files(&prefix);
