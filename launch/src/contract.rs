@@ -283,10 +283,18 @@ pub fn pipeline_contract(name: &'static str, messages: &Contract) -> anyhow::Res
     let events = messages
         .events
         .iter()
-        .map(|e| EventUse {
-            event: e.name,
-            notifiers: names_with(&participants, |p| p.notifies.contains(&e.name)),
-            listeners: names_with(&participants, |p| p.listens.contains(&e.name)),
+        .map(|e| match e.topic {
+            // A topic's wake-up event: each publisher notifies it, each subscriber listens.
+            Some(topic) => EventUse {
+                event: e.name,
+                notifiers: names_with(&participants, |p| p.publishes.contains(&topic)),
+                listeners: names_with(&participants, |p| p.subscribes.contains(&topic)),
+            },
+            None => EventUse {
+                event: e.name,
+                notifiers: names_with(&participants, |p| p.notifies.contains(&e.name)),
+                listeners: names_with(&participants, |p| p.listens.contains(&e.name)),
+            },
         })
         .collect();
     Ok(PipelineContract { name, description: launch.description, participants, services, events })
@@ -542,6 +550,10 @@ mod tests {
                 if read_by_a_process {
                     assert!(!use_.publishers.is_empty(), "{}: nobody publishes {}", p.name, s.name);
                 }
+            }
+            for (use_, e) in p.events.iter().zip(&doc.messages.events) {
+                assert!(use_.notifiers.len() <= e.max_notifiers, "{}: {} notifiers", p.name, e.name);
+                assert!(use_.listeners.len() <= e.max_listeners, "{}: {} listeners", p.name, e.name);
             }
         }
     }

@@ -118,18 +118,31 @@ pub fn to_python(doc: &ContractDocument) -> String {
         structure(&mut out, t);
     }
     out.push_str(
-        "\n\nclass Service(NamedTuple):\n    \"\"\"A publish-subscribe service and the settings every port opens it with.\"\"\"\n\n    \
+        "\n\nclass Event(NamedTuple):\n    \"\"\"An event service (a wake-up without payload).\"\"\"\n\n    \
+         name: str\n    max_listeners: int\n    max_notifiers: int\n    max_nodes: int\n\n\n\
+         class Service(NamedTuple):\n    \"\"\"A publish-subscribe service and the settings every port opens it with.\"\"\"\n\n    \
          name: str\n    message: Optional[Type[ctypes.Structure]]  # None: a byte slice\n    \
          subscriber_buffer: int\n    max_borrowed: int\n    history: int\n    max_subscribers: int\n    \
-         max_publishers: int\n    max_nodes: int\n\n\nclass Event(NamedTuple):\n    \
-         \"\"\"An event service (a wake-up without payload).\"\"\"\n\n    name: str\n    max_listeners: int\n    \
-         max_notifiers: int\n    max_nodes: int\n\n",
+         max_publishers: int\n    max_nodes: int\n    \
+         # The wake-up event every publisher notifies after each message (None: a protocol service).\n    \
+         wake: Optional[Event]\n\n\n",
     );
-    for s in &m.services {
-        let message = if s.type_variant == "dynamic" { "None".to_string() } else { s.message.to_string() };
+    for e in &m.events {
         let _ = writeln!(
             out,
-            "{} = Service(\"{}\", {message}, {}, {}, {}, {}, {}, {})",
+            "{} = Event(\"{}\", {}, {}, {})",
+            e.constant, e.name, e.max_listeners, e.max_notifiers, e.max_nodes
+        );
+    }
+    for s in &m.services {
+        let message = if s.type_variant == "dynamic" { "None".to_string() } else { s.message.to_string() };
+        let wake = s
+            .wake
+            .and_then(|w| m.events.iter().find(|e| e.name == w))
+            .map_or_else(|| "None".to_string(), |e| e.constant.clone());
+        let _ = writeln!(
+            out,
+            "{} = Service(\"{}\", {message}, {}, {}, {}, {}, {}, {}, {wake})",
             s.constant,
             s.name,
             s.subscriber_buffer,
@@ -138,13 +151,6 @@ pub fn to_python(doc: &ContractDocument) -> String {
             s.max_subscribers,
             s.max_publishers,
             s.max_nodes
-        );
-    }
-    for e in &m.events {
-        let _ = writeln!(
-            out,
-            "{} = Event(\"{}\", {}, {}, {})",
-            e.constant, e.name, e.max_listeners, e.max_notifiers, e.max_nodes
         );
     }
     out.push_str(

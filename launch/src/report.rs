@@ -72,6 +72,8 @@ pub struct StageEntry {
     /// Real time only: ticks whose compute exceeded the tick period, and ticks skipped.
     pub deadline_misses: u64,
     pub ticks_skipped: u64,
+    /// Real time only: steps run again for a tick because an input arrived.
+    pub input_wakes: u64,
     /// Lockstep only: the share of the run's wall time during which the clock waited for this
     /// stage (its acknowledgement was the last of a tick), or for the simulator's own tick.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -89,6 +91,7 @@ impl From<&StageReport> for StageEntry {
             tick_compute: r.tick_compute.into(),
             deadline_misses: r.deadline_misses,
             ticks_skipped: r.ticks_skipped,
+            input_wakes: r.input_wakes,
             clock_share: None,
             inputs: r
                 .inputs

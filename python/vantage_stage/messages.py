@@ -513,6 +513,15 @@ class NavStatus(ctypes.Structure):
         return "vantage::msg::NavStatus/v1"
 
 
+class Event(NamedTuple):
+    """An event service (a wake-up without payload)."""
+
+    name: str
+    max_listeners: int
+    max_notifiers: int
+    max_nodes: int
+
+
 class Service(NamedTuple):
     """A publish-subscribe service and the settings every port opens it with."""
 
@@ -524,36 +533,44 @@ class Service(NamedTuple):
     max_subscribers: int
     max_publishers: int
     max_nodes: int
+    # The wake-up event every publisher notifies after each message (None: a protocol service).
+    wake: Optional[Event]
 
 
-class Event(NamedTuple):
-    """An event service (a wake-up without payload)."""
-
-    name: str
-    max_listeners: int
-    max_notifiers: int
-    max_nodes: int
-
-CLOCK = Service("vantage/clock", ClockTick, 16, 16, 0, 32, 2, 64)
-CONTROL = Service("vantage/control", Control, 8, 8, 4, 8, 2, 64)
-ACK = Service("vantage/ack", StageAck, 128, 8, 0, 4, 64, 64)
-CMD_VEL = Service("vantage/cmd_vel", VelocityCmd, 16, 16, 0, 8, 2, 64)
-ODOMETRY = Service("vantage/sim/odometry", Odometry, 16, 16, 0, 16, 2, 64)
-GROUND_TRUTH = Service("vantage/sim/ground_truth", GroundTruthPose, 16, 16, 0, 16, 2, 64)
-CONTACT = Service("vantage/sim/contact", ContactEvent, 16, 16, 0, 8, 2, 64)
-SCAN = Service("vantage/lrf/scan", LaserScan, 8, 8, 0, 8, 2, 64)
-DEPTH = Service("vantage/rgbd/frame", DepthFrame, 4, 4, 0, 6, 2, 64)
-POSE_ESTIMATE = Service("vantage/slam/pose", PoseEstimate, 16, 16, 0, 16, 2, 64)
-GRID = Service("vantage/slam/grid", OccupancyGrid, 2, 2, 0, 6, 2, 64)
-OBJECTS = Service("vantage/detector/objects", ObjectMap, 4, 4, 0, 8, 2, 64)
-VIEWPOINTS = Service("vantage/viewpoints/sets", ViewpointSets, 4, 4, 0, 8, 2, 64)
-TOUR = Service("vantage/planner/tour", Tour, 4, 4, 0, 8, 2, 64)
-MISSION = Service("vantage/planner/mission", MissionState, 16, 16, 0, 8, 2, 64)
-PATH = Service("vantage/navigator/path", PlannedPath, 4, 4, 0, 8, 2, 64)
-NAV_STATUS = Service("vantage/navigator/status", NavStatus, 16, 16, 0, 8, 2, 64)
-STATS = Service("vantage/stats", None, 64, 8, 0, 4, 64, 64)
 CLOCK_EVENT = Event("vantage/clock/wake", 64, 64, 64)
 ACK_EVENT = Event("vantage/ack/wake", 64, 64, 64)
+CMD_VEL_WAKE = Event("vantage/cmd_vel/wake", 8, 2, 64)
+ODOMETRY_WAKE = Event("vantage/sim/odometry/wake", 16, 2, 64)
+GROUND_TRUTH_WAKE = Event("vantage/sim/ground_truth/wake", 16, 2, 64)
+CONTACT_WAKE = Event("vantage/sim/contact/wake", 8, 2, 64)
+SCAN_WAKE = Event("vantage/lrf/scan/wake", 8, 2, 64)
+DEPTH_WAKE = Event("vantage/rgbd/frame/wake", 6, 2, 64)
+POSE_ESTIMATE_WAKE = Event("vantage/slam/pose/wake", 16, 2, 64)
+GRID_WAKE = Event("vantage/slam/grid/wake", 6, 2, 64)
+OBJECTS_WAKE = Event("vantage/detector/objects/wake", 8, 2, 64)
+VIEWPOINTS_WAKE = Event("vantage/viewpoints/sets/wake", 8, 2, 64)
+TOUR_WAKE = Event("vantage/planner/tour/wake", 8, 2, 64)
+MISSION_WAKE = Event("vantage/planner/mission/wake", 8, 2, 64)
+PATH_WAKE = Event("vantage/navigator/path/wake", 8, 2, 64)
+NAV_STATUS_WAKE = Event("vantage/navigator/status/wake", 8, 2, 64)
+CLOCK = Service("vantage/clock", ClockTick, 16, 16, 0, 32, 2, 64, None)
+CONTROL = Service("vantage/control", Control, 8, 8, 4, 8, 2, 64, None)
+ACK = Service("vantage/ack", StageAck, 128, 8, 0, 4, 64, 64, None)
+CMD_VEL = Service("vantage/cmd_vel", VelocityCmd, 16, 16, 0, 8, 2, 64, CMD_VEL_WAKE)
+ODOMETRY = Service("vantage/sim/odometry", Odometry, 16, 16, 0, 16, 2, 64, ODOMETRY_WAKE)
+GROUND_TRUTH = Service("vantage/sim/ground_truth", GroundTruthPose, 16, 16, 0, 16, 2, 64, GROUND_TRUTH_WAKE)
+CONTACT = Service("vantage/sim/contact", ContactEvent, 16, 16, 0, 8, 2, 64, CONTACT_WAKE)
+SCAN = Service("vantage/lrf/scan", LaserScan, 8, 8, 0, 8, 2, 64, SCAN_WAKE)
+DEPTH = Service("vantage/rgbd/frame", DepthFrame, 4, 4, 0, 6, 2, 64, DEPTH_WAKE)
+POSE_ESTIMATE = Service("vantage/slam/pose", PoseEstimate, 16, 16, 0, 16, 2, 64, POSE_ESTIMATE_WAKE)
+GRID = Service("vantage/slam/grid", OccupancyGrid, 2, 2, 0, 6, 2, 64, GRID_WAKE)
+OBJECTS = Service("vantage/detector/objects", ObjectMap, 4, 4, 0, 8, 2, 64, OBJECTS_WAKE)
+VIEWPOINTS = Service("vantage/viewpoints/sets", ViewpointSets, 4, 4, 0, 8, 2, 64, VIEWPOINTS_WAKE)
+TOUR = Service("vantage/planner/tour", Tour, 4, 4, 0, 8, 2, 64, TOUR_WAKE)
+MISSION = Service("vantage/planner/mission", MissionState, 16, 16, 0, 8, 2, 64, MISSION_WAKE)
+PATH = Service("vantage/navigator/path", PlannedPath, 4, 4, 0, 8, 2, 64, PATH_WAKE)
+NAV_STATUS = Service("vantage/navigator/status", NavStatus, 16, 16, 0, 8, 2, 64, NAV_STATUS_WAKE)
+STATS = Service("vantage/stats", None, 64, 8, 0, 4, 64, 64, None)
 
 # Every structure's size, alignment and field offsets, as the contract gives them.
 _LAYOUTS = {

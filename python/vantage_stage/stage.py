@@ -4,6 +4,10 @@ The rules are those of shared/msg/contract.md; `vantage_runtime::Stage` implemen
 Rust. A stage joins the run with the prefix, id and name the launcher passes, opens its inputs and
 outputs, says READY, then handles one tick after another until the shutdown tick, after which it
 publishes its report (JSON on vantage/stats) and says EXITING.
+
+Every output notifies its topic's wake-up event after each message. In real time `Stage.run` also
+wakes when an input's event fires and calls the step again for the current tick (`Tick.by_clock`
+False), as the Rust stage does; in lockstep the inputs' events are drained and ignored.
 """
 
 import argparse
@@ -101,6 +105,9 @@ class Tick:
     lockstep: bool
     # Monotonic time at which this stage woke for the tick.
     woke_ns: int
+    # False when an input's arrival woke the stage (real time): the step runs again for the same
+    # tick. Work due once per tick (a sensor reading, a control step) belongs to clock wakes.
+    by_clock: bool = True
 
     @property
     def time_s(self) -> float:
@@ -152,9 +159,11 @@ class Input:
     """A subscription to one service. Messages are views into shared memory: read them during
     the tick; a message kept for later must be copied (`copy_message`)."""
 
-    def __init__(self, service: m.Service, subscriber: Any) -> None:
+    def __init__(self, service: m.Service, subscriber: Any, listener: Any = None) -> None:
         self.service = service
         self._subscriber = subscriber
+        # The listener on the topic's wake-up event (the stage waits on it).
+        self.listener = listener
         self._deferred: List[Any] = []
         self.received = 0
         self.hop = _Latencies()
@@ -209,9 +218,11 @@ def copy_message(message: ctypes.Structure) -> ctypes.Structure:
 class Output:
     """A publisher on one service; it fills in the header of every message it sends."""
 
-    def __init__(self, service: m.Service, publisher: Any, stage_id: int) -> None:
+    def __init__(self, service: m.Service, publisher: Any, stage_id: int, notifier: Any = None) -> None:
         self.service = service
         self._publisher = publisher
+        # The notifier of the topic's wake-up event, notified after each message.
+        self._notifier = notifier
         self._stage_id = stage_id
         self.sequence = 0
         self.compute = _Latencies()
@@ -242,6 +253,8 @@ class Output:
         h.publish_ns = monotonic_ns()
         self.compute.record(h.publish_ns - h.compute_start_ns)
         sample.assume_init().send()
+        if self._notifier is not None:
+            self._notifier.notify()
         self.sequence += 1
 
     def report(self) -> Dict[str, Any]:
@@ -269,6 +282,11 @@ class Stage:
         self._outputs: List[Output] = []
         self._extra: Dict[str, float] = {}
         self._ticks = 0
+        self._input_wakes = 0
+        # The newest clock tick handled: an input's wake-up re-runs it (real time).
+        self._current: Optional[Tick] = None
+        self._waitset: Any = None
+        self._guards: List[Any] = []
         self._tick_compute = _Latencies()
         self._deadline_misses = 0
         self._ticks_skipped = 0
@@ -309,14 +327,19 @@ class Stage:
         )
 
     def input(self, service: m.Service) -> Input:
-        """Subscribes to a service of `messages` (for example `messages.SCAN`)."""
-        port = Input(service, self._service(service, service.message).subscriber_builder().create())
+        """Subscribes to a service of `messages` (for example `messages.SCAN`) and listens on its
+        wake-up event."""
+        subscriber = self._service(service, service.message).subscriber_builder().create()
+        listener = self._event(service.wake).listener_builder().create() if service.wake else None
+        port = Input(service, subscriber, listener)
         self._inputs.append(port)
         return port
 
     def output(self, service: m.Service) -> Output:
-        """Creates a publisher on a service of `messages`."""
-        port = Output(service, self._service(service, service.message).publisher_builder().create(), self.stage_id)
+        """Creates a publisher on a service of `messages`; it notifies the topic's wake-up event."""
+        publisher = self._service(service, service.message).publisher_builder().create()
+        notifier = self._event(service.wake).notifier_builder().create() if service.wake else None
+        port = Output(service, publisher, self.stage_id, notifier)
         self._outputs.append(port)
         return port
 
@@ -344,38 +367,102 @@ class Stage:
         """Tells the launcher that every port exists: call it after opening them all."""
         self._send_ack(m.AckKind.READY, 0, 0)
 
+    def _newest_clock_tick(self) -> Optional[Tick]:
+        """The newest ClockTick received since the last call, remembered as the current tick."""
+        newest = None
+        while (sample := self._clock.receive()) is not None:
+            t = sample.payload().contents
+            newest = Tick(
+                tick=t.header.tick,
+                sim_time_ns=t.sim_time_ns,
+                period_ns=t.tick_period_ns,
+                shutdown=t.shutdown != 0,
+                lockstep=t.mode == m.ClockMode.LOCKSTEP,
+                woke_ns=0,
+            )
+        if newest is not None:
+            self._current = newest
+        return newest
+
+    def _drain_inputs(self) -> bool:
+        """Consumes the inputs' pending wake-up notifications; True if there was one."""
+        fired = False
+        for port in self._inputs:
+            if port.listener is not None and port.listener.try_wait():
+                fired = True
+        return fired
+
+    def _wait_checks(self, deadline: float) -> None:
+        try:
+            self._node.wait(iox2.Duration.from_millis(0))
+        except iox2.NodeWaitFailure as e:
+            raise StageError(f"{self.name}: termination requested") from e
+        if time.monotonic() > deadline:
+            raise StageError(
+                f"{self.name}: no clock tick for {self.args.start_timeout_s:.0f} s: "
+                "is the simulator running with the same run prefix?"
+            )
+
     def next_tick(self) -> Tick:
-        """Waits for the next ClockTick and returns the newest one received."""
+        """Waits for the next ClockTick and returns the newest one received (clock only)."""
         deadline = time.monotonic() + max(self.args.start_timeout_s, 0.1)
         while True:
-            newest = None
-            while (sample := self._clock.receive()) is not None:
-                newest = sample.payload().contents
+            newest = self._newest_clock_tick()
             if newest is not None:
-                return Tick(
-                    tick=newest.header.tick,
-                    sim_time_ns=newest.sim_time_ns,
-                    period_ns=newest.tick_period_ns,
-                    shutdown=newest.shutdown != 0,
-                    lockstep=newest.mode == m.ClockMode.LOCKSTEP,
-                    woke_ns=monotonic_ns(),
-                )
+                self._drain_inputs()
+                newest.woke_ns = monotonic_ns()
+                return newest
             self._clock_listener.timed_wait(iox2.Duration.from_millis(100))
-            try:
-                self._node.wait(iox2.Duration.from_millis(0))
-            except iox2.NodeWaitFailure as e:
-                raise StageError(f"{self.name}: termination requested") from e
-            if time.monotonic() > deadline:
-                raise StageError(
-                    f"{self.name}: no clock tick for {self.args.start_timeout_s:.0f} s: "
-                    "is the simulator running with the same run prefix?"
-                )
+            self._wait_checks(deadline)
+
+    def next_wake(self) -> Tick:
+        """The next wake-up: a new ClockTick, or in real time an input's arrival during the current
+        tick (the current tick again, with a fresh `woke_ns` and `by_clock` False). In lockstep and
+        before the first tick only the clock's event is waited on."""
+        deadline = time.monotonic() + max(self.args.start_timeout_s, 0.1)
+        input_fired = False
+        while True:
+            newest = self._newest_clock_tick()
+            if newest is not None:
+                self._drain_inputs()
+                newest.woke_ns = monotonic_ns()
+                return newest
+            current = self._current
+            if input_fired and current is not None and not current.lockstep and not current.shutdown:
+                return Tick(**{**current.__dict__, "woke_ns": monotonic_ns(), "by_clock": False})
+            if current is not None and not current.lockstep:
+                input_fired = self._wait_for_events()
+            else:
+                self._clock_listener.timed_wait(iox2.Duration.from_millis(100))
+                self._drain_inputs()
+            self._wait_checks(deadline)
+
+    def _wait_for_events(self) -> bool:
+        """Waits up to 100 ms on the clock's and the inputs' events; consumes the notifications and
+        says whether an input's was among them."""
+        if self._waitset is None:
+            self._waitset = iox2.WaitSetBuilder.new().create(iox2.ServiceType.Ipc)
+            listeners = [self._clock_listener] + [p.listener for p in self._inputs if p.listener is not None]
+            self._guards = [(self._waitset.attach_notification(l), l) for l in listeners]
+        ids, result = self._waitset.wait_and_process_with_timeout(iox2.Duration.from_millis(100))
+        if result == iox2.WaitSetRunResult.TerminationRequest:
+            raise StageError(f"{self.name}: termination requested")
+        input_fired = False
+        for i, (guard, listener) in enumerate(self._guards):
+            if any(id_.has_event_from(guard) for id_ in ids):
+                listener.try_wait()
+                input_fired |= i > 0
+        return input_fired
 
     def tick_done(self, tick: Tick) -> None:
         """Marks the tick as finished (everything of it is published) and acknowledges it."""
         compute_ns = monotonic_ns() - tick.woke_ns
-        self._ticks += 1
         self._tick_compute.record(compute_ns)
+        if not tick.by_clock:
+            self._input_wakes += 1
+            self._deadline_misses += compute_ns > tick.period_ns
+            return
+        self._ticks += 1
         if tick.lockstep:
             self._send_ack(m.AckKind.TICK_DONE, tick.tick, compute_ns)
         else:
@@ -395,6 +482,7 @@ class Stage:
             "tick_compute": self._tick_compute.summary(),
             "deadline_misses": self._deadline_misses,
             "ticks_skipped": self._ticks_skipped,
+            "input_wakes": self._input_wakes,
             "inputs": [p.report() for p in self._inputs],
             "outputs": [p.report() for p in self._outputs],
             "extra": finite,
@@ -410,9 +498,10 @@ class Stage:
 
     def run(self, step: Callable[[Tick], None]) -> None:
         """The whole protocol after READY: waits for each tick, calls `step(tick)`, acknowledges
-        the tick, and after the shutdown tick reports and returns."""
+        the tick, and after the shutdown tick reports and returns. In real time it also calls
+        `step` when an input arrives (`tick.by_clock` False)."""
         while True:
-            tick = self.next_tick()
+            tick = self.next_wake()
             step(tick)
             self.tick_done(tick)
             if tick.shutdown:

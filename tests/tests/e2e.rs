@@ -491,3 +491,32 @@ fn a_sequential_mission_verifies_its_objects_only_in_its_verification_round() {
         assert!(verified_s >= round_s, "{o} verified before the round began at {round_s} s");
     }
 }
+
+fn input_hop<'a>(report: &'a Value, stage: &str, service: &str) -> &'a Value {
+    let stages = report["stages"].as_array().unwrap();
+    let s = stages.iter().find(|s| s["name"] == stage).unwrap_or_else(|| panic!("no stage {stage}"));
+    let inputs = s["inputs"].as_array().unwrap();
+    let i = inputs.iter().find(|i| i["service"] == service).unwrap_or_else(|| panic!("{stage} reads no {service}"));
+    &i["hop_latency"]
+}
+
+#[test]
+fn in_real_time_a_stage_wakes_when_its_input_arrives_not_at_the_next_tick() {
+    // A functional bound, not a benchmark: before, a scan waited for SLAM's next tick (25-50 ms
+    // at 20 Hz); woken by the scan's event, SLAM takes it within a fraction of a tick even on a
+    // loaded machine.
+    let (_, r) = run_to("wake", &["--env", "A", "--strategy", "int", "--clock", "realtime", "--max-sim-time", "5"]);
+    let scan = input_hop(&r, "slam", "vantage/lrf/scan");
+    assert!(scan["count"].as_u64().unwrap() > 0, "{scan}");
+    assert!(scan["p50_us"].as_f64().unwrap() < 10_000.0, "scan hop at SLAM: {scan}");
+    let pose = input_hop(&r, "navigator", "vantage/slam/pose");
+    assert!(pose["p50_us"].as_f64().unwrap() < 10_000.0, "pose hop at the navigator: {pose}");
+    // Stages downstream of another stage ran steps on input wake-ups; the laser did not (it
+    // reads the ground truth of each clock tick).
+    let stage = |name: &str| r["stages"].as_array().unwrap().iter().find(|s| s["name"] == name).unwrap().clone();
+    assert!(stage("slam")["input_wakes"].as_u64().unwrap() > 0);
+    let lrf = stage("lrf");
+    let scans = lrf["outputs"][0]["published"].as_u64().unwrap();
+    // At most one scan per due tick (10 Hz on the 20 Hz clock), input wake-ups or not.
+    assert!(scans <= lrf["ticks"].as_u64().unwrap() / 2 + 1, "{scans} scans in {} ticks", lrf["ticks"]);
+}

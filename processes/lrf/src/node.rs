@@ -1,4 +1,4 @@
-//! The laser's loop: on each tick a scan is due, cast it from the tick's ground-truth pose.
+//! The laser's loop: on each clock tick a scan is due, cast it from the tick's ground-truth pose.
 
 use std::time::Instant;
 use vantage_geometry::Pose2;
@@ -28,6 +28,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut out = stage.output(&SCAN)?;
     stage.ready()?;
     stage.run_loop(|stage, tick| {
+        // A reading per due clock tick: an input's wake-up (real time) leaves the pose for it.
+        if !tick.by_clock {
+            return Ok(());
+        }
         let gt = ground_truth.latest(tick)?;
         if let Some(gt) = gt.filter(|_| tick.is_due(config.rate_hz)) {
             let gt = gt.payload();

@@ -129,6 +129,11 @@ pub struct Navigator {
     phase: Phase,
     drive: Drive,
     last_cmd: (f64, f64),
+    /// The command of the last step at an earlier time: the acceleration limits apply from it,
+    /// so a second step at the same time (an input's wake-up in real time) replaces the first
+    /// command instead of accelerating twice.
+    prev_cmd: (f64, f64),
+    last_time_s: Option<f64>,
     n_replans: u32,
 }
 
@@ -142,6 +147,8 @@ impl Navigator {
             phase: Phase::Idle,
             drive: Drive::default(),
             last_cmd: (0.0, 0.0),
+            prev_cmd: (0.0, 0.0),
+            last_time_s: None,
             n_replans: 0,
         }
     }
@@ -212,6 +219,10 @@ impl Navigator {
 
     /// One control step for the robot at `pose` (the estimate) at simulated time `time_s`.
     pub fn tick(&mut self, pose: Pose2, time_s: f64) -> NavOutput {
+        if self.last_time_s != Some(time_s) {
+            self.prev_cmd = self.last_cmd;
+            self.last_time_s = Some(time_s);
+        }
         let mut path_out = None;
         let finite = pose.x.is_finite() && pose.y.is_finite() && pose.yaw.is_finite() && time_s.is_finite();
         let was_driving = self.phase == Phase::Driving;
@@ -227,7 +238,7 @@ impl Navigator {
                 _ => Desired::Stop,
             }
         };
-        let (cmd, cut) = follow::command(&self.config, self.costmap.as_ref(), &pose, desired, self.last_cmd);
+        let (cmd, cut) = follow::command(&self.config, self.costmap.as_ref(), &pose, desired, self.prev_cmd);
         if cut && cmd.0 < 0.02 && self.phase == Phase::Driving {
             // The safety check holds the robot: face the path before driving on.
             self.drive.latch = TurnLatch::Until(0.05);
@@ -350,7 +361,7 @@ impl Navigator {
             return Desired::Stop;
         };
         let (s, _) = track.project([pose.x, pose.y]);
-        pursue(&self.config, cm, pose, track, s, self.last_cmd.0, &mut self.drive.latch)
+        pursue(&self.config, cm, pose, track, s, self.prev_cmd.0, &mut self.drive.latch)
     }
 
     /// Turning through the headings at the goal.

@@ -1,6 +1,8 @@
 //! The navigator's loop. The pose estimate arrives a tick or two after the scan it was computed
 //! from; the navigator moves it forward by the odometry since that scan (the usual map-odom
-//! correction), so that it steers from where the robot is now.
+//! correction), so that it steers from where the robot is now. It steers on every clock tick and,
+//! in real time, also as soon as a new estimate arrives; a map or a tour alone does not make it
+//! steer again within a tick (its status would wake the planner, whose tour would wake it).
 
 use vantage_grid::occupancy::crop_to_known;
 use vantage_msg::services::{CMD_VEL, GRID, NAV_STATUS, ODOMETRY, PATH, POSE_ESTIMATE, TOUR};
@@ -44,10 +46,12 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             let grid = if config.unknown_is_passable { grid } else { crop_to_known(&grid, CROP_MARGIN_CELLS) };
             navigator.set_map(&grid, g.version);
         }
+        let mut new_pose = false;
         if let Some(p) = poses.latest(tick)? {
             let p = p.payload();
             tracker.set_estimate(p.header.stamp_ns, pose_from_msg(&p.pose));
             source_ns = p.header.source_ns;
+            new_pose = true;
         }
         if let Some(t) = tours.latest(tick)? {
             let t = t.payload();
@@ -63,7 +67,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 navigator.clear_goal();
             }
         }
-        let Some(pose) = tracker.pose_now() else { return Ok(()) };
+        let Some(pose) = tracker.pose_now().filter(|_| tick.by_clock || new_pose) else { return Ok(()) };
         let out = navigator.tick(pose, tick.time_s());
         if Some((out.goal_seq, out.state)) != last_logged {
             last_logged = Some((out.goal_seq, out.state));

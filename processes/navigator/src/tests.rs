@@ -85,6 +85,25 @@ fn without_a_map_the_navigator_waits() {
 }
 
 #[test]
+fn a_second_step_at_the_same_time_replaces_the_command_instead_of_accelerating_again() {
+    let grid = room(6.0, 4.0, &[]);
+    let cfg = NavigatorConfig::default();
+    let mut once = Navigator::new(&cfg);
+    once.set_map(&grid, 1);
+    once.set_goal(Goal { seq: 1, position: [5.0, 2.0], headings: vec![], approach: false });
+    let mut twice = once.clone();
+    let pose = Pose2::new(1.0, 2.0, 0.0);
+    for i in 0..4 {
+        let t = i as f64 * DT;
+        let a = once.tick(pose, t);
+        twice.tick(pose, t);
+        let b = twice.tick(pose, t);
+        assert_eq!(a.cmd, b.cmd, "step {i}");
+    }
+    assert!(once.tick(pose, 4.0 * DT).cmd.0 > 0.0, "the robot drives off");
+}
+
+#[test]
 fn reaches_a_goal_behind_a_block_and_turns_to_its_headings() {
     let grid = room(6.0, 4.0, &[([2.5, 1.0], [3.5, 3.0])]);
     let cfg = NavigatorConfig::default();

@@ -1,6 +1,8 @@
 //! The planner's loop: viewpoints, grid, pose and the navigator's status in, converted for
-//! [`Session::step`]; the tour, its target and the mission state out, every tick. Every decision
-//! is the library's; this file converts, logs and records.
+//! [`Session::step`]; the tour, its target and the mission state out, every tick. In real time it
+//! also steps when an input arrives, and then publishes only a re-solved tour, a new target or a
+//! new phase (the navigator's every status would otherwise bring a tour back). Every decision is
+//! the library's; this file converts, logs and records.
 
 use std::path::Path;
 use vantage_msg::services::{GRID, MISSION, NAV_STATUS, POSE_ESTIMATE, TOUR, VIEWPOINTS};
@@ -68,6 +70,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
 
     // The latest viewpoint sets' source stamp, passed on for the latency trace.
     let mut source_ns = 0u64;
+    // What the last publication said: target, phase, done.
+    let mut published: Option<(Option<u64>, u8, bool)> = None;
     stage.run_loop(|_, tick| {
         let mut input = TickInput { time_s: tick.time_s(), ..TickInput::default() };
         if let Some(s) = viewpoints.latest(tick)? {
@@ -88,7 +92,11 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         for event in &output.events {
             eprintln!("planner: t = {:.1} s  {event}", tick.time_s());
         }
-        if let Some(out) = &output.planner {
+        if let Some(out) = &output.planner
+            && let said = (out.target.as_ref().map(|t| t.seq), out.phase.code(), out.done)
+            && (tick.by_clock || out.replanned.is_some() || published != Some(said))
+        {
+            published = Some(said);
             let source = if source_ns > 0 { source_ns } else { tick.woke_ns };
             tour_out.publish(tick, source, |m| {
                 let n = out.tour.len().min(MAX_VIEWPOINTS);

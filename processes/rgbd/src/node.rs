@@ -1,4 +1,4 @@
-//! The camera's loop: on each tick a frame is due, render it from the tick's ground-truth pose.
+//! The camera's loop: on each clock tick a frame is due, render it from the tick's ground-truth pose.
 //! The message carries the camera's mount, not its pose: consumers use their own estimate.
 
 use std::time::Instant;
@@ -41,6 +41,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut out = stage.output(&DEPTH)?;
     stage.ready()?;
     stage.run_loop(|stage, tick| {
+        // A reading per due clock tick: an input's wake-up (real time) leaves the pose for it.
+        if !tick.by_clock {
+            return Ok(());
+        }
         let gt = ground_truth.latest(tick)?;
         if let Some(gt) = gt.filter(|_| tick.is_due(config.rate_hz)) {
             let gt = gt.payload();

@@ -5,7 +5,7 @@
 use vantage_geometry::Pose2;
 use vantage_msg::Pose2Msg;
 use vantage_msg::services::{CMD_VEL, CONTACT, GROUND_TRUTH, ODOMETRY};
-use vantage_runtime::{Stage, StageArgs};
+use vantage_runtime::{Input, Stage, StageArgs, StageError, Tick};
 use vantage_sim::{Sim, SimConfig, VelocityCmd};
 use vantage_world::Environment;
 
@@ -15,6 +15,19 @@ const CMD_TIMEOUT_NS: u64 = 500_000_000;
 
 fn pose_msg(p: &Pose2) -> Pose2Msg {
     Pose2Msg { x_m: p.x, y_m: p.y, yaw_rad: p.yaw }
+}
+
+/// Keeps the newest velocity command ready at `tick`, with its stamp.
+fn take_commands(
+    cmd_vel: &mut Input<vantage_msg::VelocityCmd>,
+    tick: &Tick,
+    last_cmd: &mut Option<(VelocityCmd, u64)>,
+) -> Result<(), StageError> {
+    for s in cmd_vel.take(tick)? {
+        let c = s.payload();
+        *last_cmd = Some((VelocityCmd { linear_mps: c.linear_mps, angular_radps: c.angular_radps }, c.header.stamp_ns));
+    }
+    Ok(())
 }
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {
@@ -39,11 +52,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut stopping = false;
     loop {
         let tick = stage.begin_tick(n, period_ns, stopping);
-        for s in cmd_vel.take(&tick)? {
-            let c = s.payload();
-            last_cmd =
-                Some((VelocityCmd { linear_mps: c.linear_mps, angular_radps: c.angular_radps }, c.header.stamp_ns));
-        }
+        take_commands(&mut cmd_vel, &tick, &mut last_cmd)?;
         let cmd = match last_cmd {
             Some((cmd, stamp)) if tick.sim_time_ns.saturating_sub(stamp) <= CMD_TIMEOUT_NS => cmd,
             _ => VelocityCmd::default(),
@@ -76,7 +85,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         stage.publish_tick(&tick)?;
         stage.tick_done(&tick)?;
-        stage.wait_for_acks(&tick)?;
+        // In real time commands are taken as they arrive; the newest applies at the next step.
+        stage.wait_for_acks_taking(&tick, |t| take_commands(&mut cmd_vel, t, &mut last_cmd))?;
         if stopping {
             break;
         }

@@ -87,13 +87,22 @@ pub struct ServiceContract {
     pub max_subscribers: usize,
     pub max_publishers: usize,
     pub max_nodes: usize,
+    /// The wake-up event every publisher notifies after each message (none for the protocol's
+    /// own services).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wake: Option<&'static str>,
 }
 
 /// One event service (a wake-up without payload).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EventContract {
     pub name: &'static str,
-    pub constant: &'static str,
+    /// The constant in `vantage_msg::services`; for a topic's wake-up event `<TOPIC>_WAKE` (the
+    /// topic's `wake` field in Rust).
+    pub constant: String,
+    /// The publish-subscribe service whose publishers notify it, for a topic's wake-up event.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub topic: Option<&'static str>,
     /// Who notifies and when.
     pub notified: &'static str,
     pub max_listeners: usize,
@@ -421,6 +430,13 @@ pub const PROTOCOL: &[&str] = &[
      header.tick < n, or header.tick = n and header.stage_id = SIM_STAGE_ID. Every other message \
      stamped n is kept, not dropped, and handed over at tick n + 1. In real time (mode = REALTIME) \
      every message is ready when it arrives.",
+    "Wake-ups: after each message on a topic its publisher notifies the topic's wake-up event \
+     (`<service>/wake`, listed with the events; the protocol's own services have none), and a \
+     stage listens on the wake-up events of the topics it subscribes. In lockstep a stage waits \
+     only on vantage/clock/wake and drains the others. In real time it waits on both: when an \
+     input's event fires during tick n, it handles tick n again at once (takes its inputs, \
+     publishes outputs stamped n), so that a hop costs the transport, not a tick. Work due once \
+     per tick, such as a sensor's reading, belongs to the ClockTick's wake-up.",
     "Outputs: every message a stage publishes during tick n has header.tick = n, header.sequence \
      counting from 0 per publisher, header.stamp_ns the simulated time of its data, \
      header.stage_id the stage's id, and source_ns, compute_start_ns and publish_ns readings of \
@@ -457,9 +473,14 @@ pub fn stage_report_fields() -> Vec<JsonObject> {
                 f("stage_id", "integer", "the stage's id (--stage-id)"),
                 f("pid", "integer", "the process id"),
                 f("ticks", "integer", "ticks handled, the shutdown tick included"),
-                latency("tick_compute", "wall time per tick from waking for the ClockTick to TICK_DONE"),
+                latency("tick_compute", "wall time per step from waking (for the ClockTick or an input) to its end"),
                 f("deadline_misses", "integer", "in real time, ticks whose compute exceeded the tick period"),
                 f("ticks_skipped", "integer", "in real time, clock ticks skipped while busy with an earlier one"),
+                f(
+                    "input_wakes",
+                    "integer",
+                    "in real time, steps run again for the current tick because an input arrived (not in ticks)",
+                ),
                 f("inputs", "array of InputReport", "one per subscribed service"),
                 f("outputs", "array of OutputReport", "one per published service"),
                 f("extra", "object of number or null", "stage-specific figures by name (null: not finite)"),
@@ -520,6 +541,7 @@ fn service<T: ?Sized>(
         max_subscribers: topic.max_subscribers,
         max_publishers: topic.max_publishers,
         max_nodes: MAX_STAGES as usize,
+        wake: (!topic.wake.is_empty()).then_some(topic.wake),
     }
 }
 
@@ -534,13 +556,23 @@ pub fn service_contracts() -> Vec<ServiceContract> {
     out
 }
 
-/// Every event service.
+/// Every event service: the clock's, the acknowledgements', then each topic's wake-up event.
 pub fn event_contracts() -> Vec<EventContract> {
     let max = MAX_STAGES as usize;
-    vec![
+    let topics = services::ALL.iter().filter(|s| !s.settings.wake.is_empty()).map(|s| EventContract {
+        name: s.settings.wake,
+        constant: format!("{}_WAKE", s.constant),
+        topic: Some(s.name),
+        notified: "by every publisher of the topic after each message",
+        max_listeners: s.settings.wake_max_listeners(),
+        max_notifiers: s.settings.wake_max_notifiers(),
+        max_nodes: max,
+    });
+    let protocol = [
         EventContract {
             name: services::CLOCK_EVENT,
-            constant: "CLOCK_EVENT",
+            constant: "CLOCK_EVENT".into(),
+            topic: None,
             notified: "by the simulator after each ClockTick",
             max_listeners: max,
             max_notifiers: max,
@@ -548,13 +580,15 @@ pub fn event_contracts() -> Vec<EventContract> {
         },
         EventContract {
             name: services::ACK_EVENT,
-            constant: "ACK_EVENT",
+            constant: "ACK_EVENT".into(),
+            topic: None,
             notified: "by every stage after each StageAck",
             max_listeners: max,
             max_notifiers: max,
             max_nodes: max,
         },
-    ]
+    ];
+    protocol.into_iter().chain(topics).collect()
 }
 
 /// Every message type, then the structs they contain.

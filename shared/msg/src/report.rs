@@ -51,6 +51,10 @@ pub struct StageReport {
     /// In real time: clock ticks that arrived while the stage was busy and that it skipped.
     #[serde(default)]
     pub ticks_skipped: u64,
+    /// In real time: steps run again for a tick because an input arrived (not counted in
+    /// `ticks`; their compute is in `tick_compute`).
+    #[serde(default)]
+    pub input_wakes: u64,
     pub inputs: Vec<InputReport>,
     pub outputs: Vec<OutputReport>,
     /// Stage-specific figures (e.g. ray-casting time per scan), name and value. In JSON an

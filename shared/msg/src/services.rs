@@ -11,6 +11,9 @@ use std::marker::PhantomData;
 #[derive(Debug)]
 pub struct Topic<T: ?Sized> {
     pub name: &'static str,
+    /// The topic's wake-up event (`<name>/wake`): every publisher notifies it after each message,
+    /// and every subscriber listens on it (see [`Topic::wake_max_listeners`]).
+    pub wake: &'static str,
     /// How many messages a subscriber buffers before the oldest is dropped.
     pub subscriber_buffer: usize,
     pub max_subscribers: usize,
@@ -30,9 +33,10 @@ impl<T: ?Sized> Clone for Topic<T> {
 impl<T: ?Sized> Copy for Topic<T> {}
 
 impl<T: ?Sized> Topic<T> {
-    const fn new(name: &'static str, subscriber_buffer: usize, max_subscribers: usize) -> Self {
+    const fn new(name: &'static str, wake: &'static str, subscriber_buffer: usize, max_subscribers: usize) -> Self {
         Topic {
             name,
+            wake,
             subscriber_buffer,
             max_subscribers,
             max_publishers: 2,
@@ -56,14 +60,38 @@ impl<T: ?Sized> Topic<T> {
         self.history = n;
         self
     }
+
+    /// A protocol topic (clock, control, acknowledgements, reports): no wake-up event of its own
+    /// (the clock and the acknowledgements have [`CLOCK_EVENT`] and [`ACK_EVENT`]).
+    const fn no_wake(mut self) -> Self {
+        self.wake = "";
+        self
+    }
+
+    /// The wake-up event's listener limit: one listener per subscriber.
+    pub const fn wake_max_listeners(&self) -> usize {
+        self.max_subscribers
+    }
+
+    /// The wake-up event's notifier limit: one notifier per publisher.
+    pub const fn wake_max_notifiers(&self) -> usize {
+        self.max_publishers
+    }
+}
+
+/// A topic named `$name` whose wake-up event is `$name/wake`.
+macro_rules! topic {
+    ($name:literal, $buffer:expr, $subscribers:expr) => {
+        Topic::new($name, concat!($name, "/wake"), $buffer, $subscribers)
+    };
 }
 
 /// Lockstep and control.
-pub const CLOCK: Topic<ClockTick> = Topic::new("vantage/clock", 16, 32);
-pub const CONTROL: Topic<Control> = Topic::new("vantage/control", 8, 8).history(4);
-pub const ACK: Topic<StageAck> = Topic::new("vantage/ack", 128, 4).publishers(MAX_STAGES as usize).borrowed(8);
+pub const CLOCK: Topic<ClockTick> = topic!("vantage/clock", 16, 32).no_wake();
+pub const CONTROL: Topic<Control> = topic!("vantage/control", 8, 8).history(4).no_wake();
+pub const ACK: Topic<StageAck> = topic!("vantage/ack", 128, 4).publishers(MAX_STAGES as usize).borrowed(8).no_wake();
 /// Each stage's final report, a [`crate::StageReport`] as UTF-8 JSON in a byte slice.
-pub const STATS: Topic<[u8]> = Topic::new("vantage/stats", 64, 4).publishers(MAX_STAGES as usize).borrowed(8);
+pub const STATS: Topic<[u8]> = topic!("vantage/stats", 64, 4).publishers(MAX_STAGES as usize).borrowed(8).no_wake();
 
 /// Event service the simulator notifies after each tick.
 pub const CLOCK_EVENT: &str = "vantage/clock/wake";
@@ -71,26 +99,26 @@ pub const CLOCK_EVENT: &str = "vantage/clock/wake";
 pub const ACK_EVENT: &str = "vantage/ack/wake";
 
 /// The robot.
-pub const CMD_VEL: Topic<VelocityCmd> = Topic::new("vantage/cmd_vel", 16, 8);
-pub const ODOMETRY: Topic<Odometry> = Topic::new("vantage/sim/odometry", 16, 16);
-pub const GROUND_TRUTH: Topic<GroundTruthPose> = Topic::new("vantage/sim/ground_truth", 16, 16);
-pub const CONTACT: Topic<ContactEvent> = Topic::new("vantage/sim/contact", 16, 8);
+pub const CMD_VEL: Topic<VelocityCmd> = topic!("vantage/cmd_vel", 16, 8);
+pub const ODOMETRY: Topic<Odometry> = topic!("vantage/sim/odometry", 16, 16);
+pub const GROUND_TRUTH: Topic<GroundTruthPose> = topic!("vantage/sim/ground_truth", 16, 16);
+pub const CONTACT: Topic<ContactEvent> = topic!("vantage/sim/contact", 16, 8);
 
 /// Sensors.
-pub const SCAN: Topic<LaserScan> = Topic::new("vantage/lrf/scan", 8, 8);
-pub const DEPTH: Topic<DepthFrame> = Topic::new("vantage/rgbd/frame", 4, 6);
+pub const SCAN: Topic<LaserScan> = topic!("vantage/lrf/scan", 8, 8);
+pub const DEPTH: Topic<DepthFrame> = topic!("vantage/rgbd/frame", 4, 6);
 
 /// Mapping.
-pub const POSE_ESTIMATE: Topic<PoseEstimate> = Topic::new("vantage/slam/pose", 16, 16);
-pub const GRID: Topic<OccupancyGrid> = Topic::new("vantage/slam/grid", 2, 6);
-pub const OBJECTS: Topic<ObjectMap> = Topic::new("vantage/detector/objects", 4, 8);
+pub const POSE_ESTIMATE: Topic<PoseEstimate> = topic!("vantage/slam/pose", 16, 16);
+pub const GRID: Topic<OccupancyGrid> = topic!("vantage/slam/grid", 2, 6);
+pub const OBJECTS: Topic<ObjectMap> = topic!("vantage/detector/objects", 4, 8);
 
 /// Planning and navigation.
-pub const VIEWPOINTS: Topic<ViewpointSets> = Topic::new("vantage/viewpoints/sets", 4, 8);
-pub const TOUR: Topic<Tour> = Topic::new("vantage/planner/tour", 4, 8);
-pub const MISSION: Topic<MissionState> = Topic::new("vantage/planner/mission", 16, 8);
-pub const PATH: Topic<PlannedPath> = Topic::new("vantage/navigator/path", 4, 8);
-pub const NAV_STATUS: Topic<NavStatus> = Topic::new("vantage/navigator/status", 16, 8);
+pub const VIEWPOINTS: Topic<ViewpointSets> = topic!("vantage/viewpoints/sets", 4, 8);
+pub const TOUR: Topic<Tour> = topic!("vantage/planner/tour", 4, 8);
+pub const MISSION: Topic<MissionState> = topic!("vantage/planner/mission", 16, 8);
+pub const PATH: Topic<PlannedPath> = topic!("vantage/navigator/path", 4, 8);
+pub const NAV_STATUS: Topic<NavStatus> = topic!("vantage/navigator/status", 16, 8);
 
 /// One row of [`ALL`]: a service, its constant's name and its payload type.
 #[derive(Debug, Clone, Copy)]
@@ -112,6 +140,7 @@ impl<T: ?Sized> Topic<T> {
     const fn erased(&self) -> Topic<()> {
         Topic {
             name: self.name,
+            wake: self.wake,
             subscriber_buffer: self.subscriber_buffer,
             max_subscribers: self.max_subscribers,
             max_publishers: self.max_publishers,

@@ -73,6 +73,7 @@ fn sample_report() -> StageReport {
         tick_compute: LatencySummary { count: 10, mean_ns: 6, p50_ns: 5, p99_ns: 9, max_ns: 10 },
         deadline_misses: 1,
         ticks_skipped: 2,
+        input_wakes: 7,
         inputs: vec![InputReport { service: "a".into(), received: 3, ..Default::default() }],
         outputs: vec![OutputReport { service: "b".into(), published: 4, ..Default::default() }],
         extra: vec![("raycast_ns".into(), 1.5), ("beams".into(), 360.0)],

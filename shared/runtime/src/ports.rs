@@ -1,9 +1,11 @@
 //! Typed input and output ports over iceoryx2 publish-subscribe services, with the lockstep
-//! filtering and per-port statistics.
+//! filtering and per-port statistics. Every output notifies its topic's wake-up event after each
+//! message; the stage listens on the events of its inputs (see [`crate::Stage::run_loop`]).
 
 use crate::iox::monotonic_ns;
 use crate::stage::{StageError, Tick};
 use crate::stats::Histogram;
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -146,19 +148,28 @@ fn is_ready(header: &Header, tick: &Tick) -> bool {
     !tick.lockstep || header.tick < tick.tick || (header.tick == tick.tick && header.stage_id == SIM_STAGE_ID)
 }
 
-/// A publisher on one service, which stamps the header of every message it sends.
+/// A publisher on one service, which stamps the header of every message it sends and then
+/// notifies the topic's wake-up event.
 #[derive(Debug)]
 pub struct Output<T: Debug + ZeroCopySend + 'static> {
     name: &'static str,
     publisher: Publisher<Svc, T, ()>,
+    /// The topic's wake-up event (none for a topic without one).
+    notifier: Option<Notifier<Svc>>,
     stage_id: u32,
     sequence: u64,
     stats: SharedStats,
 }
 
 impl<T: Debug + ZeroCopySend + PlacementDefault + Message + 'static> Output<T> {
-    pub(crate) fn new(name: &'static str, publisher: Publisher<Svc, T, ()>, stage_id: u32, stats: SharedStats) -> Self {
-        Output { name, publisher, stage_id, sequence: 0, stats }
+    pub(crate) fn new(
+        name: &'static str,
+        publisher: Publisher<Svc, T, ()>,
+        notifier: Option<Notifier<Svc>>,
+        stage_id: u32,
+        stats: SharedStats,
+    ) -> Self {
+        Output { name, publisher, notifier, stage_id, sequence: 0, stats }
     }
 
     /// Builds a message in shared memory with `fill` and sends it. `source_ns` is the monotonic
@@ -193,6 +204,9 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + Message + 'static> Output<T> {
             reserved: 0,
         };
         sample.send().map_err(|e| StageError::Transport(format!("send on {} failed: {e:?}", self.name)))?;
+        if let Some(notifier) = &self.notifier {
+            notifier.notify().map_err(|e| StageError::Transport(format!("notify on {} failed: {e:?}", self.name)))?;
+        }
         self.sequence += 1;
         let mut stats = self.stats.borrow_mut();
         stats.count += 1;

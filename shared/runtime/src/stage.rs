@@ -1,4 +1,8 @@
 //! A stage's side of the lockstep protocol, and the clock owner's (the simulator's).
+//!
+//! A follower wakes for each clock tick; in real time also when one of its inputs' wake-up events
+//! fires, and then runs its step again for the current tick (see [`Tick::by_clock`]). In lockstep
+//! the inputs' events are drained and ignored, so a run stays one tick per hop.
 
 use crate::config::StageArgs;
 use crate::iox::{iox_config, monotonic_ns};
@@ -9,6 +13,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::waitset::{WaitSet, WaitSetAttachmentId, WaitSetGuard, WaitSetRunResult};
 use std::cell::RefCell;
 use std::fmt::Debug;
 use std::rc::Rc;
@@ -45,6 +50,10 @@ pub struct Tick {
     /// Monotonic time at which the simulator published the tick, and at which it started it.
     pub clock_publish_ns: u64,
     pub clock_start_ns: u64,
+    /// True when the clock woke the stage for this tick; false when an input's arrival did (real
+    /// time only), and the step runs again for the same tick with a fresh `woke_ns`. Work that
+    /// must happen once per tick (a sensor's reading, a control step) belongs to clock wakes.
+    pub by_clock: bool,
 }
 
 impl Tick {
@@ -90,7 +99,109 @@ struct ClockOwner {
 #[derive(Debug)]
 struct Follower {
     clock: Subscriber<Svc, ClockTick, ()>,
-    listener: Listener<Svc>,
+    /// The newest clock tick handled: an input's wake-up re-runs it (real time).
+    current: Option<ClockTick>,
+}
+
+/// The listeners a stage waits on: the clock's event (followers) and each input's topic event.
+#[derive(Debug, Default)]
+struct Wake {
+    clock: Option<Listener<Svc>>,
+    inputs: Vec<Listener<Svc>>,
+}
+
+impl Wake {
+    /// Consumes every pending notification of the inputs' events; true if there was one.
+    fn drain_inputs(&self) -> Result<bool, StageError> {
+        let mut fired = false;
+        for listener in &self.inputs {
+            fired |= listener.try_wait(|_| {}).map_err(|e| transport("input wake-up")(&e))? > 0;
+        }
+        Ok(fired)
+    }
+}
+
+/// A follower's wait set over the clock's event and its inputs' events, attached once.
+struct Waiter<'w, 'a> {
+    waitset: &'w WaitSet<Svc>,
+    wake: &'a Wake,
+    clock_guard: WaitSetGuard<'w, 'a, Svc>,
+    input_guards: Vec<WaitSetGuard<'w, 'a, Svc>>,
+}
+
+impl<'w, 'a> Waiter<'w, 'a> {
+    fn new(waitset: &'w WaitSet<Svc>, wake: &'a Wake) -> Result<Self, StageError> {
+        let clock = wake.clock.as_ref().ok_or_else(|| StageError::Transport("only a follower waits".into()))?;
+        let clock_guard = waitset.attach_notification(clock).map_err(|e| transport("wait set")(&e))?;
+        let input_guards = wake
+            .inputs
+            .iter()
+            .map(|l| waitset.attach_notification(l).map_err(|e| transport("wait set")(&e)))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Waiter { waitset, wake, clock_guard, input_guards })
+    }
+
+    /// Waits up to `timeout` for the clock's or an input's event; consumes the notifications and
+    /// says whether an input's event was among them.
+    fn wait(&self, timeout: Duration) -> Result<bool, StageError> {
+        let mut input_fired = false;
+        let mut failed = None;
+        let on_event = |id: WaitSetAttachmentId<Svc>| {
+            let listener = if id.has_event_from(&self.clock_guard) {
+                self.wake.clock.as_ref()
+            } else {
+                let i = self.input_guards.iter().position(|g| id.has_event_from(g));
+                input_fired |= i.is_some();
+                i.map(|i| &self.wake.inputs[i])
+            };
+            if let Some(Err(e)) = listener.map(|l| l.try_wait(|_| {})) {
+                failed = Some(format!("{e:?}"));
+            }
+            CallbackProgression::Continue
+        };
+        let result = self
+            .waitset
+            .wait_and_process_once_with_timeout(on_event, timeout)
+            .map_err(|e| transport("wait set")(&e))?;
+        if let Some(e) = failed {
+            return Err(StageError::Transport(format!("wake-up listener: {e}")));
+        }
+        match result {
+            WaitSetRunResult::TerminationRequest => Err(StageError::Interrupted),
+            _ => Ok(input_fired),
+        }
+    }
+}
+
+/// Why a follower runs its step, from what its wait saw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum WakeReason {
+    Clock,
+    Input,
+}
+
+/// The wake-up rule: a new clock tick always wins; an input's event re-runs the current tick
+/// only in real time, after the first tick and before the shutdown tick was handled.
+fn wake_reason(new_tick: bool, input_fired: bool, current: Option<&ClockTick>) -> Option<WakeReason> {
+    if new_tick {
+        return Some(WakeReason::Clock);
+    }
+    let rerun = input_fired && current.is_some_and(|t| t.mode == clock_mode::REALTIME && t.shutdown == 0);
+    rerun.then_some(WakeReason::Input)
+}
+
+fn tick_of(t: &ClockTick, woke_ns: u64, by_clock: bool) -> Tick {
+    Tick {
+        tick: t.header.tick,
+        sim_time_ns: t.sim_time_ns,
+        period_ns: t.tick_period_ns,
+        shutdown: t.shutdown != 0,
+        lockstep: t.mode == clock_mode::LOCKSTEP,
+        woke_ns,
+        clock_publish_ns: t.header.publish_ns,
+        clock_start_ns: t.header.compute_start_ns,
+        by_clock,
+    }
 }
 
 #[derive(Debug)]
@@ -113,7 +224,11 @@ pub struct Stage {
     ack_sequence: u64,
     stats: Publisher<Svc, [u8], ()>,
     role: Role,
+    wake: Wake,
+    signals: SignalHandlingMode,
     ticks: u64,
+    /// Real time only: steps run again for a tick because an input arrived.
+    input_wakes: u64,
     tick_compute: Histogram,
     /// Real time only: ticks whose compute took longer than the tick period, and clock ticks
     /// that came while the stage was busy and were skipped.
@@ -128,18 +243,36 @@ fn transport(what: &str) -> impl Fn(&dyn Debug) -> StageError + '_ {
     move |e| StageError::Transport(format!("{what}: {e:?}"))
 }
 
-fn open_event(
+type EventFactory = iceoryx2::service::port_factory::event::PortFactory<Svc>;
+
+/// Opens one of the protocol's events (the clock's, the acknowledgements').
+fn open_event(node: &Node<Svc>, name: &str) -> Result<EventFactory, StageError> {
+    let max = vantage_msg::MAX_STAGES as usize;
+    open_event_with(node, name, max, max)
+}
+
+fn open_event_with(
     node: &Node<Svc>,
     name: &str,
-) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, StageError> {
+    max_listeners: usize,
+    max_notifiers: usize,
+) -> Result<EventFactory, StageError> {
     let service_name: ServiceName = name.try_into().map_err(|e| transport(name)(&e))?;
     node.service_builder(&service_name)
         .event()
-        .max_listeners(vantage_msg::MAX_STAGES as usize)
-        .max_notifiers(vantage_msg::MAX_STAGES as usize)
+        .max_listeners(max_listeners)
+        .max_notifiers(max_notifiers)
         .max_nodes(vantage_msg::MAX_STAGES as usize)
         .open_or_create()
         .map_err(|e| transport(name)(&e))
+}
+
+/// Opens a topic's wake-up event, or `None` for a topic without one.
+fn open_wake<T: ?Sized>(node: &Node<Svc>, topic: &Topic<T>) -> Result<Option<EventFactory>, StageError> {
+    if topic.wake.is_empty() {
+        return Ok(None);
+    }
+    open_event_with(node, topic.wake, topic.wake_max_listeners(), topic.wake_max_notifiers()).map(Some)
 }
 
 impl Stage {
@@ -177,6 +310,7 @@ impl Stage {
             .initial_max_slice_len(MAX_REPORT_BYTES)
             .create()
             .map_err(|e| transport(STATS.name)(&e))?;
+        let mut wake = Wake::default();
         let role = if owner {
             let clock =
                 open_service(&node, &CLOCK)?.publisher_builder().create().map_err(|e| transport(CLOCK.name)(&e))?;
@@ -206,7 +340,8 @@ impl Stage {
                 open_service(&node, &CLOCK)?.subscriber_builder().create().map_err(|e| transport(CLOCK.name)(&e))?;
             let listener =
                 open_event(&node, CLOCK_EVENT)?.listener_builder().create().map_err(|e| transport(CLOCK_EVENT)(&e))?;
-            Role::Follower(Box::new(Follower { clock, listener }))
+            wake.clock = Some(listener);
+            Role::Follower(Box::new(Follower { clock, current: None }))
         };
         let mut stage = Stage {
             node,
@@ -220,7 +355,10 @@ impl Stage {
             ack_sequence: 0,
             stats,
             role,
+            wake,
+            signals,
             ticks: 0,
+            input_wakes: 0,
             tick_compute: Histogram::new(),
             deadline_misses: 0,
             ticks_skipped: 0,
@@ -250,13 +388,16 @@ impl Stage {
         stats
     }
 
-    /// Subscribes to a service.
+    /// Subscribes to a service, and listens on its wake-up event.
     pub fn input<T: Debug + ZeroCopySend + Message + 'static>(
         &mut self,
         topic: &Topic<T>,
     ) -> Result<Input<T>, StageError> {
         let subscriber =
             open_service(&self.node, topic)?.subscriber_builder().create().map_err(|e| transport(topic.name)(&e))?;
+        if let Some(event) = open_wake(&self.node, topic)? {
+            self.wake.inputs.push(event.listener_builder().create().map_err(|e| transport(topic.wake)(&e))?);
+        }
         let stats = self.port_stats(topic.name, true);
         Ok(Input::new(topic.name, subscriber, stats))
     }
@@ -268,8 +409,12 @@ impl Stage {
     ) -> Result<Output<T>, StageError> {
         let publisher =
             open_service(&self.node, topic)?.publisher_builder().create().map_err(|e| transport(topic.name)(&e))?;
+        let notifier = match open_wake(&self.node, topic)? {
+            Some(event) => Some(event.notifier_builder().create().map_err(|e| transport(topic.wake)(&e))?),
+            None => None,
+        };
         let stats = self.port_stats(topic.name, false);
-        Ok(Output::new(topic.name, publisher, self.stage_id, stats))
+        Ok(Output::new(topic.name, publisher, notifier, self.stage_id, stats))
     }
 
     /// Adds a stage-specific figure to the final report.
@@ -320,50 +465,104 @@ impl Stage {
     }
 
     /// Like [`Stage::next_tick`], but gives up with `None` as soon as `keep_waiting` says so
-    /// (checked about every 100 ms).
+    /// (checked about every 100 ms). It wakes only for clock ticks, in real time too (the inputs'
+    /// events are drained); [`Stage::run_loop`] also wakes on inputs.
     pub fn next_tick_while(&mut self, keep_waiting: &dyn Fn() -> bool) -> Result<Option<Tick>, StageError> {
         let deadline = Instant::now() + self.timeout;
         loop {
-            let Role::Follower(follower) = &self.role else {
-                return Err(StageError::Transport("next_tick is for stages that follow the clock".into()));
-            };
-            let mut newest: Option<(ClockTick, u64)> = None;
-            while let Some(sample) = follower.clock.receive().map_err(|e| transport(CLOCK.name)(&e))? {
-                newest = Some((*sample.payload(), monotonic_ns()));
+            if let Some(t) = self.newest_clock_tick()? {
+                self.wake.drain_inputs()?;
+                return Ok(Some(tick_of(&t, monotonic_ns(), true)));
             }
-            if let Some((t, woke_ns)) = newest {
-                return Ok(Some(Tick {
-                    tick: t.header.tick,
-                    sim_time_ns: t.sim_time_ns,
-                    period_ns: t.tick_period_ns,
-                    shutdown: t.shutdown != 0,
-                    lockstep: t.mode == clock_mode::LOCKSTEP,
-                    woke_ns,
-                    clock_publish_ns: t.header.publish_ns,
-                    clock_start_ns: t.header.compute_start_ns,
-                }));
-            }
-            follower.listener.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| transport(CLOCK_EVENT)(&e))?;
-            self.check_termination()?;
+            let clock =
+                self.wake.clock.as_ref().ok_or_else(|| StageError::Transport("only a follower waits".into()))?;
+            clock.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| transport(CLOCK_EVENT)(&e))?;
+            self.wait_checks(keep_waiting, deadline)?;
             if !keep_waiting() {
                 return Ok(None);
             }
-            if Instant::now() > deadline {
-                return Err(StageError::Timeout(format!(
-                    "no clock tick for {:.0} s: is the simulator running with the same run prefix?",
-                    self.timeout.as_secs_f64()
-                )));
+        }
+    }
+
+    /// The newest clock tick received since the last call (follower), remembered as the current one.
+    fn newest_clock_tick(&mut self) -> Result<Option<ClockTick>, StageError> {
+        let Role::Follower(follower) = &mut self.role else {
+            return Err(StageError::Transport("next_tick is for stages that follow the clock".into()));
+        };
+        let mut newest = None;
+        while let Some(sample) = follower.clock.receive().map_err(|e| transport(CLOCK.name)(&e))? {
+            newest = Some(*sample.payload());
+        }
+        if newest.is_some() {
+            follower.current = newest;
+        }
+        Ok(newest)
+    }
+
+    fn current_tick(&self) -> Option<&ClockTick> {
+        match &self.role {
+            Role::Follower(f) => f.current.as_ref(),
+            Role::Owner(_) => None,
+        }
+    }
+
+    /// After a wait: termination, and the clock's timeout.
+    fn wait_checks(&self, keep_waiting: &dyn Fn() -> bool, deadline: Instant) -> Result<(), StageError> {
+        self.check_termination()?;
+        if keep_waiting() && Instant::now() > deadline {
+            return Err(StageError::Timeout(format!(
+                "no clock tick for {:.0} s: is the simulator running with the same run prefix?",
+                self.timeout.as_secs_f64()
+            )));
+        }
+        Ok(())
+    }
+
+    /// The next wake-up of [`Stage::run_loop`]: a clock tick, or in real time an input's arrival
+    /// during the current tick. In lockstep (and before the first tick) only the clock's event
+    /// is waited on and the inputs' are drained.
+    fn next_wake(&mut self, waiter: &Waiter<'_, '_>) -> Result<Tick, StageError> {
+        let deadline = Instant::now() + self.timeout;
+        let mut input_fired = false;
+        loop {
+            let newest = self.newest_clock_tick()?;
+            match wake_reason(newest.is_some(), input_fired, self.current_tick()) {
+                Some(WakeReason::Clock) => {
+                    waiter.wake.drain_inputs()?;
+                    let t = newest.ok_or(StageError::Interrupted)?;
+                    return Ok(tick_of(&t, monotonic_ns(), true));
+                }
+                Some(WakeReason::Input) => {
+                    let t = *self.current_tick().ok_or(StageError::Interrupted)?;
+                    return Ok(tick_of(&t, monotonic_ns(), false));
+                }
+                None => {}
             }
+            let realtime = self.current_tick().is_some_and(|t| t.mode == clock_mode::REALTIME);
+            if realtime {
+                input_fired = waiter.wait(Duration::from_millis(100))?;
+            } else {
+                let clock = waiter.wake.clock.as_ref().ok_or(StageError::Interrupted)?;
+                clock.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| transport(CLOCK_EVENT)(&e))?;
+                waiter.wake.drain_inputs()?;
+            }
+            self.wait_checks(&|| true, deadline)?;
         }
     }
 
     /// Marks the tick as finished: everything of it is published.
     pub fn tick_done(&mut self, tick: &Tick) -> Result<(), StageError> {
         let compute_ns = monotonic_ns().saturating_sub(tick.woke_ns);
-        self.ticks += 1;
         self.tick_compute.record_ns(compute_ns);
         if !tick.lockstep {
             self.deadline_misses += u64::from(compute_ns > tick.period_ns);
+        }
+        if !tick.by_clock {
+            self.input_wakes += 1;
+            return Ok(());
+        }
+        self.ticks += 1;
+        if !tick.lockstep {
             let expected = self.last_tick.map_or(tick.tick, |t| t + 1);
             self.ticks_skipped += tick.tick.saturating_sub(expected);
         }
@@ -386,6 +585,7 @@ impl Stage {
             tick_compute: self.tick_compute.summary(),
             deadline_misses: self.deadline_misses,
             ticks_skipped: self.ticks_skipped,
+            input_wakes: self.input_wakes,
             inputs: inputs.iter().map(|p| p.input_report()).collect(),
             outputs: outputs.iter().map(|p| p.output_report()).collect(),
             extra: self.extra.clone(),
@@ -394,10 +594,19 @@ impl Stage {
 
     /// Runs a follower's loop: waits for each tick, calls `step`, acknowledges the tick, and after
     /// the shutdown tick (on which `step` can add last figures with [`Stage::report_extra`])
-    /// publishes the stage's report.
+    /// publishes the stage's report. In real time it also wakes when an input arrives and calls
+    /// `step` again for the current tick ([`Tick::by_clock`] false).
     pub fn run_loop(mut self, mut step: impl FnMut(&mut Stage, &Tick) -> anyhow::Result<()>) -> anyhow::Result<()> {
+        // The listeners leave the stage for the loop, so that the wait set can borrow them while
+        // `step` borrows the stage.
+        let wake = std::mem::take(&mut self.wake);
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(self.signals)
+            .create::<Svc>()
+            .map_err(|e| transport("wait set")(&e))?;
+        let waiter = Waiter::new(&waitset, &wake)?;
         loop {
-            let tick = self.next_tick()?;
+            let tick = self.next_wake(&waiter)?;
             step(&mut self, &tick)?;
             self.tick_done(&tick)?;
             if tick.shutdown {
@@ -482,6 +691,7 @@ impl Stage {
             woke_ns: monotonic_ns(),
             clock_publish_ns: 0,
             clock_start_ns: 0,
+            by_clock: true,
         }
     }
 
@@ -525,19 +735,62 @@ impl Stage {
     /// acknowledged `tick`, in real time until its wall-clock deadline. A stop command ends the
     /// wait early only in real time; in lockstep the acknowledgements still complete the tick.
     pub fn wait_for_acks(&mut self, tick: &Tick) -> Result<(), StageError> {
+        self.wait_for_acks_taking(tick, |_| Ok(()))
+    }
+
+    /// Like [`Stage::wait_for_acks`]; in real time, `on_input` runs whenever one of the owner's
+    /// inputs arrives before the deadline, with `tick` re-stamped (a fresh `woke_ns`, `by_clock`
+    /// false), so that the owner takes its inputs as they come. In lockstep it never runs.
+    pub fn wait_for_acks_taking(
+        &mut self,
+        tick: &Tick,
+        mut on_input: impl FnMut(&Tick) -> Result<(), StageError>,
+    ) -> Result<(), StageError> {
         let start = self.owner()?.start.ok_or_else(|| StageError::Transport("the clock was not started".into()))?;
         if !start.lockstep {
             let wall_start = self.owner()?.wall_start.unwrap_or_else(Instant::now);
             let due =
                 Duration::from_secs_f64((tick.sim_time_ns + tick.period_ns) as f64 * 1e-9 / start.real_time_factor);
+            if self.wake.inputs.is_empty() {
+                loop {
+                    let elapsed = wall_start.elapsed();
+                    if elapsed >= due {
+                        return Ok(());
+                    }
+                    self.node
+                        .wait((due - elapsed).min(Duration::from_millis(5)))
+                        .map_err(|_| StageError::Interrupted)?;
+                }
+            }
+            let waitset = WaitSetBuilder::new()
+                .signal_handling_mode(self.signals)
+                .create::<Svc>()
+                .map_err(|e| transport("wait set")(&e))?;
+            let guards = self
+                .wake
+                .inputs
+                .iter()
+                .map(|l| waitset.attach_notification(l).map_err(|e| transport("wait set")(&e)))
+                .collect::<Result<Vec<_>, _>>()?;
             loop {
                 let elapsed = wall_start.elapsed();
                 if elapsed >= due {
+                    drop(guards);
                     return Ok(());
                 }
-                self.node.wait((due - elapsed).min(Duration::from_millis(5))).map_err(|_| StageError::Interrupted)?;
+                let result = waitset
+                    .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, due - elapsed)
+                    .map_err(|e| transport("wait set")(&e))?;
+                if result == WaitSetRunResult::TerminationRequest {
+                    return Err(StageError::Interrupted);
+                }
+                if self.wake.drain_inputs()? {
+                    on_input(&Tick { woke_ns: monotonic_ns(), by_clock: false, ..*tick })?;
+                }
             }
         }
+        // Lockstep: the inputs' events are not waited on.
+        self.wake.drain_inputs()?;
         let mut missing = start.participants_mask;
         let mut last_progress = Instant::now();
         loop {
@@ -580,7 +833,41 @@ mod tests {
             woke_ns: 0,
             clock_publish_ns: 0,
             clock_start_ns: 0,
+            by_clock: true,
         }
+    }
+
+    fn clock_tick(n: u64, mode: u8, shutdown: bool) -> ClockTick {
+        let mut t = ClockTick::default();
+        t.header.tick = n;
+        t.mode = mode;
+        t.shutdown = u8::from(shutdown);
+        t
+    }
+
+    #[test]
+    fn a_new_clock_tick_wins_over_an_input_in_either_mode() {
+        for mode in [clock_mode::LOCKSTEP, clock_mode::REALTIME] {
+            let current = clock_tick(3, mode, false);
+            assert_eq!(wake_reason(true, true, Some(&current)), Some(WakeReason::Clock));
+            assert_eq!(wake_reason(true, false, None), Some(WakeReason::Clock));
+        }
+    }
+
+    #[test]
+    fn an_input_reruns_the_current_tick_only_in_real_time() {
+        let realtime = clock_tick(3, clock_mode::REALTIME, false);
+        assert_eq!(wake_reason(false, true, Some(&realtime)), Some(WakeReason::Input));
+        assert_eq!(wake_reason(false, false, Some(&realtime)), None);
+        let lockstep = clock_tick(3, clock_mode::LOCKSTEP, false);
+        assert_eq!(wake_reason(false, true, Some(&lockstep)), None);
+    }
+
+    #[test]
+    fn an_input_wakes_nobody_before_the_first_tick_or_after_the_shutdown_tick() {
+        assert_eq!(wake_reason(false, true, None), None);
+        let last = clock_tick(9, clock_mode::REALTIME, true);
+        assert_eq!(wake_reason(false, true, Some(&last)), None);
     }
 
     #[test]
