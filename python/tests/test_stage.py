@@ -6,7 +6,7 @@ from unittest import mock
 
 from vantage_stage import StageArgs, Tick, is_ready
 from vantage_stage import messages as m
-from vantage_stage.stage import _Latencies
+from vantage_stage.stage import _Latencies, wake_reason
 
 
 def tick(n, lockstep=True):
@@ -33,6 +33,30 @@ class HoldingBack(unittest.TestCase):
         self.assertEqual([n for n in range(9) if tick(n).is_due(10.0)], [0, 2, 4, 6, 8])
         self.assertEqual([n for n in range(9) if tick(n).is_due(5.0)], [0, 4, 8])
         self.assertFalse(tick(0).is_due(0.0))
+
+
+class WakeUps(unittest.TestCase):
+    def test_a_new_clock_tick_wins_over_an_input_in_either_mode(self):
+        for lockstep in (True, False):
+            self.assertEqual(wake_reason(True, True, tick(3, lockstep)), "clock")
+        self.assertEqual(wake_reason(True, False, None), "clock")
+
+    def test_an_input_reruns_the_current_tick_only_in_real_time(self):
+        self.assertEqual(wake_reason(False, True, tick(3, lockstep=False)), "input")
+        self.assertIsNone(wake_reason(False, False, tick(3, lockstep=False)))
+        self.assertIsNone(wake_reason(False, True, tick(3)))
+
+    def test_an_input_wakes_nobody_before_the_first_tick_or_after_the_shutdown_tick(self):
+        self.assertIsNone(wake_reason(False, True, None))
+        last = tick(9, lockstep=False)
+        last.shutdown = True
+        self.assertIsNone(wake_reason(False, True, last))
+
+    def test_every_data_topic_has_its_wake_up_event_and_the_protocol_s_have_none(self):
+        self.assertEqual(m.SCAN.wake, m.SCAN_WAKE)
+        self.assertEqual(m.SCAN_WAKE.name, "vantage/lrf/scan/wake")
+        self.assertEqual(m.SCAN_WAKE.max_listeners, m.SCAN.max_subscribers)
+        self.assertIsNone(m.CLOCK.wake)
 
 
 class Summary(unittest.TestCase):

@@ -155,6 +155,16 @@ def is_ready(header: m.Header, tick: Tick) -> bool:
     return header.tick == tick.tick and header.stage_id == m.SIM_STAGE_ID
 
 
+def wake_reason(new_tick: bool, input_fired: bool, current: Optional[Tick]) -> Optional[str]:
+    """The wake-up rule: a new ClockTick always wins ("clock"); an input's event re-runs the current
+    tick ("input") only in real time, after the first tick and before the shutdown tick."""
+    if new_tick:
+        return "clock"
+    if input_fired and current is not None and not current.lockstep and not current.shutdown:
+        return "input"
+    return None
+
+
 class Input:
     """A subscription to one service. Messages are views into shared memory: read them during
     the tick; a message kept for later must be copied (`copy_message`)."""
@@ -423,12 +433,13 @@ class Stage:
         input_fired = False
         while True:
             newest = self._newest_clock_tick()
-            if newest is not None:
+            current = self._current
+            reason = wake_reason(newest is not None, input_fired, current)
+            if reason == "clock" and newest is not None:
                 self._drain_inputs()
                 newest.woke_ns = monotonic_ns()
                 return newest
-            current = self._current
-            if input_fired and current is not None and not current.lockstep and not current.shutdown:
+            if reason == "input" and current is not None:
                 return Tick(**{**current.__dict__, "woke_ns": monotonic_ns(), "by_clock": False})
             if current is not None and not current.lockstep:
                 input_fired = self._wait_for_events()
