@@ -197,8 +197,16 @@ pub struct RunArgs {
     #[arg(long, value_name = "PREFIX")]
     pub run_prefix: Option<String>,
     /// Leave out the pipeline's `recorder` process (no run.mcap).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "foxglove")]
     pub no_record: bool,
+    /// Serve the recording live over the Foxglove WebSocket protocol on this port [default
+    /// port: 8765], for Foxglove's "Open connection"; best with `--clock realtime`.
+    #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "8765")]
+    pub foxglove: Option<u16>,
+    /// The address the live view listens on: this machine only by default; 0.0.0.0 for a
+    /// viewer on another machine.
+    #[arg(long, value_name = "ADDRESS", default_value = "127.0.0.1", requires = "foxglove")]
+    pub foxglove_host: String,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -380,6 +388,16 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         None => name_of(&pipeline),
     };
     let env_name = name_of(&args.env);
+    let mut sets = args.sets;
+    if let Some(port) = args.foxglove {
+        // The recorder serves the stream; it says so in logs/recorder.log once it listens.
+        sets.push(format!("recorder.live_port={port}"));
+        sets.push(format!("recorder.live_host={:?}", args.foxglove_host));
+        eprintln!(
+            "[vantage] Foxglove live view: ws://{}:{port} (in Foxglove: Open connection, Foxglove WebSocket)",
+            args.foxglove_host
+        );
+    }
     let out = args.out.unwrap_or_else(|| PathBuf::from(format!("runs/{env_name}-{pipeline_name}-s{}", args.seed)));
     let opts = run::RunOptions {
         env: args.env,
@@ -390,7 +408,7 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         out,
         realtime: (args.clock == ClockArg::Realtime).then_some(args.rtf),
         swaps: args.swaps,
-        sets: args.sets,
+        sets,
         ready_timeout_s: args.ready_timeout,
         progress_every_s: args.progress,
         trace_window_s: args.trace_window,

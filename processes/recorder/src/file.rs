@@ -2,6 +2,7 @@
 
 use crate::convert::*;
 use crate::foxglove as fg;
+use crate::live::LiveView;
 use crate::records::{PoseKind, Record};
 use crate::schedule::Every;
 use crate::{FILE_NAME, RecorderConfig, RecorderError};
@@ -54,12 +55,14 @@ struct McapFile<W: Write + Seek> {
     last_stamp_ns: u64,
     odom_written: bool,
     messages: u64,
+    /// The same messages, served to Foxglove clients while the run goes.
+    live: Option<LiveView>,
 }
 
 type McapResult<T> = Result<T, mcap::McapError>;
 
 impl<W: Write + Seek> McapFile<W> {
-    fn new(w: W, config: &RecorderConfig) -> McapResult<Self> {
+    fn new(w: W, config: &RecorderConfig, live: Option<LiveView>) -> McapResult<Self> {
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(config.compression_level)
@@ -85,6 +88,7 @@ impl<W: Write + Seek> McapFile<W> {
             last_stamp_ns: 0,
             odom_written: false,
             messages: 0,
+            live,
         };
         // Every channel exists from the start, so that the file lists them all even when a
         // pipeline publishes nothing on some.
@@ -109,6 +113,11 @@ impl<W: Write + Seek> McapFile<W> {
         };
         let id = self.writer.add_channel(schema_id, topic, fg::MESSAGE_ENCODING, &BTreeMap::new())?;
         self.channels.insert(topic.to_string(), (id, 0));
+        if let Some(live) = &mut self.live {
+            let text = fg::schema(schema).map(|s| s.to_string()).unwrap_or_default();
+            live.open(topic, schema, fg::SCHEMA_ENCODING, text.as_bytes(), fg::MESSAGE_ENCODING)
+                .map_err(|e| mcap::McapError::Io(std::io::Error::other(e)))?;
+        }
         Ok((id, 0))
     }
 
@@ -122,6 +131,9 @@ impl<W: Write + Seek> McapFile<W> {
         let header =
             mcap::records::MessageHeader { channel_id: id, sequence, log_time: stamp_ns, publish_time: stamp_ns };
         self.writer.write_to_known_channel(&header, &data)?;
+        if let Some(live) = &self.live {
+            live.log(topic, stamp_ns, &data);
+        }
         self.messages += 1;
         self.last_stamp_ns = self.last_stamp_ns.max(stamp_ns);
         Ok(())
@@ -185,6 +197,9 @@ impl<W: Write + Seek> McapFile<W> {
             self.write_cloud(self.last_stamp_ns)?;
         }
         self.writer.finish()?;
+        if let Some(live) = self.live.take() {
+            live.stop();
+        }
         Ok(WriterSummary { messages: self.messages, voxels: self.voxels.len() })
     }
 }
@@ -193,9 +208,10 @@ impl<W: Write + Seek> McapFile<W> {
 pub fn write_records<W: Write + Seek>(
     w: W,
     config: &RecorderConfig,
+    live: Option<LiveView>,
     records: impl IntoIterator<Item = Record>,
 ) -> Result<WriterSummary, mcap::McapError> {
-    let mut file = McapFile::new(w, config)?;
+    let mut file = McapFile::new(w, config, live)?;
     for r in records {
         file.record(r)?;
     }
@@ -212,8 +228,9 @@ pub struct McapRecorder {
 }
 
 impl McapRecorder {
-    /// Starts writing `path` (through a temporary file, renamed into place at the end).
-    pub fn start(path: &Path, config: &RecorderConfig) -> Result<McapRecorder, RecorderError> {
+    /// Starts writing `path` (through a temporary file, renamed into place at the end), and
+    /// serving the same messages on `live` if given.
+    pub fn start(path: &Path, config: &RecorderConfig, live: Option<LiveView>) -> Result<McapRecorder, RecorderError> {
         let (sender, receiver): (Sender<Record>, Receiver<Record>) = bounded(config.queue_capacity);
         let (path, config) = (path.to_path_buf(), config.clone());
         let thread = std::thread::Builder::new()
@@ -221,7 +238,7 @@ impl McapRecorder {
             .spawn(move || {
                 let mut summary = WriterSummary::default();
                 vantage_record::write_atomic(&path, |w| {
-                    summary = write_records(w, &config, receiver.iter()).map_err(std::io::Error::other)?;
+                    summary = write_records(w, &config, live, receiver.iter()).map_err(std::io::Error::other)?;
                     Ok(())
                 })
                 .map_err(|e| RecorderError::Write { path: e.path, source: e.cause })?;

@@ -7,17 +7,22 @@
 //! compression or the disk, and the file depends only on the messages: every message's log and
 //! publish time is its simulated stamp.
 //!
+//! With `live_port` set, the writer thread also serves every message it writes to Foxglove
+//! clients over WebSocket ([`LiveView`]).
+//!
 //! Architecture invariant: no iceoryx2 and no wall clock here (the per-tick compute times the
 //! recorder writes are measured by the stages and arrive as data).
 
 mod convert;
 mod file;
 pub mod foxglove;
+mod live;
 mod records;
 mod schedule;
 
 pub use convert::*;
 pub use file::{CHANNELS, COMPUTE_SCHEMA, McapRecorder, WriterSummary, write_records};
+pub use live::{LiveView, LiveViewError};
 pub use records::*;
 pub use schedule::{Every, Schedule};
 
@@ -58,6 +63,13 @@ pub struct RecorderConfig {
     /// Record each stage's per-tick compute time (wall time: the one part of the file that
     /// differs between two lockstep runs).
     pub compute_times: bool,
+    /// Serve the recording's channels over the Foxglove WebSocket protocol on this port while
+    /// the run goes (`vantage run --foxglove [PORT]`; 0: a port the system picks). None: no
+    /// live view.
+    pub live_port: Option<u16>,
+    /// The address the live view listens on: this machine only by default; `0.0.0.0` for every
+    /// network interface (for a viewer on another machine).
+    pub live_host: String,
 }
 
 impl Default for RecorderConfig {
@@ -76,6 +88,8 @@ impl Default for RecorderConfig {
             queue_capacity: 1024,
             compression_level: 0,
             compute_times: true,
+            live_port: None,
+            live_host: "127.0.0.1".into(),
         }
     }
 }
@@ -118,6 +132,9 @@ impl RecorderConfig {
             if v == 0 {
                 return invalid(field, "must be at least 1".into());
             }
+        }
+        if self.live_port.is_some() && self.live_host.trim().is_empty() {
+            return invalid("live_host", "must be an address to listen on, e.g. 127.0.0.1".into());
         }
         if self.compression_level > 22 {
             return invalid("compression_level", format!("must be at most 22, got {}", self.compression_level));

@@ -8,9 +8,9 @@ use vantage_msg::services::{
 };
 use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, StageAck, Viewpoint, ack_kind};
 use vantage_recorder::{
-    CAMERA_FRAME, ComputeRecord, DepthRecord, FILE_NAME, GridRecord, LASER_FRAME, McapRecorder, MissionRecord, Mount,
-    ObjectMark, ObjectsRecord, PoseKind, Record, RecorderConfig, ScanRecord, Schedule, TourRecord, ViewpointMark,
-    ViewpointsRecord,
+    CAMERA_FRAME, ComputeRecord, DepthRecord, FILE_NAME, GridRecord, LASER_FRAME, LiveView, McapRecorder,
+    MissionRecord, Mount, ObjectMark, ObjectsRecord, PoseKind, Record, RecorderConfig, ScanRecord, Schedule,
+    TourRecord, ViewpointMark, ViewpointsRecord,
 };
 use vantage_runtime::convert::{camera_pose, pinhole_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
@@ -51,7 +51,17 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut objects = stage.input(&OBJECTS)?;
     let mut missions = stage.input(&MISSION)?;
     let mut acks = stage.input(&ACK)?;
-    let mut recorder = Some(McapRecorder::start(&out_dir.join(FILE_NAME), &config)?);
+    let live = match config.live_port {
+        Some(port) => {
+            let live = LiveView::start(&config.live_host, port)?;
+            if let Some(port) = live.port() {
+                eprintln!("recorder: Foxglove live view on ws://{}:{port}", config.live_host);
+            }
+            Some(live)
+        }
+        None => None,
+    };
+    let mut recorder = Some(McapRecorder::start(&out_dir.join(FILE_NAME), &config, live)?);
     stage.ready()?;
 
     let mut schedule = Schedule::new(&config);

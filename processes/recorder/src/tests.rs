@@ -374,7 +374,7 @@ fn sample_records() -> Vec<Record> {
 fn a_written_file_reads_back_with_every_channel_its_schema_and_the_stamps_as_times() {
     let config = RecorderConfig { cloud_every_s: 1.0, ..Default::default() };
     let mut bytes = std::io::Cursor::new(Vec::new());
-    let summary = write_records(&mut bytes, &config, sample_records()).expect("writes");
+    let summary = write_records(&mut bytes, &config, None, sample_records()).expect("writes");
     let bytes = bytes.into_inner();
     let mut per_topic: BTreeMap<String, (String, usize)> = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
@@ -399,7 +399,7 @@ fn a_written_file_reads_back_with_every_channel_its_schema_and_the_stamps_as_tim
     assert!(summary.voxels > 0);
     // The same records give the same bytes.
     let mut again = std::io::Cursor::new(Vec::new());
-    write_records(&mut again, &config, sample_records()).expect("writes");
+    write_records(&mut again, &config, None, sample_records()).expect("writes");
     assert!(again.into_inner() == bytes, "the file depends only on its records");
 }
 
@@ -410,7 +410,7 @@ fn the_recorder_thread_finishes_the_file_under_its_final_name_only() {
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join(FILE_NAME);
     let mut rec =
-        McapRecorder::start(&path, &RecorderConfig { queue_capacity: 2, ..Default::default() }).expect("starts");
+        McapRecorder::start(&path, &RecorderConfig { queue_capacity: 2, ..Default::default() }, None).expect("starts");
     for r in sample_records() {
         rec.send(r).expect("queued");
     }
