@@ -53,6 +53,9 @@ pub struct RecorderConfig {
     /// `trajectory.csv` is written here every [`CHECKPOINT_EVERY_S`] of simulated time while the
     /// run goes, so that a run whose launcher is killed keeps its trajectory so far.
     pub checkpoint_dir: Option<std::path::PathBuf>,
+    /// The map's thresholds: with a checkpoint folder, `map.pgm` + `map.yaml` of the last grid
+    /// are written at each checkpoint too.
+    pub map_thresholds: vantage_slam::MapThresholds,
 }
 
 /// Long runs write their trajectory (and the launcher its report) this often, simulated seconds.
@@ -74,6 +77,15 @@ pub struct GridSnapshot {
     pub cells: Vec<i8>,
     pub free_area_m2: f64,
     pub version: u64,
+}
+
+impl GridSnapshot {
+    pub fn to_grid(&self) -> vantage_grid::Grid<i8> {
+        vantage_grid::Grid {
+            geometry: vantage_grid::GridGeometry::new(self.resolution_m, self.origin, self.width, self.height),
+            cells: self.cells.clone(),
+        }
+    }
 }
 
 /// The last viewpoint sets of the run: their counts and flags, and where the viewpoints were.
@@ -372,6 +384,11 @@ pub fn run(
             if let Err(e) = vantage_runtime::write_atomic(&dir.join("trajectory.csv"), |w| w.write_all(csv.as_bytes()))
             {
                 eprintln!("[vantage] checkpoint: {e}");
+            }
+            if let Some(g) = &rec.grid
+                && let Err(e) = vantage_slam::write_map_yaml_pgm(&g.to_grid(), &dir.join("map"), &config.map_thresholds)
+            {
+                eprintln!("[vantage] checkpoint: cannot write the map: {e}");
             }
         }
         stage.tick_done(&tick)?;

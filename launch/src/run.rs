@@ -251,6 +251,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             surfaces: SurfaceCoverage::sample(&env, &truth, ViewLimits::of_camera(&robot.camera)),
             timeline: Timeline::new(opts.trace_window_s, crate::contract::subscribers_by_service(&launch)),
             checkpoint_dir: Some(opts.out.clone()),
+            map_thresholds: map_thresholds(&robot),
         };
         std::thread::Builder::new()
             .name("recorder".into())
@@ -596,11 +597,7 @@ fn write_outputs(
             writers.push((
                 &["map.pgm", "map.yaml"],
                 Box::new(move |out| {
-                    let grid = vantage_grid::Grid {
-                        geometry: vantage_grid::GridGeometry::new(g.resolution_m, g.origin, g.width, g.height),
-                        cells: g.cells.clone(),
-                    };
-                    vantage_slam::write_map_yaml_pgm(&grid, &out.join("map"), &thresholds)?;
+                    vantage_slam::write_map_yaml_pgm(&g.to_grid(), &out.join("map"), &thresholds)?;
                     Ok(())
                 }),
             ));

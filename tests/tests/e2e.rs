@@ -216,6 +216,45 @@ fn killing_a_process_stops_the_run_and_cleans_up() {
 }
 
 #[test]
+fn a_stage_killed_after_a_simulated_minute_leaves_the_figures_trajectory_and_map_reached() {
+    let out = out_dir("kill-slam");
+    let mut launcher = Command::new(bin_dir().join("vantage"))
+        .args(["run", "--env", "A", "--strategy", "int", "--progress", "0", "--no-record", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The first checkpoint says the run passed 60 simulated seconds; then SLAM dies.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let slam_config = out.join("config").join("slam.toml");
+    let slam_pid = loop {
+        let checkpoint = std::fs::read_to_string(out.join("report.json")).ok();
+        let passed = checkpoint
+            .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+            .is_some_and(|r| r["sim_time_s"].as_f64().unwrap_or(0.0) >= 60.0);
+        if passed && let Some(pid) = pids_with(slam_config.to_str().unwrap()).first() {
+            break *pid;
+        }
+        assert!(Instant::now() < deadline, "no checkpoint at 60 s within 120 s");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(Command::new("kill").args(["-9", &slam_pid.to_string()]).status().unwrap().success());
+    let status = launcher.wait().unwrap();
+    assert!(!status.success(), "the launcher must fail when a process dies");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["status"], "failed", "{r}");
+    assert!(r["error"].as_str().unwrap().contains("slam"), "{}", r["error"]);
+    // The true figures reached (a lockstep run goes on for a moment after the checkpoint was read).
+    let (sim, dist) = (r["sim_time_s"].as_f64().unwrap(), r["distance_m"].as_f64().unwrap());
+    assert!((60.0..120.0).contains(&sim) && dist > 5.0, "{sim} s, {dist} m");
+    assert!(r["ticks"].as_u64().unwrap() >= 1200, "{}", r["ticks"]);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(csv.lines().count() >= 1200 && csv.ends_with('\n'), "{} rows", csv.lines().count());
+    assert!(out.join("map.pgm").is_file() && out.join("map.yaml").is_file());
+    assert!(pids_with(out.to_str().unwrap()).is_empty(), "processes of the run are still alive");
+}
+
+#[test]
 fn a_stopped_stage_is_named_within_the_stall_timeout_and_nothing_is_left_running() {
     let out = out_dir("stall");
     let mut launcher = Command::new(bin_dir().join("vantage"))
@@ -286,6 +325,13 @@ fn a_killed_launcher_leaves_its_last_checkpoint_and_its_stages_stop_within_two_s
     assert!(r["sim_time_s"].as_f64().unwrap() >= 60.0 && r["distance_m"].as_f64().unwrap() > 1.0, "{r}");
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert!(csv.lines().count() >= 1200 && csv.ends_with('\n'), "{} rows", csv.lines().count());
+    // The map of the last grid, PGM and YAML, the PGM whole (its header's size).
+    let pgm = std::fs::read(out.join("map.pgm")).unwrap();
+    let lines: Vec<&[u8]> = pgm.splitn(5, |b| *b == b'\n').collect();
+    let size: Vec<usize> = std::str::from_utf8(lines[2]).unwrap().split(' ').map(|v| v.parse().unwrap()).collect();
+    assert!(lines[0] == b"P5" && lines[3] == b"255" && lines[4].len() == size[0] * size[1], "{size:?}");
+    let yaml = std::fs::read_to_string(out.join("map.yaml")).unwrap();
+    assert!(yaml.contains("image: map.pgm"), "{yaml}");
     // What the dead launcher left in shared memory, `vantage clean` removes and names.
     let prefix = format!("vtg{}_", launcher.id());
     let left = vantage_runtime::run_files(&prefix);
