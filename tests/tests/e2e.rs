@@ -150,9 +150,13 @@ fn drive_pipeline_runs_twenty_simulated_seconds_and_reports() {
 }
 
 #[test]
-fn lockstep_runs_with_one_seed_give_identical_trajectories() {
-    let (a, _) = run_drive("det_a", 7, 8.0);
-    let (b, _) = run_drive("det_b", 7, 8.0);
+fn lockstep_runs_with_one_seed_give_identical_trajectories_even_two_at_once() {
+    // Two runs at the same time on one machine: each has its own prefix and never sees the
+    // other's services (a message of one in the other would change its trajectory).
+    let other = std::thread::spawn(|| run_drive("det_b", 7, 8.0));
+    let (a, ra) = run_drive("det_a", 7, 8.0);
+    let (b, rb) = other.join().unwrap();
+    assert_ne!(ra["run_prefix"], rb["run_prefix"]);
     let (c, _) = run_drive("det_c", 8, 8.0);
     let ta = std::fs::read(a.join("trajectory.csv")).unwrap();
     let tb = std::fs::read(b.join("trajectory.csv")).unwrap();
