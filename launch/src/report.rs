@@ -45,6 +45,10 @@ pub struct ProcessEntry {
     pub cpu_time_s: f64,
     pub user_time_s: f64,
     pub peak_rss_mib: f64,
+    /// The resident set size at each simulated minute (the checkpoints), mebibytes: a long
+    /// run's memory over time.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub rss_per_minute_mib: Vec<f64>,
     pub log: String,
 }
 
@@ -78,6 +82,10 @@ pub struct StageEntry {
     /// stage (its acknowledgement was the last of a tick), or for the simulator's own tick.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub clock_share: Option<f64>,
+    /// Lockstep only: the mean tick compute in each simulated minute, milliseconds (from the
+    /// acknowledgements), so that a drift over a long run shows.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub compute_per_minute_ms: Vec<f64>,
     pub inputs: Vec<InputEntry>,
     pub outputs: Vec<OutputEntry>,
     pub extra: BTreeMap<String, f64>,
@@ -93,6 +101,7 @@ impl From<&StageReport> for StageEntry {
             ticks_skipped: r.ticks_skipped,
             input_wakes: r.input_wakes,
             clock_share: None,
+            compute_per_minute_ms: Vec::new(),
             inputs: r
                 .inputs
                 .iter()

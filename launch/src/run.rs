@@ -87,6 +87,8 @@ struct Proc {
     usage: ProcessUsage,
     /// Usage samples taken (the peak memory is read on every fifth).
     samples: u32,
+    /// The resident set size at each checkpoint, mebibytes.
+    rss_per_minute_mib: Vec<f64>,
 }
 
 impl Proc {
@@ -291,6 +293,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
                 status: None,
                 log,
                 usage: ProcessUsage::default(),
+                rss_per_minute_mib: Vec::new(),
                 samples: 0,
             }),
             Err(e) => {
@@ -357,6 +360,10 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             let now = progress.lock().map(|p| *p).unwrap_or_default();
             if now.sim_time_s >= next_checkpoint_s {
                 next_checkpoint_s += recorder::CHECKPOINT_EVERY_S;
+                for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+                    let dir = Path::new("/proc").join(p.child.id().to_string());
+                    p.rss_per_minute_mib.push(crate::usage::rss_mib(&dir).unwrap_or(0.0));
+                }
                 write_checkpoint(opts, &env, &launch, &procs, now, wall_start, &prefix);
             }
             if let Some(watch) = &mut stalls
@@ -536,6 +543,12 @@ fn add_clock_shares(report: &mut RunReport, timeline: &Timeline) {
         let Some(name) = names.get(id) else { continue };
         if let Some(stage) = report.stages.iter_mut().find(|s| &s.name == name) {
             stage.clock_share = Some(*held as f64 / wall_ns.max(1.0));
+        }
+    }
+    for (id, minutes) in timeline.compute_per_minute_ms() {
+        let Some(name) = names.get(&id) else { continue };
+        if let Some(stage) = report.stages.iter_mut().find(|s| &s.name == name) {
+            stage.compute_per_minute_ms = minutes;
         }
     }
 }
@@ -786,6 +799,7 @@ fn build_report(
                 cpu_time_s: p.usage.cpu_time_s,
                 user_time_s: p.usage.user_time_s,
                 peak_rss_mib: p.usage.peak_rss_mib,
+                rss_per_minute_mib: p.rss_per_minute_mib.clone(),
                 log: p.log.strip_prefix(&opts.out).unwrap_or(&p.log).display().to_string(),
             })
             .collect(),

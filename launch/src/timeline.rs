@@ -52,6 +52,9 @@ pub struct Timeline {
     open: BTreeMap<u64, OpenTick>,
     /// Wall time the clock waited for each stage, nanoseconds, by stage id.
     held_ns: BTreeMap<u32, u64>,
+    /// Per stage id and simulated minute: the summed compute of its acknowledgements and their
+    /// count, over the whole run.
+    per_minute: BTreeMap<u32, Vec<(u64, u32)>>,
     /// The newest tick published, and its last acknowledgement (the simulator's own time starts
     /// there).
     last_closed_ack_ns: Option<u64>,
@@ -68,6 +71,7 @@ impl Timeline {
             consumers,
             open: BTreeMap::new(),
             held_ns: BTreeMap::new(),
+            per_minute: BTreeMap::new(),
             last_closed_ack_ns: None,
         }
     }
@@ -97,6 +101,13 @@ impl Timeline {
         {
             open.last_ack = Some((publish_ns, stage_id));
         }
+        let minute = (sim_time_ns / 60_000_000_000) as usize;
+        let minutes = self.per_minute.entry(stage_id).or_default();
+        if minutes.len() <= minute {
+            minutes.resize(minute + 1, (0, 0));
+        }
+        minutes[minute].0 += compute_ns;
+        minutes[minute].1 += 1;
         let slice = Slice { stage_id, tick, start_ns: publish_ns.saturating_sub(compute_ns), end_ns: publish_ns };
         self.push_slice(sim_time_ns, slice);
     }
@@ -127,6 +138,13 @@ impl Timeline {
     /// Wall time the clock waited for each stage (by id), nanoseconds, over the whole run.
     pub fn held_ns(&self) -> &BTreeMap<u32, u64> {
         &self.held_ns
+    }
+
+    /// Each stage's (by id) mean tick compute per simulated minute, milliseconds (0 for a
+    /// minute without an acknowledgement).
+    pub fn compute_per_minute_ms(&self) -> BTreeMap<u32, Vec<f64>> {
+        let mean = |(sum, n): &(u64, u32)| if *n == 0 { 0.0 } else { *sum as f64 / f64::from(*n) * 1e-6 };
+        self.per_minute.iter().map(|(id, m)| (*id, m.iter().map(mean).collect())).collect()
     }
 
     /// The window as trace events: a process per stage (named by `names`), a slice per tick, a

@@ -41,6 +41,12 @@ impl ProcessUsage {
     }
 }
 
+/// The resident set size now (`VmRSS` of `/proc/PID/status`), mebibytes.
+pub fn rss_mib(proc_dir: &Path) -> Option<f64> {
+    let status = std::fs::read_to_string(proc_dir.join("status")).ok()?;
+    Some(status_kib(&status, "VmRSS:")? as f64 / 1024.0)
+}
+
 /// `utime` and `stime` (fields 14 and 15) of a `/proc/PID/stat` line. The command name (field 2)
 /// is in parentheses and may hold spaces, so the fields are counted after its closing one.
 fn cpu_ticks(stat: &str) -> Option<(u64, u64)> {
@@ -51,7 +57,12 @@ fn cpu_ticks(stat: &str) -> Option<(u64, u64)> {
 
 /// The `VmHWM:` line of `/proc/PID/status`, in KiB.
 fn peak_rss_kib(status: &str) -> Option<u64> {
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    status_kib(status, "VmHWM:")
+}
+
+/// A `KEY:   N kB` line of `/proc/PID/status`, in KiB.
+fn status_kib(status: &str, key: &str) -> Option<u64> {
+    let line = status.lines().find(|l| l.starts_with(key))?;
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
@@ -70,6 +81,7 @@ mod tests {
     fn the_peak_comes_from_vm_hwm() {
         let status = "Name:\tslam\nVmPeak:\t  900000 kB\nVmHWM:\t   51200 kB\nVmRSS:\t   40000 kB\n";
         assert_eq!(peak_rss_kib(status), Some(51200));
+        assert_eq!(status_kib(status, "VmRSS:"), Some(40000));
         assert_eq!(peak_rss_kib("Name:\tx\n"), None);
     }
 
@@ -80,6 +92,7 @@ mod tests {
         assert!(spin > 0);
         usage.update(Path::new("/proc/self"), true);
         assert!(usage.peak_rss_mib > 1.0, "{usage:?}");
+        assert!(rss_mib(Path::new("/proc/self")).is_some_and(|m| m > 1.0 && m <= usage.peak_rss_mib + 1.0));
         assert!(usage.cpu_time_s >= usage.user_time_s, "{usage:?}");
     }
 }

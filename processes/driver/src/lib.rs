@@ -24,6 +24,9 @@ pub struct DriverConfig {
     pub slow_down_m: f64,
     /// The route; when absent, the environment's default route.
     pub route: Option<Vec<[f64; 2]>>,
+    /// Passes over the route, every other one backwards along the same waypoints (so a pass
+    /// never cuts from the last waypoint to the first); 0: until the run's time limit (a soak).
+    pub passes: u32,
 }
 
 impl Default for DriverConfig {
@@ -36,6 +39,7 @@ impl Default for DriverConfig {
             heading_gain: 2.0,
             slow_down_m: 0.4,
             route: None,
+            passes: 1,
         }
     }
 }
@@ -74,11 +78,15 @@ pub struct RouteFollower {
     config: DriverConfig,
     route: Vec<[f64; 2]>,
     next: usize,
+    /// Passes finished (the route is reversed after each).
+    passes_done: u32,
+    /// Waypoints reached over all passes.
+    reached: usize,
 }
 
 impl RouteFollower {
     pub fn new(config: &DriverConfig, route: Vec<[f64; 2]>) -> RouteFollower {
-        RouteFollower { config: config.clone(), route, next: 0 }
+        RouteFollower { config: config.clone(), route, next: 0, passes_done: 0, reached: 0 }
     }
 
     pub fn route(&self) -> &[[f64; 2]] {
@@ -88,14 +96,25 @@ impl RouteFollower {
     /// The command for the robot at `pose`.
     pub fn step(&mut self, pose: &Pose2) -> DriveCommand {
         let c = &self.config;
-        while let Some(wp) = self.route.get(self.next) {
-            if (wp[0] - pose.x).hypot(wp[1] - pose.y) > c.reach_tolerance_m {
+        loop {
+            while let Some(wp) = self.route.get(self.next) {
+                if (wp[0] - pose.x).hypot(wp[1] - pose.y) > c.reach_tolerance_m {
+                    break;
+                }
+                self.next += 1;
+                self.reached += 1;
+            }
+            let more = c.passes == 0 || self.passes_done + 1 < c.passes;
+            if self.next < self.route.len() || !more || self.route.len() < 2 {
                 break;
             }
-            self.next += 1;
+            // The next pass goes back along the same waypoints, from the one just reached.
+            self.passes_done += 1;
+            self.route.reverse();
+            self.next = 1;
         }
         let Some(wp) = self.route.get(self.next) else {
-            return DriveCommand { linear_mps: 0.0, angular_radps: 0.0, n_reached: self.next, done: true };
+            return DriveCommand { linear_mps: 0.0, angular_radps: 0.0, n_reached: self.reached, done: true };
         };
         let (dx, dy) = (wp[0] - pose.x, wp[1] - pose.y);
         let distance = dx.hypot(dy);
@@ -107,7 +126,7 @@ impl RouteFollower {
             let approach = (distance / c.slow_down_m).clamp(0.25, 1.0);
             c.max_linear_mps * approach * error.cos().max(0.0)
         };
-        DriveCommand { linear_mps: linear, angular_radps: angular, n_reached: self.next, done: false }
+        DriveCommand { linear_mps: linear, angular_radps: angular, n_reached: self.reached, done: false }
     }
 }
 
@@ -178,6 +197,21 @@ mod tests {
         assert!(pose.x.hypot(pose.y) <= 0.15 + 1e-9, "{pose:?}");
         // 8 m at 0.4 m/s plus four turns: well under a minute of simulated time.
         assert!(steps < 60 * 20, "{steps} steps");
+    }
+
+    #[test]
+    fn passes_go_back_and_forth_along_the_route_and_zero_never_ends() {
+        let route = vec![[2.0, 0.0], [2.0, 2.0], [0.0, 2.0]];
+        let three = DriverConfig { passes: 3, ..DriverConfig::default() };
+        let mut f = RouteFollower::new(&three, route.clone());
+        let (pose, cmd, _) = drive(&mut f, Pose2::new(0.0, 0.0, 0.0), 100_000);
+        // Out, back, out again: three waypoints, then two, then two; it ends at the far end.
+        assert!(cmd.done && cmd.n_reached == 7, "{cmd:?}");
+        assert!((pose.x - 0.0).hypot(pose.y - 2.0) <= 0.15 + 1e-9, "{pose:?}");
+        let forever = DriverConfig { passes: 0, ..DriverConfig::default() };
+        let mut f = RouteFollower::new(&forever, route);
+        let (_, cmd, steps) = drive(&mut f, Pose2::new(0.0, 0.0, 0.0), 20 * 600);
+        assert!(!cmd.done && steps == 20 * 600 && cmd.n_reached > 20, "{cmd:?}");
     }
 
     #[test]
