@@ -434,6 +434,9 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         r.collisions,
         outcome.out.display()
     );
+    if let Some(why) = r.sections.get("mission").and_then(|m| m.get("why")).and_then(|w| w.as_str()) {
+        eprintln!("[vantage] mission: {why}");
+    }
     if let Some(e) = &r.error {
         eprintln!("[vantage] error: {e}");
     }

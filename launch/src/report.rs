@@ -243,6 +243,9 @@ pub struct MissionSection {
     pub viewpoints_left_on_the_way: ViewpointCounts,
     pub viewpoints_dropped: u32,
     pub replans: ReplanCounts,
+    /// Why the mission ended, in a sentence a reader can check against the figures (see
+    /// [`mission_why`]).
+    pub why: String,
 }
 
 impl MissionSection {
@@ -264,7 +267,67 @@ impl MissionSection {
             },
             viewpoints_dropped: m.n_dropped,
             replans: ReplanCounts { total: m.n_replans, target_reached, set_changed, target_dropped, retry },
+            why: String::new(),
         }
+    }
+}
+
+/// What a mission's end says about the building, from the figures the report holds beside it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MissionFacts {
+    /// The free floor reachable from the start (ground truth), m².
+    pub reachable_free_m2: f64,
+    /// The free area of the final map, m².
+    pub map_free_m2: f64,
+    /// The share of the reachable free area the map holds as free.
+    pub explored_share: Option<f64>,
+    /// Coverage targets no reachable pose could cover, and objects no viewpoint could verify.
+    pub targets_uncoverable: u32,
+    pub objects_unverifiable: u32,
+}
+
+/// Below this much reachable free floor the start counts as enclosed, m².
+const ENCLOSED_M2: f64 = 10.0;
+
+/// The sentence of [`MissionSection::why`]: the termination, and what it means given the facts,
+/// so that neither a robot that saw nothing nor an enclosed start reads as a full success.
+pub fn mission_why(termination: &str, f: &MissionFacts) -> String {
+    let explored = f.explored_share.map_or("an unknown share".into(), |e| format!("{:.0}%", e * 100.0));
+    let left_over = match (f.targets_uncoverable, f.objects_unverifiable) {
+        (0, 0) => String::new(),
+        (t, o) => format!(
+            "; {t} coverage targets could not be covered from any reachable pose and {o} objects could not be verified \
+             (coverage_2d)"
+        ),
+    };
+    match termination {
+        "completed" if f.reachable_free_m2 < ENCLOSED_M2 => format!(
+            "the start is enclosed: only {:.1} m² of free floor is reachable from it, and the map holds {explored} of \
+             it; there was nothing beyond to explore{left_over}",
+            f.reachable_free_m2
+        ),
+        "completed" => format!(
+            "no frontier, coverage target or object to verify was left: the map holds {explored} of the {:.0} m² \
+             reachable{left_over}",
+            f.reachable_free_m2
+        ),
+        "no_reachable_goal" if f.map_free_m2 < 1.0 => format!(
+            "the map holds no free space ({:.1} m²): no laser beam returned within the laser's range, and a beam \
+             without a return clears nothing (slam.no_return_clear_m), so there was nothing to plan on and nothing \
+             was explored",
+            f.map_free_m2
+        ),
+        "no_reachable_goal" => format!(
+            "goals were left but none the navigator could reach: the map holds {explored} of the {:.0} m² reachable; \
+             the rest lies behind passages too narrow for the robot's clearance, or its goals were given up{left_over}",
+            f.reachable_free_m2
+        ),
+        "time_limit" => format!(
+            "the time limit (--max-sim-time) came first, with {explored} of the {:.0} m² reachable explored{left_over}",
+            f.reachable_free_m2
+        ),
+        "running" => "the run stopped before the mission ended (see the run's status and error)".into(),
+        other => format!("the mission ended with {other}{left_over}"),
     }
 }
 
@@ -310,6 +373,27 @@ mod tests {
     use vantage_msg::{MAX_VIEWPOINTS, Viewpoint, ViewpointSets};
 
     #[test]
+    fn the_why_of_a_mission_tells_an_enclosed_start_and_a_blind_laser_from_a_success() {
+        let facts = MissionFacts {
+            reachable_free_m2: 250.0,
+            map_free_m2: 240.0,
+            explored_share: Some(0.97),
+            targets_uncoverable: 0,
+            objects_unverifiable: 0,
+        };
+        let done = mission_why("completed", &facts);
+        assert!(done.starts_with("no frontier") && done.contains("97% of the 250 m²"), "{done}");
+        let enclosed = mission_why("completed", &MissionFacts { reachable_free_m2: 3.2, ..facts });
+        assert!(enclosed.contains("enclosed") && enclosed.contains("3.2 m²"), "{enclosed}");
+        let blind = MissionFacts { map_free_m2: 0.0, explored_share: Some(0.0), ..facts };
+        let why = mission_why("no_reachable_goal", &blind);
+        assert!(why.contains("no free space") && why.contains("nothing was explored"), "{why}");
+        let stuck = mission_why("no_reachable_goal", &MissionFacts { objects_unverifiable: 2, ..facts });
+        assert!(stuck.contains("none the navigator could reach") && stuck.contains("2 objects"), "{stuck}");
+        assert!(mission_why("time_limit", &facts).contains("time limit"));
+    }
+
+    #[test]
     fn mission_section_names_the_termination_and_splits_the_counters() {
         let state = MissionState {
             phase: MissionPhase::Done.code(),
@@ -334,6 +418,7 @@ mod tests {
                 "viewpoints_left_on_the_way": {"exploration": 4, "coverage": 6, "verification": 1},
                 "viewpoints_dropped": 1,
                 "replans": {"total": 12, "target_reached": 7, "set_changed": 3, "target_dropped": 1, "retry": 1},
+                "why": "",
             })
         );
         let running =

@@ -578,11 +578,22 @@ fn add_sections(
     if let Some(objects) = semantic {
         insert("objects", serde_json::to_value(eval::objects_section(objects, env, &rec.seen_by_camera)));
     }
+    let coverage_2d = rec.viewpoints.as_ref().map(Coverage2dSection::from_summary);
     if let Some(mission) = &rec.mission {
-        insert("mission", serde_json::to_value(MissionSection::from_state(mission)));
+        let mut section = MissionSection::from_state(mission);
+        let cell_m2 = truth.resolution_m * truth.resolution_m;
+        let facts = crate::report::MissionFacts {
+            reachable_free_m2: truth.reachable.iter().filter(|r| **r).count() as f64 * cell_m2,
+            map_free_m2: rec.grid.as_ref().map_or(0.0, |g| g.free_area_m2),
+            explored_share: rec.grid.as_ref().and_then(|g| eval::explored_share(g, truth, &robot.occupancy)),
+            targets_uncoverable: coverage_2d.as_ref().map_or(0, |c| c.targets_uncoverable),
+            objects_unverifiable: coverage_2d.as_ref().map_or(0, |c| c.objects_unverifiable),
+        };
+        section.why = crate::report::mission_why(&section.termination, &facts);
+        insert("mission", serde_json::to_value(section));
     }
-    if let Some(sets) = &rec.viewpoints {
-        insert("coverage_2d", serde_json::to_value(Coverage2dSection::from_summary(sets)));
+    if let Some(c) = coverage_2d {
+        insert("coverage_2d", serde_json::to_value(c));
     }
 }
 

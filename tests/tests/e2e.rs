@@ -33,14 +33,7 @@ fn vantage(args: &[&str]) -> Output {
 /// `vantage run ARGS --progress 0 --out DIR` into the test's own directory; it must succeed.
 /// Returns the directory and its `report.json`.
 fn run_to(test: &str, args: &[&str]) -> (PathBuf, Value) {
-    let out = out_dir(test);
-    let mut all = vec!["run"];
-    all.extend_from_slice(args);
-    all.extend_from_slice(&["--progress", "0", "--out", out.to_str().unwrap()]);
-    let output = vantage(&all);
-    assert!(output.status.success(), "vantage {all:?} failed: {}", String::from_utf8_lossy(&output.stderr));
-    let report: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
-    (out, report)
+    run_to_dir(&out_dir(test), args)
 }
 
 fn run_drive(test: &str, seed: u64, sim_time_s: f64) -> (PathBuf, Value) {
@@ -256,6 +249,51 @@ fn a_stage_killed_after_a_simulated_minute_leaves_the_figures_trajectory_and_map
     assert!(csv.lines().count() >= 1200 && csv.ends_with('\n'), "{} rows", csv.lines().count());
     assert!(out.join("map.pgm").is_file() && out.join("map.yaml").is_file());
     assert!(pids_with(out.to_str().unwrap()).is_empty(), "processes of the run are still alive");
+}
+
+/// A mission on an environment written for the test: its report's `mission` section.
+fn mission_on(test: &str, env_toml: &str) -> Value {
+    let dir = out_dir(test);
+    std::fs::create_dir_all(&dir).unwrap();
+    let env = dir.join("env.toml");
+    std::fs::write(&env, env_toml).unwrap();
+    let out = dir.join("run");
+    let args = ["--env", env.to_str().unwrap(), "--strategy", "int", "--max-sim-time", "300", "--no-record"];
+    let (_, r) = run_to_dir(&out, &args);
+    r["mission"].clone()
+}
+
+/// `vantage run ARGS --progress 0 --out OUT`; it must succeed. Returns OUT and its `report.json`.
+fn run_to_dir(out: &Path, args: &[&str]) -> (PathBuf, Value) {
+    let mut all = vec!["run"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--progress", "0", "--out", out.to_str().unwrap()]);
+    let output = vantage(&all);
+    assert!(output.status.success(), "vantage {all:?} failed: {}", String::from_utf8_lossy(&output.stderr));
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    (out.to_path_buf(), report)
+}
+
+#[test]
+fn an_enclosed_start_and_a_floor_without_walls_in_range_end_clearly_and_say_why() {
+    let walls = "[[walls]]\npoints = [[0, 0], [50, 0], [50, 50], [0, 50], [0, 0]]\nthickness_m = 0.2\n";
+    // Every wall 25 m away, beyond the laser's range: nothing returns, nothing is mapped.
+    let open = format!(
+        "name = \"open\"\nwidth_m = 50.0\nheight_m = 50.0\nroute = [[25.0, 25.0], [27.0, 25.0]]\n\n\
+         [robot_start]\nx = 25.0\ny = 25.0\nyaw_deg = 0.0\n\n{walls}"
+    );
+    let m = mission_on("open-floor", &open);
+    assert_eq!(m["termination"], "no_reachable_goal", "{m}");
+    assert!(m["why"].as_str().unwrap().contains("no free space"), "{m}");
+    // A 2 m box around the start: complete, but the report says the start is enclosed.
+    let enclosed = format!(
+        "name = \"enclosed\"\nwidth_m = 50.0\nheight_m = 50.0\nroute = [[25.0, 25.0], [25.2, 25.0]]\n\n\
+         [robot_start]\nx = 25.0\ny = 25.0\nyaw_deg = 0.0\n\n{walls}\n\
+         [[walls]]\npoints = [[24, 24], [26, 24], [26, 26], [24, 26], [24, 24]]\nthickness_m = 0.1\n"
+    );
+    let m = mission_on("enclosed", &enclosed);
+    assert_eq!(m["termination"], "completed", "{m}");
+    assert!(m["why"].as_str().unwrap().contains("enclosed"), "{m}");
 }
 
 #[test]
