@@ -327,7 +327,11 @@ pub fn mission_why(termination: &str, f: &MissionFacts) -> String {
             f.reachable_free_m2
         ),
         "running" => "the run stopped before the mission ended (see the run's status and error)".into(),
-        other => format!("the mission ended with {other}{left_over}"),
+        other => format!(
+            "the run ended ({other}) before the mission did, with {explored} of the {:.0} m² reachable explored \
+             (see the run's status and error)",
+            f.reachable_free_m2
+        ),
     }
 }
 

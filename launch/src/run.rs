@@ -563,6 +563,7 @@ fn add_sections(
     robot: &vantage_robot::RobotDescription,
     semantic: Option<&[vantage_detector::SemanticObject]>,
 ) {
+    let run_termination = report.termination.clone();
     let mut insert = |name: &str, value: Result<serde_json::Value, serde_json::Error>| match value {
         Ok(value) => {
             report.sections.insert(name.into(), value);
@@ -589,7 +590,11 @@ fn add_sections(
             targets_uncoverable: coverage_2d.as_ref().map_or(0, |c| c.targets_uncoverable),
             objects_unverifiable: coverage_2d.as_ref().map_or(0, |c| c.objects_unverifiable),
         };
-        section.why = crate::report::mission_why(&section.termination, &facts);
+        // A run that the launcher ended (its time limit, Ctrl-C, a failure) leaves the planner's
+        // termination at running: the run's own says why.
+        let termination =
+            if section.termination == "running" { run_termination.as_str() } else { section.termination.as_str() };
+        section.why = crate::report::mission_why(termination, &facts);
         insert("mission", serde_json::to_value(section));
     }
     if let Some(c) = coverage_2d {
