@@ -8,14 +8,19 @@
 pub mod contract;
 pub mod eval;
 pub mod launchfile;
+pub mod missions;
+pub mod plot;
 pub mod profile;
 pub mod python_contract;
 pub mod recorder;
 pub mod report;
 pub mod run;
+pub mod runner;
 pub mod stall;
+pub mod stats;
 pub mod surfaces;
 pub mod table;
+pub mod table_cmd;
 pub mod timeline;
 pub mod usage;
 
@@ -111,28 +116,12 @@ pub enum Cmd {
         scale: usize,
     },
     /// The paper's experiment (Table 3): a lockstep mission of every strategy on every
-    /// environment; writes each run's outputs, table.json and table.md beside the paper's
-    /// figures.
-    Table {
-        /// Environments, comma-separated (built-in names or files).
-        #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
-        envs: Vec<String>,
-        /// Strategies, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "int,seq,int-geo,seq-geo", value_parser = ["int", "seq", "int-geo", "seq-geo"])]
-        strategies: Vec<String>,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Each mission ends at this simulated time, seconds.
-        #[arg(long, default_value_t = 1800.0)]
-        max_sim_time: f64,
-        /// Output folder [default: runs/table-sSEED].
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Set one key of one process's configuration in every mission, e.g.
-        /// `viewpoints.free_area_growth_m2=50` (may be repeated).
-        #[arg(long = "set", value_name = "PROCESS.KEY=VALUE")]
-        sets: Vec<String>,
-    },
+    /// environment and seed, N at once, resuming what the output folder holds; writes each
+    /// mission's folder, then table.md, table.json and table.svg (mean and spread per cell, win
+    /// counts and paired tests per pair, beside the paper's figures). Or writes the missions as
+    /// job lines for a batch system (--emit-jobs), or the table of folders that ran elsewhere
+    /// (--collect).
+    Table(table_cmd::TableArgs),
     /// Solve a TSPLIB instance (EUC_2D, closed tour) with the planner's solver; print its length.
     Tsp {
         file: PathBuf,
@@ -250,9 +239,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
             viewpoints_command(&map, objects.as_deref(), pose, &out, scale)
         }
         Cmd::Tsp { file, opt_tour, starts } => tsp_command(&file, opt_tour.as_deref(), starts),
-        Cmd::Table { envs, strategies, seed, max_sim_time, out, sets } => {
-            table_command(&envs, &strategies, seed, max_sim_time, out, &sets)
-        }
+        Cmd::Table(args) => table_cmd::table_command(args),
         Cmd::CheckEnv { file } => match Environment::load(&file) {
             Ok(env) => {
                 println!("{}: ok: {}", file.display(), summary_line(&env));
@@ -434,78 +421,6 @@ fn name_of(name_or_path: &str) -> String {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| name_or_path.to_string())
-}
-
-fn table_command(
-    envs: &[String],
-    strategies: &[String],
-    seed: u64,
-    max_sim_time: f64,
-    out: Option<PathBuf>,
-    sets: &[String],
-) -> anyhow::Result<i32> {
-    use anyhow::Context;
-    if max_sim_time.is_nan() || max_sim_time <= 0.0 {
-        bail!("--max-sim-time must be positive, got {max_sim_time}");
-    }
-    let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/table-s{seed}")));
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let mut rows = Vec::new();
-    let mut failed = false;
-    'runs: for env in envs {
-        for strategy in strategies {
-            let env_name = name_of(env);
-            let run_out = out.join(format!("{env_name}-{strategy}"));
-            eprintln!("[vantage] table: {env_name} {strategy} -> {}", run_out.display());
-            let opts = run::RunOptions {
-                env: env.clone(),
-                pipeline: "mission".into(),
-                strategy: Some(strategy.clone()),
-                max_sim_time_s: max_sim_time,
-                seed,
-                out: run_out.clone(),
-                realtime: None,
-                swaps: Vec::new(),
-                sets: sets.to_vec(),
-                ready_timeout_s: 60.0,
-                progress_every_s: 0.0,
-                trace_window_s: 60.0,
-                stall_timeout_s: 10.0,
-                run_prefix: None,
-                record: true,
-            };
-            let outcome = run::run(&opts)?;
-            let row = table::TableRow::from_report(&env_name, strategy, &outcome.report, run_out);
-            eprintln!(
-                "[vantage] table: {env_name} {strategy}: {} ({}) {:.1} min, {:.1} m, {} collisions, {:.1}x",
-                if row.completed { "completed" } else { "not completed" },
-                row.termination,
-                row.time_min,
-                row.distance_m,
-                row.collisions,
-                row.speedup
-            );
-            failed |= !outcome.succeeded();
-            let interrupted = outcome.report.termination == "interrupted";
-            rows.push(row);
-            // Written after every mission, so that an interrupted table keeps what it has.
-            let json = serde_json::json!({
-                "seed": seed,
-                "sets": sets,
-                "rows": rows,
-                "comparisons": table::comparisons(&rows),
-            });
-            let json = serde_json::to_string_pretty(&json)? + "\n";
-            write_atomic(&out.join("table.json"), |w| w.write_all(json.as_bytes()))?;
-            write_atomic(&out.join("table.md"), |w| w.write_all(table::markdown(&rows, seed, sets).as_bytes()))?;
-            if interrupted {
-                break 'runs;
-            }
-        }
-    }
-    print!("{}", table::markdown(&rows, seed, sets));
-    eprintln!("[vantage] table.md and table.json in {}", out.display());
-    Ok(if failed { 1 } else { 0 })
 }
 
 fn summary_line(env: &Environment) -> String {

@@ -1,0 +1,241 @@
+//! `vantage table`: its arguments, and the glue between the missions (`missions.rs`), the
+//! runner (`runner.rs`), the statistics (`table.rs`) and the plot (`plot.rs`).
+
+use crate::launchfile::LaunchFile;
+use crate::missions::{self, FolderState, Mission, TableSettings};
+use crate::runner::{self, RunnerConfig};
+use crate::table::{Missing, STRATEGIES, TableDoc};
+use anyhow::{Context, bail};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use vantage_runtime::write_atomic;
+
+/// Seeds as given to `--seeds`: sorted, each once.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Seeds(pub Vec<u64>);
+
+fn parse_seeds_arg(text: &str) -> Result<Seeds, String> {
+    missions::parse_seeds(text).map(Seeds)
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct TableArgs {
+    /// Environments, comma-separated (built-in names or files).
+    #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
+    pub envs: Vec<String>,
+    /// Strategies, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "int,seq,int-geo,seq-geo", value_parser = STRATEGIES)]
+    pub strategies: Vec<String>,
+    /// Seeds: one (`3`), a range (`1-10`), a list (`1,3,5`) or a mix (`1-4,9`) [default: 1].
+    #[arg(long, value_parser = parse_seeds_arg, conflicts_with = "seed")]
+    pub seeds: Option<Seeds>,
+    /// One seed: the same as `--seeds N`.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Each mission ends at this simulated time, seconds.
+    #[arg(long, default_value_t = 1800.0)]
+    pub max_sim_time: f64,
+    /// Output folder: one folder per mission (ENV-STRATEGY-sSEED) and the table [default:
+    /// runs/table-sSEEDS, or runs/table-collected with --collect].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Set one key of one process's configuration in every mission, e.g.
+    /// `viewpoints.free_area_growth_m2=50` (may be repeated).
+    #[arg(long = "set", value_name = "PROCESS.KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Missions run at once, each its own `vantage run` (its own processes and iceoryx2 prefix).
+    /// Lockstep results do not depend on it.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Run again the missions whose folder holds a failed run (by default every finished
+    /// mission is kept, failed or not).
+    #[arg(long)]
+    pub retry_failed: bool,
+    /// Run nothing: write one shell command per mission to FILE (for a Slurm array job, GNU
+    /// parallel or any batch system; see scripts/slurm/table-array.sh). Each line runs its
+    /// mission into its own folder of --out, from the folder the table was asked in, with
+    /// `vantage` on PATH.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["collect", "missions_only"])]
+    pub emit_jobs: Option<PathBuf>,
+    /// Run nothing: make the table (table.md, table.json, table.svg in --out) from mission
+    /// folders that ran anywhere: each DIR a mission folder or a folder of them.
+    #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with_all = ["missions_only", "seeds", "seed", "envs", "strategies", "sets"])]
+    pub collect: Vec<PathBuf>,
+    /// Run the missions into their folders but write no table: what each line of --emit-jobs
+    /// runs. A mission already finished in its folder is not run again.
+    #[arg(long)]
+    pub missions_only: bool,
+}
+
+/// The table's title, in its Markdown, JSON and plot.
+const TITLE: &str = "Table 3";
+
+/// Runs `vantage table`; returns the exit code: 0 when every mission ran, 1 when any failed,
+/// 130 when the table was interrupted.
+pub fn table_command(args: TableArgs) -> anyhow::Result<i32> {
+    if !args.collect.is_empty() {
+        let out = args.out.unwrap_or_else(|| PathBuf::from("runs/table-collected"));
+        return collect_command(&args.collect, &out);
+    }
+    if args.max_sim_time.is_nan() || args.max_sim_time <= 0.0 {
+        bail!("--max-sim-time must be positive, got {}", args.max_sim_time);
+    }
+    if args.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    let seeds = match (&args.seeds, args.seed) {
+        (Some(Seeds(seeds)), _) => seeds.clone(),
+        (None, Some(seed)) => vec![seed],
+        (None, None) => vec![1],
+    };
+    let settings = TableSettings { max_sim_time_s: args.max_sim_time, sets: args.sets.clone() };
+    check_missions(&args.envs, &args.strategies, &settings.sets)?;
+    let plan = missions::plan(&args.envs, &args.strategies, &seeds, &settings);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/table-s{}", missions::seeds_text(&seeds).replace(',', "_"))));
+    if let Some(file) = &args.emit_jobs {
+        return emit_jobs(&plan, &out, file);
+    }
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let config = RunnerConfig {
+        jobs: args.jobs,
+        program: std::env::current_exe().context("cannot find the vantage executable")?,
+        retry_failed: args.retry_failed,
+    };
+    let write = |quiet: bool| -> anyhow::Result<TableDoc> {
+        let doc = table_of(&plan, &out, &settings);
+        write_table(&out, &doc)?;
+        if !quiet {
+            eprintln!("[vantage] table.md, table.json and table.svg in {}", out.display());
+        }
+        Ok(doc)
+    };
+    let summary = runner::run_missions(&out, &plan, &config, || {
+        if !args.missions_only
+            && let Err(e) = write(true)
+        {
+            eprintln!("[vantage] {e:#}");
+        }
+    })?;
+    if !args.missions_only {
+        let doc = write(false)?;
+        print!("{}", doc.markdown());
+    }
+    eprintln!(
+        "[vantage] table: {} kept, {} run, {} failed, {} not run{}",
+        summary.kept,
+        summary.done,
+        summary.failed,
+        summary.not_run,
+        if summary.interrupted { " (interrupted: run the same command again to resume)" } else { "" }
+    );
+    Ok(if summary.interrupted {
+        130
+    } else if summary.failed > 0 || summary.not_run > 0 || table_failed(&plan, &out) {
+        1
+    } else {
+        0
+    })
+}
+
+/// Every environment resolves and every strategy's configuration with the overrides is valid:
+/// checked once, before any mission starts, so that a typo does not fail every mission.
+fn check_missions(envs: &[String], strategies: &[String], sets: &[String]) -> anyhow::Result<()> {
+    for env in envs {
+        vantage_world::Environment::resolve(env).map_err(|e| anyhow::anyhow!("--envs {env}: {}", e.message))?;
+    }
+    for strategy in strategies {
+        let mut launch = LaunchFile::load("mission")?;
+        launch.set_config("planner", "strategy", toml::Value::String(strategy.clone()))?;
+        for set in sets {
+            launch.set_from_arg(set).with_context(|| format!("--set {set}"))?;
+        }
+        launch.check_configs().with_context(|| format!("the mission pipeline with --strategy {strategy}"))?;
+    }
+    Ok(())
+}
+
+/// Whether a kept mission of the plan failed.
+fn table_failed(plan: &[Mission], out: &Path) -> bool {
+    plan.iter().any(|m| match missions::inspect(&out.join(m.folder_name()), Some(m)) {
+        FolderState::Finished(row) => row.status != "ok",
+        _ => true,
+    })
+}
+
+/// The table of what `out` holds of the plan's missions.
+fn table_of(plan: &[Mission], out: &Path, settings: &TableSettings) -> TableDoc {
+    let mut rows = Vec::new();
+    let mut missing = Vec::new();
+    for m in plan {
+        let folder = m.folder_name();
+        match missions::inspect(&out.join(&folder), Some(m)) {
+            FolderState::Finished(row) => rows.push(*row),
+            state => missing.push(Missing { folder, why: why_missing(&state) }),
+        }
+    }
+    TableDoc::new(TITLE, settings.clone(), rows, missing)
+}
+
+fn why_missing(state: &FolderState) -> String {
+    match state {
+        FolderState::Absent => "not run".into(),
+        FolderState::Foreign => "its folder holds files that are not a mission's".into(),
+        FolderState::Stale(why) => format!("not run with these settings ({why})"),
+        FolderState::Unfinished(why) => format!("not finished ({why})"),
+        FolderState::Finished(_) => "finished".into(),
+    }
+}
+
+/// Writes table.md, table.json and table.svg into `out`.
+pub fn write_table(out: &Path, doc: &TableDoc) -> anyhow::Result<()> {
+    write_atomic(&out.join("table.md"), |w| w.write_all(doc.markdown().as_bytes()))?;
+    write_atomic(&out.join("table.json"), |w| w.write_all(doc.to_json().as_bytes()))?;
+    let svg = crate::plot::table_svg(doc).map_err(|e| anyhow::anyhow!("cannot draw table.svg: {e}"))?;
+    write_atomic(&out.join("table.svg"), |w| w.write_all(svg.as_bytes()))?;
+    Ok(())
+}
+
+/// `--emit-jobs FILE`: one line per mission.
+fn emit_jobs(plan: &[Mission], out: &Path, file: &Path) -> anyhow::Result<i32> {
+    let lines: String = plan.iter().map(|m| missions::shell_line("vantage", &m.job_args(out)) + "\n").collect();
+    write_atomic(file, |w| w.write_all(lines.as_bytes()))?;
+    eprintln!(
+        "[vantage] {} missions, one command a line, in {}; run them from this folder with vantage on PATH \
+         (e.g. sbatch --array=1-{} scripts/slurm/table-array.sh {}), then: vantage table --collect {}",
+        plan.len(),
+        file.display(),
+        plan.len(),
+        file.display(),
+        out.display()
+    );
+    Ok(0)
+}
+
+/// `--collect DIR...`: the table of mission folders that ran anywhere.
+fn collect_command(dirs: &[PathBuf], out: &Path) -> anyhow::Result<i32> {
+    let folders = missions::mission_folders(dirs).map_err(anyhow::Error::msg)?;
+    let collected = missions::collect(&folders).map_err(anyhow::Error::msg)?;
+    let mut rows = Vec::new();
+    let mut missing = Vec::new();
+    for (m, state) in collected.missions {
+        match state {
+            FolderState::Finished(row) => rows.push(*row),
+            state => missing.push(Missing { folder: m.folder_name(), why: why_missing(&state) }),
+        }
+    }
+    let failed = missing.len() + rows.iter().filter(|r| r.status != "ok").count();
+    let doc = TableDoc::new(TITLE, collected.settings, rows, missing);
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    write_table(out, &doc)?;
+    print!("{}", doc.markdown());
+    eprintln!(
+        "[vantage] {} mission folders collected ({} not finished or failed); table.md, table.json and table.svg in {}",
+        folders.len(),
+        failed,
+        out.display()
+    );
+    Ok(if failed > 0 { 1 } else { 0 })
+}
