@@ -19,6 +19,7 @@ pub mod runner;
 pub mod stall;
 pub mod stats;
 pub mod surfaces;
+pub mod sweep;
 pub mod table;
 pub mod table_cmd;
 pub mod timeline;
@@ -122,6 +123,10 @@ pub enum Cmd {
     /// job lines for a batch system (--emit-jobs), or the table of folders that ran elsewhere
     /// (--collect).
     Table(table_cmd::TableArgs),
+    /// A grid of configuration settings (`--set KEY=V1,V2,...`), each a table of lockstep
+    /// missions in its own folder, and sweep.md, sweep.json and sweep.svg across them (the
+    /// paper's Table 2 beside th_f = viewpoints.free_area_growth_m2 with int-geo).
+    Sweep(table_cmd::SweepArgs),
     /// Solve a TSPLIB instance (EUC_2D, closed tour) with the planner's solver; print its length.
     Tsp {
         file: PathBuf,
@@ -240,6 +245,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
         }
         Cmd::Tsp { file, opt_tour, starts } => tsp_command(&file, opt_tour.as_deref(), starts),
         Cmd::Table(args) => table_cmd::table_command(args),
+        Cmd::Sweep(args) => table_cmd::sweep_command(args),
         Cmd::CheckEnv { file } => match Environment::load(&file) {
             Ok(env) => {
                 println!("{}: ok: {}", file.display(), summary_line(&env));

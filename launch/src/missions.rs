@@ -190,6 +190,12 @@ pub fn seeds_text(seeds: &[u64]) -> String {
     parts.join(",")
 }
 
+/// "seed 3" or "seeds 1-10", of [`seeds_text`].
+pub fn seeds_phrase(seeds_text: &str) -> String {
+    let several = seeds_text.contains(['-', ',']);
+    format!("{} {seeds_text}", if several { "seeds" } else { "seed" })
+}
+
 /// A word for the shell as it is, or in single quotes.
 pub fn shell_quote(word: &str) -> String {
     let plain = |c: char| c.is_ascii_alphanumeric() || "_./:=,+@%-".contains(c);
@@ -433,6 +439,7 @@ mod tests {
         assert_eq!(parse_seeds("1-3, 7,2"), Ok(vec![1, 2, 3, 7]));
         assert_eq!(seeds_text(&[1, 2, 3, 5, 7, 8]), "1-3,5,7-8");
         assert_eq!(seeds_text(&[4]), "4");
+        assert_eq!((seeds_phrase("4"), seeds_phrase("1-3,5")), ("seed 4".to_string(), "seeds 1-3,5".to_string()));
         let e = parse_seeds("1-x").expect_err("not a number");
         assert!(e.contains("\"x\" in \"1-x\" is not a seed") && e.contains("1-10"), "{e}");
         let e = parse_seeds("5-3").expect_err("empty range");

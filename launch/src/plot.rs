@@ -1,8 +1,11 @@
 //! `table.svg`: Time and Distance per environment and strategy, drawn with plotters' SVG backend
 //! (its text is SVG text, laid out by the viewer, so no font is needed here). A bar is a cell's
 //! mean over its completed missions, its whisker the sample standard deviation, and a black
-//! dash the paper's figure.
+//! dash the paper's figure. `sweep.svg`: the same figures over a sweep's settings, a line per
+//! environment and strategy, the paper's Table 2 as crosses.
 
+use crate::missions::seeds_phrase;
+use crate::sweep::{SweepDoc, SweepRow};
 use crate::table::{Cell, TableDoc};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
@@ -38,7 +41,7 @@ pub fn table_svg(doc: &TableDoc) -> Result<String, String> {
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let title = format!("{}: seeds {}", doc.title, doc.seeds);
+        let title = format!("{}: {}", doc.title, seeds_phrase(&doc.seeds));
         let root = root.titled(&title, ("sans-serif", 20)).map_err(|e| e.to_string())?;
         let panels = root.split_evenly((1, 2));
         draw_panel(&panels[0], doc, "Time (min)", time_figure)?;
@@ -151,6 +154,117 @@ fn draw_panel<DB: DrawingBackend>(
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+/// Colours for the series of a sweep, in turn.
+const SERIES: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+/// The SVG text of a sweep's plot: per environment and strategy a line over the settings (the
+/// means, whiskers the standard deviations), the paper's Table 2 as black crosses.
+pub fn sweep_svg(doc: &SweepDoc) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let title = format!("Sweep: {}", seeds_phrase(&doc.seeds));
+        let root = root.titled(&title, ("sans-serif", 20)).map_err(|e| e.to_string())?;
+        let panels = root.split_evenly((1, 2));
+        let time: SweepFigure = |r| (r.time_min.map(|s| (s.mean, s.std.unwrap_or(0.0))), r.paper_time_min);
+        let distance: SweepFigure = |r| (r.distance_m.map(|s| (s.mean, s.std.unwrap_or(0.0))), r.paper_distance_m);
+        draw_sweep_panel(&panels[0], doc, "Time (min)", time)?;
+        draw_sweep_panel(&panels[1], doc, "Distance (m)", distance)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
+type SweepFigure = fn(&SweepRow) -> (Option<(f64, f64)>, Option<f64>);
+
+fn draw_sweep_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    doc: &SweepDoc,
+    caption: &str,
+    figure: SweepFigure,
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let labels: Vec<String> = doc.settings.iter().map(|s| s.label()).collect();
+    let n = labels.len().max(1);
+    let top = doc
+        .rows
+        .iter()
+        .map(|r| {
+            let (bar, paper) = figure(r);
+            bar.map_or(0.0, |(m, s)| m + s).max(paper.unwrap_or(0.0))
+        })
+        .fold(0.0f64, f64::max);
+    let y_max = if top > 0.0 { top * 1.15 } else { 1.0 };
+    let x_label = |x: &f64| {
+        let i = (x - 0.5).round();
+        if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
+            labels.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(30)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..n as f64, 0.0..y_max)
+        .map_err(err)?;
+    chart.configure_mesh().disable_x_mesh().x_labels(2 * n + 1).x_label_formatter(&x_label).draw().map_err(err)?;
+    let mut series: Vec<(String, String)> = Vec::new();
+    for r in &doc.rows {
+        let key = (r.env.clone(), r.strategy.clone());
+        if !series.contains(&key) {
+            series.push(key);
+        }
+    }
+    let position = |setting: &str| labels.iter().position(|l| l == setting).map(|i| i as f64 + 0.5);
+    for (k, (env, strategy)) in series.iter().enumerate() {
+        let col = SERIES[k % SERIES.len()];
+        let points: Vec<(f64, f64, f64)> = doc
+            .rows
+            .iter()
+            .filter(|r| &r.env == env && &r.strategy == strategy)
+            .filter_map(|r| Some((position(&r.setting)?, figure(r).0?)))
+            .map(|(x, (m, s))| (x, m, s))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(points.iter().map(|&(x, m, _)| (x, m)), col.stroke_width(2)))
+            .map_err(err)?
+            .label(format!("{env} {strategy}"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 12, y)], col.stroke_width(2)));
+        chart
+            .draw_series(points.iter().map(|&(x, m, s)| ErrorBar::new_vertical(x, m - s, m, m + s, col.filled(), 8)))
+            .map_err(err)?;
+    }
+    let marks: Vec<(f64, f64)> = doc.rows.iter().filter_map(|r| Some((position(&r.setting)?, figure(r).1?))).collect();
+    if !marks.is_empty() {
+        chart
+            .draw_series(marks.iter().map(|&(x, p)| Cross::new((x, p), 6, BLACK.stroke_width(2))))
+            .map_err(err)?
+            .label("paper (Table 2)")
+            .legend(|(x, y)| Cross::new((x + 6, y), 5, BLACK.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()

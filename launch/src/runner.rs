@@ -137,11 +137,19 @@ pub fn eta_s(finished_wall_s: &[f64], queued: usize, running_elapsed_s: &[f64], 
     Some((queued as f64 * mean + left) / jobs.max(1) as f64)
 }
 
-/// Runs the missions of `missions` that `table_out` does not hold finished yet, `config.jobs`
-/// at once. `after_each` is called after every mission that ends (to rewrite the table).
+/// One mission to run and its folder.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionJob {
+    pub mission: Mission,
+    pub dir: PathBuf,
+}
+
+/// Runs the missions of `jobs` whose folders do not hold them finished yet, `config.jobs` at
+/// once (`place` names where they are, for the messages). `after_each` is called after every
+/// mission that ends (to rewrite the tables).
 pub fn run_missions(
-    table_out: &Path,
-    missions: &[Mission],
+    place: &Path,
+    missions: &[MissionJob],
     config: &RunnerConfig,
     mut after_each: impl FnMut(),
 ) -> anyhow::Result<RunSummary> {
@@ -149,17 +157,17 @@ pub fn run_missions(
     // their own), so that the table can stop its missions in order.
     let _ = SignalHandler::termination_requested();
     let mut summary = RunSummary::default();
-    let mut queue: VecDeque<&Mission> = VecDeque::new();
+    let mut queue: VecDeque<&MissionJob> = VecDeque::new();
     let mut notes: Vec<String> = Vec::new();
-    for m in missions {
-        let dir = table_out.join(m.folder_name());
-        match inspect(&dir, Some(m)) {
+    for job in missions {
+        let (m, dir) = (&job.mission, &job.dir);
+        match inspect(dir, Some(m)) {
             FolderState::Finished(row) if row.status == "ok" || !config.retry_failed => summary.kept += 1,
-            FolderState::Finished(_) => queue.push_back(m),
-            FolderState::Absent => queue.push_back(m),
+            FolderState::Finished(_) => queue.push_back(job),
+            FolderState::Absent => queue.push_back(job),
             FolderState::Stale(why) | FolderState::Unfinished(why) => {
-                notes.push(format!("{}: {why}: run again", m.folder_name()));
-                queue.push_back(m);
+                notes.push(format!("{}: {why}: run again", dir.display()));
+                queue.push_back(job);
             }
             FolderState::Foreign => {
                 notes.push(format!(
@@ -170,12 +178,14 @@ pub fn run_missions(
             }
         }
     }
+    // A mission's name in the messages: its folder below `place`.
+    let label = |dir: &Path| dir.strip_prefix(place).unwrap_or(dir).display().to_string();
     let total = queue.len();
     eprintln!(
         "[vantage] table: {} missions, {} already finished in {}, {total} to run, {} at once",
         missions.len(),
         summary.kept,
-        table_out.display(),
+        place.display(),
         config.jobs
     );
     for n in &notes {
@@ -215,8 +225,8 @@ pub fn run_missions(
             }
         }
         while interrupted_at.is_none() && running.len() < config.jobs.max(1) {
-            let Some(m) = queue.pop_front() else { break };
-            let dir = table_out.join(m.folder_name());
+            let Some(MissionJob { mission: m, dir }) = queue.pop_front() else { break };
+            let dir = dir.clone();
             match start(m, &dir, &config.program) {
                 Ok(child) => {
                     running.push(Running { mission: m, dir, child, started: Instant::now(), asked_to_stop: false })
@@ -228,7 +238,7 @@ pub fn run_missions(
                     if dir.join(MISSION_FILE).is_file() {
                         let _ = write_json(&dir.join(OUTCOME_FILE), &outcome);
                     }
-                    bar.suspend(|| eprintln!("[vantage] table: {}: failed: {reason}", m.folder_name()));
+                    bar.suspend(|| eprintln!("[vantage] table: {}: failed: {reason}", label(&dir)));
                     summary.failed += 1;
                     bar.inc(1);
                     after_each();
@@ -247,7 +257,7 @@ pub fn run_missions(
             };
             let run = running.swap_remove(i);
             let state = finish(&run, status);
-            let name = run.mission.folder_name();
+            let name = label(&run.dir);
             let wall_s = run.started.elapsed().as_secs_f64();
             let line = match &state {
                 FolderState::Finished(row) if row.status == "ok" => {

@@ -8,7 +8,7 @@
 //! the same reports give the same `table.md`, byte for byte (the wall-clock figures, speed-up and
 //! wall time, are only in `table.json`'s missions).
 
-use crate::missions::{Mission, TableSettings, seeds_text};
+use crate::missions::{Mission, TableSettings, seeds_phrase, seeds_text};
 use crate::stats::{self, SignedRank, Spread};
 use serde::Serialize;
 use serde_json::Value;
@@ -403,7 +403,7 @@ impl TableDoc {
     /// and what is missing.
     pub fn markdown(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "# {}: lockstep missions, seeds {}\n", self.title, self.seeds);
+        let _ = writeln!(s, "# {}: lockstep missions, {}\n", self.title, seeds_phrase(&self.seeds));
         let _ = writeln!(s, "Each mission ends at {} s of simulated time.", self.settings.max_sim_time_s);
         if !self.settings.sets.is_empty() {
             let _ = writeln!(s, "Configuration overrides: `{}`.", self.settings.sets.join("`, `"));

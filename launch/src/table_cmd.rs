@@ -1,9 +1,11 @@
-//! `vantage table`: its arguments, and the glue between the missions (`missions.rs`), the
-//! runner (`runner.rs`), the statistics (`table.rs`) and the plot (`plot.rs`).
+//! `vantage table` and `vantage sweep`: their arguments, and the glue between the missions
+//! (`missions.rs`), the runner (`runner.rs`), the statistics (`table.rs`, `sweep.rs`) and the
+//! plots (`plot.rs`).
 
 use crate::launchfile::LaunchFile;
 use crate::missions::{self, FolderState, Mission, TableSettings};
-use crate::runner::{self, RunnerConfig};
+use crate::runner::{self, MissionJob, RunnerConfig};
+use crate::sweep::{self, SweepDoc};
 use crate::table::{Missing, STRATEGIES, TableDoc};
 use anyhow::{Context, bail};
 use std::io::Write;
@@ -77,52 +79,103 @@ pub fn table_command(args: TableArgs) -> anyhow::Result<i32> {
         let out = args.out.unwrap_or_else(|| PathBuf::from("runs/table-collected"));
         return collect_command(&args.collect, &out);
     }
-    if args.max_sim_time.is_nan() || args.max_sim_time <= 0.0 {
-        bail!("--max-sim-time must be positive, got {}", args.max_sim_time);
-    }
-    if args.jobs == 0 {
-        bail!("--jobs must be at least 1");
-    }
-    let seeds = match (&args.seeds, args.seed) {
-        (Some(Seeds(seeds)), _) => seeds.clone(),
-        (None, Some(seed)) => vec![seed],
-        (None, None) => vec![1],
-    };
+    let common = Common::check(args.max_sim_time, args.jobs, args.seeds.as_ref(), args.seed)?;
     let settings = TableSettings { max_sim_time_s: args.max_sim_time, sets: args.sets.clone() };
     check_missions(&args.envs, &args.strategies, &settings.sets)?;
-    let plan = missions::plan(&args.envs, &args.strategies, &seeds, &settings);
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("runs/table-s{}", missions::seeds_text(&seeds).replace(',', "_"))));
-    if let Some(file) = &args.emit_jobs {
-        return emit_jobs(&plan, &out, file);
-    }
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let config = RunnerConfig {
-        jobs: args.jobs,
-        program: std::env::current_exe().context("cannot find the vantage executable")?,
-        retry_failed: args.retry_failed,
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/table-s{}", common.seeds_folder())));
+    let group = Group {
+        plan: missions::plan(&args.envs, &args.strategies, &common.seeds, &settings),
+        out: out.clone(),
+        settings,
     };
-    let write = |quiet: bool| -> anyhow::Result<TableDoc> {
-        let doc = table_of(&plan, &out, &settings);
-        write_table(&out, &doc)?;
+    let groups = [group];
+    if let Some(file) = &args.emit_jobs {
+        let then = format!("vantage table --collect {0} --out {0}", out.display());
+        return emit_jobs(&groups, file, &then);
+    }
+    let write = |quiet: bool| -> anyhow::Result<()> {
+        if args.missions_only {
+            return Ok(());
+        }
+        let doc = groups[0].table();
+        write_table(&groups[0].out, &doc)?;
         if !quiet {
+            print!("{}", doc.markdown());
             eprintln!("[vantage] table.md, table.json and table.svg in {}", out.display());
         }
-        Ok(doc)
+        Ok(())
     };
-    let summary = runner::run_missions(&out, &plan, &config, || {
-        if !args.missions_only
-            && let Err(e) = write(true)
-        {
+    execute(&out, &groups, args.jobs, args.retry_failed, write)
+}
+
+/// The arguments every table and sweep checks.
+struct Common {
+    seeds: Vec<u64>,
+}
+
+impl Common {
+    fn check(max_sim_time: f64, jobs: usize, seeds: Option<&Seeds>, seed: Option<u64>) -> anyhow::Result<Common> {
+        if max_sim_time.is_nan() || max_sim_time <= 0.0 {
+            bail!("--max-sim-time must be positive, got {max_sim_time}");
+        }
+        if jobs == 0 {
+            bail!("--jobs must be at least 1");
+        }
+        let seeds = match (seeds, seed) {
+            (Some(Seeds(seeds)), _) => seeds.clone(),
+            (None, Some(seed)) => vec![seed],
+            (None, None) => vec![1],
+        };
+        Ok(Common { seeds })
+    }
+
+    /// The seeds in a folder name: `1-10`, `1_3_5`.
+    fn seeds_folder(&self) -> String {
+        missions::seeds_text(&self.seeds).replace(',', "_")
+    }
+}
+
+/// One table's missions, folder and settings.
+struct Group {
+    plan: Vec<Mission>,
+    out: PathBuf,
+    settings: TableSettings,
+}
+
+impl Group {
+    /// The table of what the folder holds of the plan's missions.
+    fn table(&self) -> TableDoc {
+        table_of(&self.plan, &self.out, &self.settings)
+    }
+}
+
+/// Runs the groups' missions in one pool of `jobs`, calling `write` after each mission (quiet)
+/// and at the end; returns the exit code.
+fn execute(
+    place: &Path,
+    groups: &[Group],
+    jobs: usize,
+    retry_failed: bool,
+    write: impl Fn(bool) -> anyhow::Result<()>,
+) -> anyhow::Result<i32> {
+    for g in groups {
+        std::fs::create_dir_all(&g.out).with_context(|| format!("cannot create {}", g.out.display()))?;
+    }
+    let config = RunnerConfig {
+        jobs,
+        program: std::env::current_exe().context("cannot find the vantage executable")?,
+        retry_failed,
+    };
+    let all: Vec<MissionJob> = groups
+        .iter()
+        .flat_map(|g| g.plan.iter().map(|m| MissionJob { mission: m.clone(), dir: g.out.join(m.folder_name()) }))
+        .collect();
+    let summary = runner::run_missions(place, &all, &config, || {
+        if let Err(e) = write(true) {
             eprintln!("[vantage] {e:#}");
         }
     })?;
-    if !args.missions_only {
-        let doc = write(false)?;
-        print!("{}", doc.markdown());
-    }
+    write(false)?;
     eprintln!(
         "[vantage] table: {} kept, {} run, {} failed, {} not run{}",
         summary.kept,
@@ -131,9 +184,10 @@ pub fn table_command(args: TableArgs) -> anyhow::Result<i32> {
         summary.not_run,
         if summary.interrupted { " (interrupted: run the same command again to resume)" } else { "" }
     );
+    let any_failed = groups.iter().any(|g| table_failed(&g.plan, &g.out));
     Ok(if summary.interrupted {
         130
-    } else if summary.failed > 0 || summary.not_run > 0 || table_failed(&plan, &out) {
+    } else if summary.failed > 0 || summary.not_run > 0 || any_failed {
         1
     } else {
         0
@@ -199,17 +253,20 @@ pub fn write_table(out: &Path, doc: &TableDoc) -> anyhow::Result<()> {
 }
 
 /// `--emit-jobs FILE`: one line per mission.
-fn emit_jobs(plan: &[Mission], out: &Path, file: &Path) -> anyhow::Result<i32> {
-    let lines: String = plan.iter().map(|m| missions::shell_line("vantage", &m.job_args(out)) + "\n").collect();
-    write_atomic(file, |w| w.write_all(lines.as_bytes()))?;
+fn emit_jobs(groups: &[Group], file: &Path, then: &str) -> anyhow::Result<i32> {
+    let lines: Vec<String> = groups
+        .iter()
+        .flat_map(|g| g.plan.iter().map(|m| missions::shell_line("vantage", &m.job_args(&g.out))))
+        .collect();
+    let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
+    write_atomic(file, |w| w.write_all(text.as_bytes()))?;
     eprintln!(
         "[vantage] {} missions, one command a line, in {}; run them from this folder with vantage on PATH \
-         (e.g. sbatch --array=1-{} scripts/slurm/table-array.sh {}), then: vantage table --collect {}",
-        plan.len(),
+         (e.g. sbatch --array=1-{} scripts/slurm/table-array.sh {}), then {then}",
+        lines.len(),
         file.display(),
-        plan.len(),
+        lines.len(),
         file.display(),
-        out.display()
     );
     Ok(0)
 }
@@ -238,4 +295,104 @@ fn collect_command(dirs: &[PathBuf], out: &Path) -> anyhow::Result<i32> {
         out.display()
     );
     Ok(if failed > 0 { 1 } else { 0 })
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct SweepArgs {
+    /// A configuration key and its values, `PROCESS.KEY=V1,V2,...` (commas inside brackets or
+    /// quotes belong to the value). May be repeated: the settings are every combination of the
+    /// keys with several values; a key with one value is set in every setting.
+    #[arg(long = "set", value_name = "PROCESS.KEY=V1,V2,...", required = true)]
+    pub sets: Vec<String>,
+    /// Environments, comma-separated (built-in names or files).
+    #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
+    pub envs: Vec<String>,
+    /// Strategies, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "int,seq,int-geo,seq-geo", value_parser = STRATEGIES)]
+    pub strategies: Vec<String>,
+    /// Seeds: one (`3`), a range (`1-10`), a list (`1,3,5`) or a mix [default: 1].
+    #[arg(long, value_parser = parse_seeds_arg, conflicts_with = "seed")]
+    pub seeds: Option<Seeds>,
+    /// One seed: the same as `--seeds N`.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Each mission ends at this simulated time, seconds.
+    #[arg(long, default_value_t = 1800.0)]
+    pub max_sim_time: f64,
+    /// Output folder: a table folder per setting, and sweep.md, sweep.json, sweep.svg
+    /// [default: runs/sweep-sSEEDS].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Missions run at once, over all the settings.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Run again the missions whose folder holds a failed run.
+    #[arg(long)]
+    pub retry_failed: bool,
+    /// Run nothing: write one shell command per mission of every setting to FILE (see `vantage
+    /// table --emit-jobs`); run the same sweep again afterwards to write the tables.
+    #[arg(long, value_name = "FILE")]
+    pub emit_jobs: Option<PathBuf>,
+}
+
+/// Runs `vantage sweep`: a table per setting, then the summary across them.
+pub fn sweep_command(args: SweepArgs) -> anyhow::Result<i32> {
+    let common = Common::check(args.max_sim_time, args.jobs, args.seeds.as_ref(), args.seed)?;
+    let mut axes = Vec::new();
+    let mut fixed = Vec::new();
+    for set in &args.sets {
+        let axis = sweep::parse_axis(set).map_err(anyhow::Error::msg)?;
+        match axis.values.as_slice() {
+            [one] => fixed.push(format!("{}={one}", axis.key)),
+            _ => axes.push(axis),
+        }
+    }
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/sweep-s{}", common.seeds_folder())));
+    let settings = sweep::grid(&axes);
+    let mut groups = Vec::new();
+    for setting in &settings {
+        let sets: Vec<String> = fixed.iter().chain(&setting.sets).cloned().collect();
+        check_missions(&args.envs, &args.strategies, &sets)
+            .with_context(|| format!("the setting {}", setting.label()))?;
+        let table_settings = TableSettings { max_sim_time_s: args.max_sim_time, sets };
+        groups.push(Group {
+            plan: missions::plan(&args.envs, &args.strategies, &common.seeds, &table_settings),
+            out: out.join(&setting.folder),
+            settings: table_settings,
+        });
+    }
+    eprintln!(
+        "[vantage] sweep: {} settings ({}) in {}",
+        settings.len(),
+        settings.iter().map(|s| s.label()).collect::<Vec<_>>().join("; "),
+        out.display()
+    );
+    if let Some(file) = &args.emit_jobs {
+        return emit_jobs(
+            &groups,
+            file,
+            "run this sweep again (it runs only what is not finished) to write its tables",
+        );
+    }
+    let write = |quiet: bool| -> anyhow::Result<()> {
+        let tables: Vec<(sweep::Setting, TableDoc)> =
+            settings.iter().zip(&groups).map(|(s, g)| (s.clone(), g.table())).collect();
+        for ((_, doc), g) in tables.iter().zip(&groups) {
+            write_table(&g.out, doc)?;
+        }
+        let doc = SweepDoc::new(axes.clone(), fixed.clone(), &tables);
+        write_atomic(&out.join("sweep.md"), |w| w.write_all(doc.markdown().as_bytes()))?;
+        write_atomic(&out.join("sweep.json"), |w| w.write_all(doc.to_json().as_bytes()))?;
+        let svg = crate::plot::sweep_svg(&doc).map_err(|e| anyhow::anyhow!("cannot draw sweep.svg: {e}"))?;
+        write_atomic(&out.join("sweep.svg"), |w| w.write_all(svg.as_bytes()))?;
+        if !quiet {
+            print!("{}", doc.markdown());
+            eprintln!(
+                "[vantage] sweep.md, sweep.json and sweep.svg in {}, a table in each setting's folder",
+                out.display()
+            );
+        }
+        Ok(())
+    };
+    execute(&out, &groups, args.jobs, args.retry_failed, write)
 }

@@ -251,3 +251,42 @@ fn job_lines_run_by_a_plain_loop_collect_into_the_reference_table() {
     assert_eq!(read(&one.join("table.md")), read(&work.join("collected").join("table.md")));
     assert!(work.join("collected").join("table.svg").is_file());
 }
+
+#[test]
+fn a_sweep_runs_a_table_per_setting_with_its_value_in_the_process_configuration() {
+    let _turn = turn();
+    let out = fresh("sweep");
+    let mut args: Vec<String> =
+        ["sweep", "--set", "viewpoints.free_area_growth_m2=10,20", "--set", "planner.strategy=int-geo"]
+            .map(String::from)
+            .to_vec();
+    args.extend(["--envs".into(), env_file(), "--strategies".into(), "int-geo".into(), "--seeds".into(), "1".into()]);
+    args.extend(["--max-sim-time".into(), "300".into(), "--jobs".into(), "2".into()]);
+    args.extend(["--out".into(), out.to_str().unwrap().into()]);
+    // The job lines first: one per mission and setting, each with its setting.
+    let mut emit = args.clone();
+    emit.extend(["--emit-jobs".into(), "sweep-jobs.txt".into()]);
+    let o = vantage(&emit, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines = read(&out.join("sweep-jobs.txt"));
+    assert_eq!(lines.lines().count(), 2, "{lines}");
+    assert!(lines.contains("--set planner.strategy=int-geo --set viewpoints.free_area_growth_m2=10 --out"), "{lines}");
+    let o = vantage(&args, &base_dir());
+    assert!(o.status.success(), "{}", stderr(&o));
+    for value in ["10", "20"] {
+        let setting = out.join(format!("viewpoints.free_area_growth_m2={value}"));
+        let mission = setting.join("two_rooms-int-geo-s1");
+        let config = read(&mission.join("config").join("viewpoints.toml"));
+        assert!(config.contains(&format!("free_area_growth_m2 = {value}")), "{config}");
+        let md = read(&setting.join("table.md"));
+        assert!(md.contains(&format!("`viewpoints.free_area_growth_m2={value}`")), "{md}");
+        assert_eq!(report(&mission)["completed"], true);
+    }
+    let sweep = read(&out.join("sweep.md"));
+    assert!(sweep.contains("# Sweep of viewpoints.free_area_growth_m2 = 10, 20: lockstep missions, seed 1"), "{sweep}");
+    assert!(sweep.contains("In every setting: `planner.strategy=int-geo`."), "{sweep}");
+    assert!(sweep.contains("| free_area_growth_m2=20 | two_rooms | int-geo | 1/1 |"), "{sweep}");
+    let json: Value = serde_json::from_str(&read(&out.join("sweep.json"))).unwrap();
+    assert_eq!(json["shapes"].as_array().unwrap().len(), 2, "{json}");
+    assert!(read(&out.join("sweep.svg")).contains("two_rooms int-geo"));
+}
