@@ -6,7 +6,8 @@
 //! file name, relative to the YAML), `resolution`, `origin: [x, y, 0.0]` (the lower-left corner
 //! of the bottom-left pixel), `negate: 0`, `occupied_thresh` and `free_thresh`.
 //!
-//! Reading follows `map_server`: a pixel's occupancy is `p = (255 - v) / 255` (or `v / 255` when
+//! Reading follows `map_server` (the format is parsed by `vantage_grid::mapfile`, which the
+//! environment importer shares): a pixel's occupancy is `p = (255 - v) / 255` (or `v / 255` when
 //! `negate` is 1); `p > occupied_thresh` is occupied (100), `p < free_thresh` free (0), anything
 //! else unknown (-1), the `trinary` mode. `mode: scale` keeps in-between values as
 //! `99 (p - free_thresh) / (occupied_thresh - free_thresh)`; `mode: raw` takes the pixel value.
@@ -18,7 +19,8 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use vantage_grid::{Grid, GridGeometry};
+use vantage_grid::Grid;
+use vantage_grid::mapfile::{self, MapFormatError};
 use vantage_record::{WriteError, write_atomic};
 
 /// How cell values become pixels, and the thresholds written to the YAML.
@@ -110,213 +112,33 @@ pub fn write_map_yaml_pgm(grid: &Grid<i8>, stem: &Path, thresholds: &MapThreshol
     Ok(MapFiles { pgm, yaml })
 }
 
-/// The fields of a map YAML.
-#[derive(Debug, Clone, PartialEq)]
-struct MapYaml {
-    image: String,
-    resolution: f64,
-    origin: [f64; 3],
-    negate: bool,
-    occupied_thresh: f64,
-    free_thresh: f64,
-    mode: Mode,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Mode {
-    Trinary,
-    Scale,
-    Raw,
-}
-
-fn parse_yaml(text: &str, file: &str) -> Result<MapYaml, MapError> {
-    let err = |line: usize, message: String| MapError::Yaml { file: file.to_string(), line, message };
-    let mut image = None;
-    let mut resolution = None;
-    let mut origin = None;
-    let mut negate = None;
-    let mut occupied = None;
-    let mut free = None;
-    let mut mode = Mode::Trinary;
-    let mut last_line = 0;
-    for (i, raw) in text.lines().enumerate() {
-        let n = i + 1;
-        last_line = n;
-        let line = raw.split('#').next().unwrap_or("").trim();
-        if line.is_empty() {
-            continue;
-        }
-        let Some((key, value)) = line.split_once(':') else {
-            return Err(err(n, format!("expected `key: value`, found {line:?}")));
-        };
-        let (key, value) = (key.trim(), value.trim());
-        let unquoted = value.trim_matches(|c| c == '"' || c == '\'');
-        let number = |what: &str| -> Result<f64, MapError> {
-            value
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| err(n, format!("{what}: {value:?} is not a number")))
-        };
-        match key {
-            "image" => image = Some(unquoted.to_string()),
-            "resolution" => {
-                let r = number("resolution")?;
-                if r <= 0.0 {
-                    return Err(err(n, format!("resolution: {r} must be positive")));
-                }
-                resolution = Some(r);
-            }
-            "origin" => {
-                let inner = value
-                    .strip_prefix('[')
-                    .and_then(|v| v.strip_suffix(']'))
-                    .ok_or_else(|| err(n, format!("origin: expected `[x, y, yaw]`, found {value:?}")))?;
-                let parts: Vec<Option<f64>> =
-                    inner.split(',').map(|s| s.trim().parse::<f64>().ok().filter(|v| v.is_finite())).collect();
-                match parts.as_slice() {
-                    [Some(x), Some(y), Some(yaw)] => origin = Some([*x, *y, *yaw]),
-                    _ => return Err(err(n, format!("origin: expected three numbers `[x, y, yaw]`, found {value:?}"))),
-                }
-            }
-            "negate" => {
-                negate = Some(match value {
-                    "0" | "false" => false,
-                    "1" | "true" => true,
-                    _ => return Err(err(n, format!("negate: expected 0 or 1, found {value:?}"))),
-                })
-            }
-            "occupied_thresh" => occupied = Some(number("occupied_thresh")?),
-            "free_thresh" => free = Some(number("free_thresh")?),
-            "mode" => {
-                mode = match unquoted {
-                    "trinary" => Mode::Trinary,
-                    "scale" => Mode::Scale,
-                    "raw" => Mode::Raw,
-                    _ => return Err(err(n, format!("mode: expected trinary, scale or raw, found {value:?}"))),
-                }
-            }
-            // Fields of other tools are not ours to judge.
-            _ => {}
-        }
-    }
-    let missing = |field: &str| err(last_line, format!("missing field `{field}`"));
-    let origin = origin.ok_or_else(|| missing("origin"))?;
-    if origin[2] != 0.0 {
-        return Err(MapError::Yaml {
-            file: file.to_string(),
-            line: 0,
-            message: format!("origin: yaw {} is not supported (must be 0)", origin[2]),
-        });
-    }
-    Ok(MapYaml {
-        image: image.ok_or_else(|| missing("image"))?,
-        resolution: resolution.ok_or_else(|| missing("resolution"))?,
-        origin,
-        negate: negate.unwrap_or(false),
-        occupied_thresh: occupied.ok_or_else(|| missing("occupied_thresh"))?,
-        free_thresh: free.ok_or_else(|| missing("free_thresh"))?,
-        mode,
-    })
-}
-
-/// A PGM image: width, height, maxval, and one byte per pixel, rows from the top.
-fn parse_pgm(bytes: &[u8], file: &str) -> Result<(usize, usize, Vec<u8>), MapError> {
-    let bad = |message: String| MapError::Format { file: file.to_string(), message };
-    let mut pos = 0;
-    // The header: magic, width, height, maxval, separated by whitespace and `#` comments.
-    let mut tokens: Vec<String> = Vec::new();
-    while tokens.len() < 4 {
-        while pos < bytes.len() && (bytes[pos].is_ascii_whitespace() || bytes[pos] == b'#') {
-            if bytes[pos] == b'#' {
-                while pos < bytes.len() && bytes[pos] != b'\n' {
-                    pos += 1;
-                }
-            } else {
-                pos += 1;
-            }
-        }
-        let start = pos;
-        while pos < bytes.len() && !bytes[pos].is_ascii_whitespace() && bytes[pos] != b'#' {
-            pos += 1;
-        }
-        if start == pos {
-            return Err(bad("truncated PGM header".into()));
-        }
-        tokens.push(String::from_utf8_lossy(&bytes[start..pos]).into_owned());
-    }
-    let ascii = match tokens[0].as_str() {
-        "P5" => false,
-        "P2" => true,
-        other => return Err(bad(format!("not a PGM image (magic {other:?}; expected P5 or P2)"))),
-    };
-    let num = |i: usize, what: &str| {
-        tokens[i].parse::<usize>().map_err(|_| bad(format!("PGM {what} {:?} is not a number", tokens[i])))
-    };
-    let (w, h, maxval) = (num(1, "width")?, num(2, "height")?, num(3, "maxval")?);
-    if maxval == 0 || maxval > 255 {
-        return Err(bad(format!("PGM maxval {maxval} is not supported (1..=255)")));
-    }
-    let n = w.checked_mul(h).ok_or_else(|| bad("PGM size overflows".into()))?;
-    let scale = |v: usize| (v.min(maxval) * 255 / maxval) as u8;
-    let pixels = if ascii {
-        let text = String::from_utf8_lossy(&bytes[pos..]);
-        let values: Vec<u8> = text
-            .split_whitespace()
-            .take(n)
-            .map(|t| t.parse::<usize>().map(scale))
-            .collect::<Result<_, _>>()
-            .map_err(|_| bad("PGM pixel values are not numbers".into()))?;
-        values
-    } else {
-        // Exactly one whitespace byte separates the header from the data.
-        let data = bytes.get(pos + 1..).unwrap_or(&[]);
-        if data.len() < n {
-            return Err(bad(format!("PGM data truncated: {} of {n} pixels", data.len())));
-        }
-        data[..n].iter().map(|v| scale(usize::from(*v))).collect()
-    };
-    if pixels.len() < n {
-        return Err(bad(format!("PGM data truncated: {} of {n} pixels", pixels.len())));
-    }
-    Ok((w, h, pixels))
-}
-
 /// Reads a `map_server` map (the YAML and the image it names) as a grid: -1 unknown, 0 free,
 /// 100 occupied (in-between values with `mode: scale` or `raw`).
 pub fn read_map_yaml(path: &Path) -> Result<Grid<i8>, MapError> {
     let file = path.display().to_string();
     let io = |file: &str, source| MapError::Io { file: file.to_string(), source };
     let text = std::fs::read_to_string(path).map_err(|e| io(&file, e))?;
-    let yaml = parse_yaml(&text, &file)?;
+    let yaml = mapfile::parse_map_yaml(&text, &file)?;
     let image_path = path.parent().unwrap_or(Path::new("")).join(&yaml.image);
     let image_file = image_path.display().to_string();
     let bytes = std::fs::read(&image_path).map_err(|e| io(&image_file, e))?;
-    let (w, h, pixels) = parse_pgm(&bytes, &image_file)?;
-    let geometry = GridGeometry::new(yaml.resolution, [yaml.origin[0], yaml.origin[1]], w, h);
-    let mut grid = Grid::new(geometry, -1i8);
-    for row in 0..h {
-        for col in 0..w {
-            let v = pixels[(h - 1 - row) * w + col];
-            let p = if yaml.negate { f64::from(v) / 255.0 } else { f64::from(255 - v) / 255.0 };
-            let value = match yaml.mode {
-                Mode::Raw => v.min(100) as i8,
-                _ if p > yaml.occupied_thresh => 100,
-                _ if p < yaml.free_thresh => 0,
-                Mode::Trinary => -1,
-                Mode::Scale => (99.0 * (p - yaml.free_thresh) / (yaml.occupied_thresh - yaml.free_thresh))
-                    .round()
-                    .clamp(0.0, 99.0) as i8,
-            };
-            grid.cells[geometry.index(col, row)] = value;
+    let pgm = mapfile::parse_pgm(&bytes, &image_file)?;
+    Ok(mapfile::decode_map(&yaml, &pgm))
+}
+
+impl From<MapFormatError> for MapError {
+    fn from(e: MapFormatError) -> MapError {
+        match e {
+            MapFormatError::Yaml { file, line, message } => MapError::Yaml { file, line, message },
+            MapFormatError::Image { file, message } => MapError::Format { file, message },
         }
     }
-    Ok(grid)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use vantage_grid::GridGeometry;
 
     struct TempDir(PathBuf);
 
@@ -403,13 +225,5 @@ mod tests {
         std::fs::write(dir.0.join("x.pgm"), b"P5\n4 4\n255\n\x00\x00").expect("write");
         let e = read_map_yaml(&yaml).expect_err("truncated").to_string();
         assert!(e.contains("x.pgm") && e.contains("truncated"), "{e}");
-    }
-
-    #[test]
-    fn ascii_pgm_with_comments_reads_like_binary() {
-        let (w, h, px) = parse_pgm(b"P2\n# a comment\n3 1\n# another\n255\n0 205 254\n", "a.pgm").expect("parse");
-        assert_eq!((w, h, px), (3, 1, vec![0, 205, 254]));
-        let (_, _, px) = parse_pgm(b"P5 2 1 255\n\x00\xfe", "b.pgm").expect("parse");
-        assert_eq!(px, vec![0, 254]);
     }
 }

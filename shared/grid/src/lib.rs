@@ -1,6 +1,6 @@
 //! Grids in the plane: geometry (cell <-> world), occupancy values, line tracing, the Euclidean
 //! distance transform, obstacle inflation and shortest paths (Dijkstra, A*) over 8-connected
-//! cells.
+//! cells, and the ROS `map_server` map format ([`mapfile`], parsed from text and bytes).
 //!
 //! Architecture invariant: plain data and algorithms, no IPC and no I/O; SLAM, the viewpoint
 //! generator and the navigator share these so that "free", "distance" and "reachable" mean the
@@ -9,6 +9,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
 mod distance;
+pub mod mapfile;
 mod search;
 
 pub use distance::{distance_transform, inflate};
