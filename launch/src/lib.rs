@@ -7,6 +7,7 @@
 
 pub mod contract;
 pub mod eval;
+pub mod import;
 pub mod launchfile;
 pub mod profile;
 pub mod python_contract;
@@ -41,7 +42,7 @@ pub struct Cli {
 pub enum Cmd {
     /// Run a pipeline on an environment and write its outputs to a folder.
     Run(RunArgs),
-    /// List the built-in environments.
+    /// List the built-in environments: A-D and the imported real plans.
     Envs {
         /// Print JSON instead of a table.
         #[arg(long)]
@@ -76,6 +77,12 @@ pub enum Cmd {
     },
     /// Check an environment file and summarise it.
     CheckEnv { file: PathBuf },
+    /// Import a real floor plan as an environment file: walls, the robot's start and, with
+    /// `--furnish SEED`, seeded furniture and objects where the robot reaches them.
+    Import {
+        #[command(subcommand)]
+        source: import::ImportCmd,
+    },
     /// Run the SLAM library on a CARMEN log (FLASER and ODOM lines) and score it against the
     /// log's poses; writes slam_eval.json and map.pgm + map.yaml.
     SlamLog {
@@ -114,7 +121,7 @@ pub enum Cmd {
     /// environment; writes each run's outputs, table.json and table.md beside the paper's
     /// figures.
     Table {
-        /// Environments, comma-separated (built-in names or files).
+        /// Environments, comma-separated (built-in names, such as A or kth-52, or files).
         #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
         envs: Vec<String>,
         /// Strategies, comma-separated.
@@ -147,7 +154,7 @@ pub enum Cmd {
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// A built-in environment (A, B, C, D) or an environment file.
+    /// A built-in environment (A, B, C, D, houseexpo-0000, kth-52, kth-53) or an environment file.
     #[arg(long, default_value = "A")]
     pub env: String,
     /// A built-in pipeline (drive, slam, semantic, mission) or a launch file [default: mission with --strategy,
@@ -253,6 +260,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<i32> {
         Cmd::Table { envs, strategies, seed, max_sim_time, out, sets } => {
             table_command(&envs, &strategies, seed, max_sim_time, out, &sets)
         }
+        Cmd::Import { source } => import::run(source),
         Cmd::CheckEnv { file } => match Environment::load(&file) {
             Ok(env) => {
                 println!("{}: ok: {}", file.display(), summary_line(&env));
@@ -526,8 +534,8 @@ fn summary_line(env: &Environment) -> String {
 
 /// The `envs` listing: a table, or JSON.
 pub fn envs_listing(json: bool) -> anyhow::Result<String> {
-    let envs: Vec<(&str, Environment)> =
-        Environment::builtin_names().iter().filter_map(|n| Some((*n, Environment::builtin(n)?))).collect();
+    let names = Environment::builtin_names().iter().chain(Environment::benchmark_names());
+    let envs: Vec<(&str, Environment)> = names.filter_map(|n| Some((*n, Environment::builtin(n)?))).collect();
     if json {
         let list: Vec<serde_json::Value> = envs
             .iter()
@@ -545,7 +553,7 @@ pub fn envs_listing(json: bool) -> anyhow::Result<String> {
         return Ok(serde_json::to_string_pretty(&list)? + "\n");
     }
     let mut out = format!(
-        "{:<5} {:>8} {:>9} {:>10} {:>8} {:>8} {:>13}  {}\n",
+        "{:<14} {:>8} {:>9} {:>10} {:>8} {:>8} {:>13}  {}\n",
         "name", "width_m", "height_m", "furniture", "objects", "classes", "free_area_m2", "title"
     );
     for (name, e) in &envs {
@@ -554,7 +562,7 @@ pub fn envs_listing(json: bool) -> anyhow::Result<String> {
         classes.dedup();
         let free = GroundTruthGrid::rasterize(e, 0.05, 0.3).free_area_m2();
         out.push_str(&format!(
-            "{:<5} {:>8.1} {:>9.1} {:>10} {:>8} {:>8} {:>13.1}  {}\n",
+            "{:<14} {:>8.1} {:>9.1} {:>10} {:>8} {:>8} {:>13.1}  {}\n",
             name,
             e.width_m,
             e.height_m,

@@ -309,16 +309,21 @@ fn unknown_environment_and_bad_swap_are_clear_errors() {
 }
 
 #[test]
-fn envs_lists_the_four_builtin_environments_as_json() {
+fn envs_lists_the_builtin_environments_and_the_imported_plans_as_json() {
     let out = vantage(&["envs", "--json"]);
     assert!(out.status.success());
     let list: Value = serde_json::from_slice(&out.stdout).unwrap();
     let names: Vec<&str> = list.as_array().unwrap().iter().map(|e| e["name"].as_str().unwrap()).collect();
-    assert_eq!(names, ["A", "B", "C", "D"]);
-    for e in list.as_array().unwrap() {
+    assert_eq!(names, ["A", "B", "C", "D", "houseexpo-0000", "kth-52", "kth-53"]);
+    for e in &list.as_array().unwrap()[..4] {
         assert_eq!(e["width_m"], 20.0);
         assert_eq!(e["height_m"], 20.0);
         assert!(e["n_objects"].as_u64().unwrap() >= 10);
+    }
+    // The imported plans hold objects where the robot reaches (at true size, behind no door
+    // narrower than twice its clearance): one in the HouseExpo flat's first room today.
+    for e in &list.as_array().unwrap()[4..] {
+        assert!(e["n_objects"].as_u64().unwrap() >= 1, "{e}");
     }
 }
 
@@ -667,4 +672,30 @@ fn in_real_time_a_stage_wakes_when_its_input_arrives_not_at_the_next_tick() {
     let scans = lrf["outputs"][0]["published"].as_u64().unwrap();
     // At most one scan per due tick (10 Hz on the 20 Hz clock), input wake-ups or not.
     assert!(scans <= lrf["ticks"].as_u64().unwrap() / 2 + 1, "{scans} scans in {} ticks", lrf["ticks"]);
+}
+
+#[test]
+fn import_writes_an_environment_that_check_env_and_run_accept() {
+    let Some(maps) = vantage_tests::reference_data("rosmaps") else { return };
+    let dir = out_dir("import");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("kth.toml");
+    let map = maps.join("kth-50052753.yaml");
+    let args = ["import", "rosmap", map.to_str().unwrap(), "--scale", "1.2", "--furnish", "3"];
+    let out = vantage(&[&args[..], &["--out", file.to_str().unwrap()]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = vantage(&["check-env", file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains(": ok: kth-50052753 (47.16 m x 15.36 m)"));
+    // The drive pipeline on the imported file (no route: the driver stands still).
+    let (_, r) = run_to("import_run", &["--env", file.to_str().unwrap(), "--max-sim-time", "2"]);
+    assert_eq!(r["collisions"], 0);
+
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, "{\"verts\": [[0, 0], [1, 0]").unwrap();
+    let out = vantage(&["import", "houseexpo", bad.to_str().unwrap(), "--out", dir.join("bad.toml").to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.json:1:"), "{err}");
+    assert!(!dir.join("bad.toml").exists());
 }

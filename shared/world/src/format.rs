@@ -17,6 +17,9 @@
 //! - `[[walls]]`: `points = [[x, y], ...]`, a polyline of at least two points; optional
 //!   `thickness_m` (default 0.1) and `height_m` (default 2.5). Each segment is a box as long as
 //!   the segment plus the thickness (half-thickness caps at both ends), so corners close.
+//!   Instead of `points`, a wall may be an axis-aligned box, `rect = [[x_min, y_min], [x_max,
+//!   y_max]]` (without `thickness_m`): what the importers write for the rectangles of a raster
+//!   plan.
 //! - `[[furniture]]`: `kind` (`table`, `shelf`, `cabinet`, `sofa`, `bed` or `desk`), `center = [x,
 //!   y]`, `size = [sx, sy]` along the piece's own axes, `height_m`, optional `yaw_deg` (default 0)
 //!   and optional `id`, a unique name objects use to stand on it. A piece is a solid box from the
@@ -134,7 +137,8 @@ struct RawStart {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawWall {
-    points: S<Vec<S<Vec<f64>>>>,
+    points: Option<S<Vec<S<Vec<f64>>>>>,
+    rect: Option<S<Vec<S<Vec<f64>>>>>,
     thickness_m: Option<S<f64>>,
     height_m: Option<S<f64>>,
 }
@@ -277,7 +281,7 @@ pub(crate) fn parse(src: &str, file: &str) -> Result<Environment, EnvError> {
         on_top: Vec::new(),
     };
     for w in &raw.walls {
-        v.add_wall(w.get_ref())?;
+        v.add_wall(w.get_ref(), w.span())?;
     }
     for f in &raw.furniture {
         v.add_furniture(f.get_ref())?;
@@ -318,37 +322,94 @@ struct Validator<'a> {
 }
 
 impl Validator<'_> {
-    fn add_wall(&mut self, w: &RawWall) -> Result<(), EnvError> {
+    fn add_wall(&mut self, w: &RawWall, span: Range<usize>) -> Result<(), EnvError> {
+        let (ctx, wi) = (self.ctx, self.walls.len());
+        let height_m = match &w.height_m {
+            Some(h) => ctx.positive(h, "height_m")?,
+            None => DEFAULT_WALL_HEIGHT_M,
+        };
+        let wall = match (&w.points, &w.rect) {
+            (Some(points), None) => self.polyline_wall(w, points, height_m)?,
+            (None, Some(rect)) => {
+                if let Some(t) = &w.thickness_m {
+                    let message = format!("wall {}: `thickness_m` applies to `points` walls, not to `rect`", wi + 1);
+                    return Err(ctx.err(t.span(), message));
+                }
+                self.rect_wall(rect, height_m)?
+            }
+            (Some(_), Some(rect)) => {
+                let message = format!("wall {} has both `points` and `rect`; give one", wi + 1);
+                return Err(ctx.err(rect.span(), message));
+            }
+            (None, None) => {
+                let message = format!(
+                    "wall {} needs `points = [[x, y], ...]` or `rect = [[x_min, y_min], [x_max, y_max]]`",
+                    wi + 1
+                );
+                return Err(ctx.err(span, message));
+            }
+        };
+        self.placed.extend(wall.segment_footprints().map(|footprint| Placed { footprint, what: Obstacle::Wall(wi) }));
+        self.walls.push(wall);
+        Ok(())
+    }
+
+    fn polyline_wall(&self, w: &RawWall, points: &S<Vec<S<Vec<f64>>>>, height_m: f64) -> Result<Wall, EnvError> {
         let (ctx, wi) = (self.ctx, self.walls.len());
         let thickness_m = match &w.thickness_m {
             Some(t) => ctx.positive(t, "thickness_m")?,
             None => DEFAULT_WALL_THICKNESS_M,
         };
-        let height_m = match &w.height_m {
-            Some(h) => ctx.positive(h, "height_m")?,
-            None => DEFAULT_WALL_HEIGHT_M,
-        };
-        let raw_points = w.points.get_ref();
+        let raw_points = points.get_ref();
         if raw_points.len() < 2 {
-            return Err(ctx.err(w.points.span(), format!("a wall needs at least 2 points, got {}", raw_points.len())));
+            return Err(ctx.err(points.span(), format!("a wall needs at least 2 points, got {}", raw_points.len())));
         }
-        let mut points: Vec<[f64; 2]> = Vec::with_capacity(raw_points.len());
+        let mut out: Vec<[f64; 2]> = Vec::with_capacity(raw_points.len());
         for (pi, p) in raw_points.iter().enumerate() {
             let q = finite_point(ctx, p, "a wall point")?;
             if !self.bounds.contains(q) {
                 let message = format!("wall {} point {} {} is {}", wi + 1, pi + 1, fmt_point(q), self.bounds.outside());
                 return Err(ctx.err(p.span(), message));
             }
-            if points.last() == Some(&q) {
+            if out.last() == Some(&q) {
                 let message = format!("wall {} segment {pi} has zero length: point {} repeats", wi + 1, fmt_point(q));
                 return Err(ctx.err(p.span(), message));
             }
-            points.push(q);
+            out.push(q);
         }
-        let wall = Wall { points, thickness_m, height_m };
-        self.placed.extend(wall.segment_footprints().map(|footprint| Placed { footprint, what: Obstacle::Wall(wi) }));
-        self.walls.push(wall);
-        Ok(())
+        Ok(Wall { points: out, thickness_m, height_m })
+    }
+
+    fn rect_wall(&self, rect: &S<Vec<S<Vec<f64>>>>, height_m: f64) -> Result<Wall, EnvError> {
+        let (ctx, wi) = (self.ctx, self.walls.len());
+        let [lo, hi] = match rect.get_ref().as_slice() {
+            [lo, hi] => [lo, hi],
+            other => {
+                let message = format!(
+                    "wall {}: `rect` must be [[x_min, y_min], [x_max, y_max]], two corners, got {}",
+                    wi + 1,
+                    other.len()
+                );
+                return Err(ctx.err(rect.span(), message));
+            }
+        };
+        let (min, max) = (finite_point(ctx, lo, "a rect corner")?, finite_point(ctx, hi, "a rect corner")?);
+        for (corner, q) in [(lo, min), (hi, max)] {
+            if !self.bounds.contains(q) {
+                let message = format!("wall {} corner {} is {}", wi + 1, fmt_point(q), self.bounds.outside());
+                return Err(ctx.err(corner.span(), message));
+            }
+        }
+        if !(max[0] > min[0] && max[1] > min[1]) {
+            let message = format!(
+                "wall {}: `rect` corner {} must lie above and to the right of {}",
+                wi + 1,
+                fmt_point(max),
+                fmt_point(min)
+            );
+            return Err(ctx.err(hi.span(), message));
+        }
+        Ok(Wall::from_rect(min, max, height_m))
     }
 
     fn add_furniture(&mut self, f: &RawFurniture) -> Result<(), EnvError> {

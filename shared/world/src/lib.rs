@@ -9,9 +9,12 @@
 //! validated plain data; [`World`] adds a bounding-volume hierarchy for ray casting (LRF and
 //! RGB-D simulation); [`GroundTruthGrid`] is the floor plan rasterised for evaluation.
 
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
 pub mod coco;
 mod footprint;
 pub mod format;
+pub mod import;
 mod raster;
 mod world;
 
@@ -158,20 +161,23 @@ impl Environment {
         }
         let path = std::path::Path::new(name_or_path);
         if !path.exists() {
+            let names: Vec<&str> =
+                Environment::builtin_names().iter().chain(Environment::benchmark_names()).copied().collect();
             return Err(EnvError {
                 file: name_or_path.to_string(),
                 line: 1,
                 column: 1,
                 message: format!(
                     "no environment {name_or_path:?}: not a built-in ({}) and no such file",
-                    Environment::builtin_names().join(", ")
+                    names.join(", ")
                 ),
             });
         }
         Environment::load(path)
     }
 
-    /// One of the built-in environments `A`, `B`, `C`, `D` (case-insensitive).
+    /// A built-in environment by name (case-insensitive): one of A-D or one of the imported
+    /// real plans of [`Environment::benchmark_names`].
     pub fn builtin(name: &str) -> Option<Environment> {
         let (file, src) = Environment::builtin_source(name)?;
         // The built-ins are checked by the tests; a mistake in them is a bug, not bad input.
@@ -180,18 +186,27 @@ impl Environment {
 
     /// The file name and TOML text of a built-in environment (case-insensitive name).
     pub fn builtin_source(name: &str) -> Option<(&'static str, &'static str)> {
-        match name.to_ascii_uppercase().as_str() {
-            "A" => Some(("envs/a.toml", include_str!("../envs/a.toml"))),
-            "B" => Some(("envs/b.toml", include_str!("../envs/b.toml"))),
-            "C" => Some(("envs/c.toml", include_str!("../envs/c.toml"))),
-            "D" => Some(("envs/d.toml", include_str!("../envs/d.toml"))),
+        match name.to_ascii_lowercase().as_str() {
+            "a" => Some(("envs/a.toml", include_str!("../envs/a.toml"))),
+            "b" => Some(("envs/b.toml", include_str!("../envs/b.toml"))),
+            "c" => Some(("envs/c.toml", include_str!("../envs/c.toml"))),
+            "d" => Some(("envs/d.toml", include_str!("../envs/d.toml"))),
+            "houseexpo-0000" => Some(("envs/houseexpo-0000.toml", include_str!("../envs/houseexpo-0000.toml"))),
+            "kth-52" => Some(("envs/kth-52.toml", include_str!("../envs/kth-52.toml"))),
+            "kth-53" => Some(("envs/kth-53.toml", include_str!("../envs/kth-53.toml"))),
             _ => None,
         }
     }
 
-    /// The names of the built-in environments.
+    /// The names of the four environments drawn for the paper's experiment, A-D.
     pub fn builtin_names() -> &'static [&'static str] {
         &["A", "B", "C", "D"]
+    }
+
+    /// The names of the real floor plans imported from the reference data
+    /// ([`import::BENCHMARKS`]), which [`Environment::builtin`] knows too.
+    pub fn benchmark_names() -> &'static [&'static str] {
+        &["houseexpo-0000", "kth-52", "kth-53"]
     }
 
     /// Footprints of everything that stands on the floor: wall segments, furniture, floor objects.
@@ -225,6 +240,21 @@ impl Environment {
 }
 
 impl Wall {
+    /// The axis-aligned box `[min, max]` as a wall: one segment along the longer side, as thick
+    /// as the shorter one (a square is a single point, its box the thickness on either side).
+    pub fn from_rect(min: [f64; 2], max: [f64; 2], height_m: f64) -> Wall {
+        let (sx, sy) = (max[0] - min[0], max[1] - min[1]);
+        let center = [0.5 * (min[0] + max[0]), 0.5 * (min[1] + max[1])];
+        let (a, b, thickness_m) = if sx >= sy {
+            let h = 0.5 * (sx - sy);
+            ([center[0] - h, center[1]], [center[0] + h, center[1]], sy)
+        } else {
+            let h = 0.5 * (sy - sx);
+            ([center[0], center[1] - h], [center[0], center[1] + h], sx)
+        };
+        Wall { points: vec![a, b], thickness_m, height_m }
+    }
+
     /// The straight segments of the polyline as `(start, end)` pairs.
     pub fn segments(&self) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + '_ {
         self.points.windows(2).map(|w| (w[0], w[1]))

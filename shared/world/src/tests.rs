@@ -80,6 +80,54 @@ fn wall_thickness_defaults_to_a_tenth_of_a_metre() {
 }
 
 #[test]
+fn rect_walls_are_the_boxes_they_name() {
+    let src = format!(
+        "{ROOM}[[walls]]\nrect = [[2, 1], [2.5, 4]]\n[[walls]]\nrect = [[6, 6], [6.05, 6.05]]\nheight_m = 1\n\
+         [[walls]]\nrect = [[7, 2], [9, 2.2]]\n"
+    );
+    let env = parse(&src).unwrap();
+    let boxes: Vec<Footprint> =
+        env.walls[1..].iter().flat_map(|w| w.segment_footprints().collect::<Vec<_>>()).collect();
+    assert_eq!(boxes.len(), 3);
+    for (f, (min, max)) in
+        boxes.iter().zip([([2.0, 1.0], [2.5, 4.0]), ([6.0, 6.0], [6.05, 6.05]), ([7.0, 2.0], [9.0, 2.2])])
+    {
+        let (lo, hi) = f.aabb();
+        for k in 0..2 {
+            assert!((lo[k] - min[k]).abs() < 1e-12 && (hi[k] - max[k]).abs() < 1e-12, "{f:?} is not {min:?}-{max:?}");
+        }
+    }
+    assert_eq!(env.walls[2].height_m, 1.0);
+    assert_eq!(env.walls[1].thickness_m, 0.5);
+}
+
+#[test]
+fn rect_walls_reject_thickness_inverted_corners_and_both_forms() {
+    let e = expect_error(
+        &format!("{ROOM}[[walls]]\nrect = [[2, 1], [2.5, 4]]\nthickness_m = 0.2\n"),
+        12,
+        15,
+        &["`thickness_m` applies to `points` walls"],
+    );
+    assert!(e.message.starts_with("wall 2"), "{e}");
+    expect_error(
+        &format!("{ROOM}[[walls]]\nrect = [[2, 1], [1.5, 4]]\n"),
+        11,
+        17,
+        &["must lie above and to the right of (2, 1)"],
+    );
+    expect_error(&format!("{ROOM}[[walls]]\nrect = [[2, 1]]\n"), 11, 8, &["two corners, got 1"]);
+    expect_error(&format!("{ROOM}[[walls]]\nrect = [[2, 1], [12, 4]]\n"), 11, 17, &["corner (12, 4) is outside"]);
+    expect_error(
+        &format!("{ROOM}[[walls]]\npoints = [[1, 1], [2, 1]]\nrect = [[2, 1], [3, 4]]\n"),
+        12,
+        8,
+        &["both `points` and `rect`"],
+    );
+    expect_error(&format!("{ROOM}[[walls]]\nheight_m = 2\n"), 10, 1, &["wall 2 needs `points"]);
+}
+
+#[test]
 fn object_on_furniture_stands_on_its_top() {
     let src = format!(
         "{ROOM}{TABLE}[[objects]]\nclass = \"laptop\"\non = \"t\"\ncenter = [5, 4]\nsize = [0.35, 0.25, 0.25]\nyaw_deg = 90\n\
