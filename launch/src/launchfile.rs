@@ -156,7 +156,7 @@ impl LaunchFile {
             .ok()
             .and_then(|mut t| t.remove("v"))
             .unwrap_or_else(|| toml::Value::String(value.to_string()));
-        self.set_config(process, key, parsed)
+        self.set_config(process, key, parsed).map_err(|e| anyhow::anyhow!("--set {arg:?}: {e}"))
     }
 
     /// Sets one key of one process's configuration (`--strategy` sets the planner's), or of
@@ -165,18 +165,18 @@ impl LaunchFile {
     pub fn set_config(&mut self, process: &str, key: &str, value: toml::Value) -> anyhow::Result<()> {
         let origin = self.origin.clone();
         if process == ROBOT_TABLE {
-            return insert_dotted(&mut self.robot, key, value).map_err(|e| anyhow::anyhow!("--set robot.{key}: {e}"));
+            return insert_dotted(&mut self.robot, key, value).map_err(|e| anyhow::anyhow!("robot.{key}: {e}"));
         }
         let Some(p) = self.processes.iter_mut().find(|p| p.name == process) else {
             bail!("{origin} has no process named {process:?} to set {key} on");
         };
-        insert_dotted(&mut p.config, key, value).map_err(|e| anyhow::anyhow!("--set {process}.{key}: {e}"))
+        insert_dotted(&mut p.config, key, value).map_err(|e| anyhow::anyhow!("{process}.{key}: {e}"))
     }
 
     /// The run's robot description: the `[robot]` table over the defaults, validated.
     pub fn robot(&self) -> anyhow::Result<RobotDescription> {
         let robot = RobotDescription::deserialize(toml::Value::Table(self.robot.clone()))
-            .map_err(|e| anyhow::anyhow!("{}: [robot]: {}", self.origin, e.to_string().trim_end()))?;
+            .map_err(|e| anyhow::anyhow!("{}: {}", self.origin, keyed(ROBOT_TABLE, &e)))?;
         robot.validate().map_err(|e| anyhow::anyhow!("{}: {e}", self.origin))?;
         Ok(robot)
     }
@@ -246,8 +246,19 @@ fn insert_dotted(table: &mut toml::Table, key: &str, value: toml::Value) -> Resu
 
 /// Deserialises a configuration table as `T`, naming the process on error.
 fn parse<T: serde::de::DeserializeOwned>(name: &str, table: &toml::Table) -> anyhow::Result<T> {
-    T::deserialize(toml::Value::Table(table.clone()))
-        .map_err(|e| anyhow::anyhow!("configuration of {name}: {}", e.to_string().trim_end()))
+    T::deserialize(toml::Value::Table(table.clone())).map_err(|e| anyhow::anyhow!("{}", keyed(name, &e)))
+}
+
+/// A deserialisation error of table `table` as `table.KEY: what`, the key as `--set` writes it
+/// (`planner.paths.snap_radius_m`), or `table: what` when it is about the table as a whole.
+fn keyed(table: &str, e: &toml::de::Error) -> String {
+    // The key path is only in the error's text, as a last line "in `a.b`".
+    let text = e.to_string();
+    let key = text.trim_end().lines().last().and_then(|l| l.strip_prefix("in `")).and_then(|l| l.strip_suffix('`'));
+    match key {
+        Some(key) => format!("{table}.{key}: {}", e.message().trim_end()),
+        None => format!("{table}: {}", e.message().trim_end()),
+    }
 }
 
 /// Validates one built-in process's configuration with its library's type, filled from the
@@ -277,9 +288,10 @@ fn check_process_config(name: &str, table: &toml::Table, robot: &RobotDescriptio
             let mut c: vantage_rgbd::RgbdConfig = parse(name, table)?;
             c.apply_robot(robot);
             c.validate().map_err(within)?;
-            if c.width * c.height > vantage_msg::MAX_PIXELS {
+            // Saturating: 2^32 x 2^32 must not wrap around to 0 pixels.
+            if c.width.saturating_mul(c.height) > vantage_msg::MAX_PIXELS {
                 bail!(
-                    "robot.camera.width x height = {}x{}: must be at most the message's {} pixels",
+                    "robot.camera: width x height = {}x{} must be at most the message's {} pixels",
                     c.width,
                     c.height,
                     vantage_msg::MAX_PIXELS
@@ -427,6 +439,27 @@ mod tests {
             let e = err(arg);
             assert!(e.contains(expected), "--set {arg}: {e} (expected {expected})");
         }
+    }
+
+    /// Found by the fuzz tests (`tests/tests/fuzz.rs`): a value of the wrong type named its key
+    /// without the process (`in \`paths.snap_radius_m\``). Found by review: a camera of
+    /// 2^32 x 2^32 pixels wrapped around to 0 pixels and passed the message's limit.
+    #[test]
+    fn bad_values_name_their_key_as_set_writes_it_and_huge_cameras_are_refused() {
+        let err = |arg: &str| {
+            let mut f = LaunchFile::load("mission").expect("mission");
+            f.set_from_arg(arg).expect(arg);
+            f.check_configs().expect_err(arg).to_string()
+        };
+        let e = err("planner.paths.snap_radius_m=1e309");
+        assert!(e.contains("planner.paths.snap_radius_m: invalid type: string \"1e309\", expected f64"), "{e}");
+        let e = err("robot.camera.width=x");
+        assert!(e.contains("robot.camera.width: invalid type: string \"x\""), "{e}");
+        let mut f = LaunchFile::load("mission").expect("mission");
+        f.set_from_arg("robot.camera.width=4294967296").expect("width");
+        f.set_from_arg("robot.camera.height=4294967296").expect("height");
+        let e = f.check_configs().expect_err("2^64 pixels").to_string();
+        assert!(e.contains("robot.camera: width x height = 4294967296x4294967296 must be at most"), "{e}");
     }
 
     #[test]

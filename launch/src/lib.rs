@@ -283,7 +283,7 @@ fn slam_log_command(
     let stem = file.file_name().map(|n| n.to_string_lossy().replace(".gz", "").replace(".log", "")).unwrap_or_default();
     let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/slam-log-{stem}")));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let log = vantage_slam::carmen::read_carmen_file(file).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+    let log = vantage_slam::carmen::read_carmen_file(file)?;
     let config =
         vantage_slam::eval::LogRunConfig { odom_noise_fraction: noise, scans_only, seed, ..Default::default() };
     let run = vantage_slam::eval::run_log(&log, &config)?;

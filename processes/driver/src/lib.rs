@@ -111,9 +111,10 @@ impl RouteFollower {
     }
 }
 
-/// An error in a route file, naming the file and the line.
+/// An error in a route file, naming the file and the line (`FILE:LINE: message`; line 0, shown
+/// as `FILE: message`, when the file has no waypoint at all).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{file}:{line}: {message}")]
+#[error("{file}{}: {message}", if *line == 0 { String::new() } else { format!(":{line}") })]
 pub struct RouteError {
     pub file: String,
     pub line: usize,
@@ -196,7 +197,11 @@ mod tests {
         let e = parse_route_csv("1,nan\n", "r.csv").expect_err("nan");
         assert_eq!(e.line, 1);
         assert!(e.message.contains("y = \"nan\""), "{e}");
-        assert!(parse_route_csv("# nothing\n", "r.csv").is_err());
+        // Found by the fuzz tests (`tests/tests/fuzz.rs`): this error showed a line 0.
+        assert_eq!(
+            parse_route_csv("# nothing\n", "r.csv").expect_err("empty").to_string(),
+            "r.csv: the route has no waypoints"
+        );
     }
 
     #[test]

@@ -6,10 +6,10 @@ use crate::tsp::{ClosedConfig, DistanceMatrix, Tour, solve_closed};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-/// A problem with a TSPLIB file: where (`FILE:LINE`, line 0 when the file as a whole is wrong)
-/// and what.
+/// A problem with a TSPLIB file: where (`FILE:LINE: message`; line 0, shown as `FILE: message`,
+/// when the file as a whole is wrong, e.g. a keyword is missing) and what.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{}:{line}: {message}", file.display())]
+#[error("{}{}: {message}", file.display(), if *line == 0 { String::new() } else { format!(":{line}") })]
 pub struct TsplibError {
     pub file: PathBuf,
     pub line: usize,
@@ -135,6 +135,15 @@ pub fn parse_instance(path: &Path, text: &str) -> Result<Instance, TsplibError> 
                 if n == 0 {
                     return Err(err(line_no, "DIMENSION must be positive".into()));
                 }
+                // Every node needs a line of its own, so the file's size bounds the dimension
+                // before anything is sized by it.
+                let n_lines = text.lines().count();
+                if n > n_lines {
+                    return Err(err(
+                        line_no,
+                        format!("DIMENSION {n} is more nodes than the file has lines ({n_lines})"),
+                    ));
+                }
                 dimension = Some((n, line_no));
                 coords = vec![None; n];
             }
@@ -231,7 +240,7 @@ pub fn parse_tour(path: &Path, text: &str, n: usize) -> Result<Vec<usize>, Tspli
         }
     }
     if order.len() != n {
-        return Err(err(last_line, format!("the tour visits {} of {n} nodes", order.len())));
+        return Err(err(last_line.max(1), format!("the tour visits {} of {n} nodes", order.len())));
     }
     Ok(order)
 }
@@ -292,6 +301,21 @@ mod tests {
         let e = parse_instance(Path::new("x.tsp"), &TINY.replace("4 10 0", "9 10 0")).expect_err("range");
         assert_eq!(e.line, 9);
         assert!(parse_instance(Path::new("x.tsp"), "").is_err());
+    }
+
+    /// Found by the fuzz tests (`tests/tests/fuzz.rs`): a DIMENSION of 10^12 allocated a slot
+    /// per node before a single coordinate was read, and file-wide errors showed line 0.
+    #[test]
+    fn a_dimension_beyond_the_file_is_an_error_before_any_allocation() {
+        for n in ["1000000000000", "18446744073709551615", "11"] {
+            let text = TINY.replace("DIMENSION : 4", &format!("DIMENSION : {n}"));
+            let e = parse_instance(Path::new("x.tsp"), &text).expect_err(n);
+            assert_eq!(e.line, 3, "{e}");
+            assert!(e.message.contains("more nodes than the file has lines"), "{e}");
+        }
+        let e = parse_instance(Path::new("x.tsp"), "NAME : x\n").expect_err("no DIMENSION");
+        assert_eq!(e.to_string(), "x.tsp: no DIMENSION");
+        assert_eq!(parse_tour(Path::new("t.tour"), "", 3).expect_err("empty").line, 1);
     }
 
     #[test]

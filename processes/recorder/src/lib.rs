@@ -51,7 +51,8 @@ pub struct RecorderConfig {
     pub cloud_pixel_step: usize,
     /// A voxel is drawn once this many points fell into it.
     pub cloud_min_points: u32,
-    /// Records waiting for the writer thread; the tick waits only when all are taken.
+    /// Records waiting for the writer thread; the tick waits only when all are taken. At most
+    /// [`MAX_QUEUE_CAPACITY`]: the queue's slots are allocated when it is made.
     pub queue_capacity: usize,
     /// The zstd level of the file's chunks (0: zstd's default).
     pub compression_level: u32,
@@ -79,6 +80,9 @@ impl Default for RecorderConfig {
         }
     }
 }
+
+/// The largest `queue_capacity`.
+pub const MAX_QUEUE_CAPACITY: usize = 1 << 16;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecorderError {
@@ -118,6 +122,12 @@ impl RecorderConfig {
             if v == 0 {
                 return invalid(field, "must be at least 1".into());
             }
+        }
+        if self.queue_capacity > MAX_QUEUE_CAPACITY {
+            return invalid(
+                "queue_capacity",
+                format!("must be at most {MAX_QUEUE_CAPACITY}, got {}", self.queue_capacity),
+            );
         }
         if self.compression_level > 22 {
             return invalid("compression_level", format!("must be at most 22, got {}", self.compression_level));

@@ -286,6 +286,10 @@ fn config_rejects_rates_that_cannot_work_and_unknown_keys() {
         RecorderConfig { scan_hz: -1.0, ..Default::default() },
         RecorderConfig { voxel_size_m: 0.0, ..Default::default() },
         RecorderConfig { queue_capacity: 0, ..Default::default() },
+        // Found by review while fuzzing the `--set` values: the queue's slots are allocated up
+        // front, so `--set recorder.queue_capacity=1000000000000` passed the launcher's checks
+        // and then asked for terabytes.
+        RecorderConfig { queue_capacity: MAX_QUEUE_CAPACITY + 1, ..Default::default() },
         RecorderConfig { grid_every_s: f64::NAN, ..Default::default() },
     ] {
         assert!(bad.validate().is_err(), "{bad:?}");

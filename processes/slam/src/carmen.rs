@@ -15,7 +15,8 @@
 //! and radians, the heading counter-clockwise from +x.
 //!
 //! A line of a known type that cannot be read (too few fields, a value that is not a finite
-//! number, a negative beam count) is an error naming the line number.
+//! number, a negative beam count) is an error naming the file and the line number
+//! (`FILE:LINE: message`).
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
@@ -59,48 +60,58 @@ pub struct CarmenLog {
     pub odometry: Vec<OdomRecord>,
 }
 
-/// A log that cannot be read: the line (1-based; 0 when the file itself cannot be read) and
-/// what is wrong.
+/// A log that cannot be read: the file, the line (1-based; 0 when the file itself cannot be
+/// read) and what is wrong. Displayed as `FILE:LINE: message`, or `FILE: message` for line 0.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("line {line}: {message}")]
+#[error("{file}{}: {message}", if *line == 0 { String::new() } else { format!(":{line}") })]
 pub struct CarmenError {
+    pub file: String,
     pub line: usize,
     pub message: String,
 }
 
-fn number(fields: &[&str], i: usize, what: &str, line: usize) -> Result<f64, CarmenError> {
-    let raw = fields.get(i).ok_or_else(|| CarmenError { line, message: format!("missing {what}") })?;
+/// Where in the log a line is read: builds its errors.
+struct At<'a> {
+    file: &'a str,
+    line: usize,
+}
+
+impl At<'_> {
+    fn err(&self, message: impl Into<String>) -> CarmenError {
+        CarmenError { file: self.file.to_string(), line: self.line, message: message.into() }
+    }
+}
+
+fn number(fields: &[&str], i: usize, what: &str, at: &At<'_>) -> Result<f64, CarmenError> {
+    let raw = fields.get(i).ok_or_else(|| at.err(format!("missing {what}")))?;
     raw.parse::<f64>()
         .ok()
         .filter(|v| v.is_finite())
-        .ok_or_else(|| CarmenError { line, message: format!("{what} {raw:?} is not a finite number") })
+        .ok_or_else(|| at.err(format!("{what} {raw:?} is not a finite number")))
 }
 
-fn parse_flaser(fields: &[&str], line: usize) -> Result<LaserRecord, CarmenError> {
-    let n_raw = fields.get(1).ok_or_else(|| CarmenError { line, message: "FLASER without a beam count".into() })?;
-    let n: usize = n_raw.parse().map_err(|_| CarmenError {
-        line,
-        message: format!("FLASER beam count {n_raw:?} is not a non-negative integer"),
-    })?;
+fn parse_flaser(fields: &[&str], at: &At<'_>) -> Result<LaserRecord, CarmenError> {
+    let line = at.line;
+    let n_raw = fields.get(1).ok_or_else(|| at.err("FLASER without a beam count"))?;
+    let n: usize =
+        n_raw.parse().map_err(|_| at.err(format!("FLASER beam count {n_raw:?} is not a non-negative integer")))?;
     // FLASER, n, the ranges, six pose values, the IPC timestamp; host and logger timestamp may
-    // be missing in old logs.
-    let needed = 2 + n + 6 + 1;
-    if fields.len() < needed {
-        return Err(CarmenError {
-            line,
-            message: format!("FLASER with {n} beams needs at least {needed} fields, found {}", fields.len()),
-        });
+    // be missing in old logs. The count is checked against the fields before anything is sized
+    // by it (a count near `usize::MAX` must not wrap around).
+    if n.checked_add(2 + 6 + 1).is_none_or(|needed| needed > fields.len()) {
+        let needed = n.saturating_add(2 + 6 + 1);
+        return Err(at.err(format!("FLASER with {n} beams needs at least {needed} fields, found {}", fields.len())));
     }
     let mut ranges_m = Vec::with_capacity(n);
     for i in 0..n {
-        let r = number(fields, 2 + i, &format!("range {}", i + 1), line)?;
+        let r = number(fields, 2 + i, &format!("range {}", i + 1), at)?;
         if r < 0.0 {
-            return Err(CarmenError { line, message: format!("range {} is negative ({r})", i + 1) });
+            return Err(at.err(format!("range {} is negative ({r})", i + 1)));
         }
         let r = r as f32;
         ranges_m.push(if r >= NO_RETURN_AT_M { f32::INFINITY } else { r });
     }
-    let p = |k: usize, what: &str| number(fields, 2 + n + k, what, line);
+    let p = |k: usize, what: &str| number(fields, 2 + n + k, what, at);
     let laser_pose = Pose2::new(p(0, "x")?, p(1, "y")?, p(2, "theta")?);
     let odom_pose = Pose2::new(p(3, "odom_x")?, p(4, "odom_y")?, p(5, "odom_theta")?);
     let ipc = p(6, "ipc_timestamp")?;
@@ -118,13 +129,13 @@ fn parse_flaser(fields: &[&str], line: usize) -> Result<LaserRecord, CarmenError
     })
 }
 
-fn parse_odom(fields: &[&str], line: usize) -> Result<OdomRecord, CarmenError> {
+fn parse_odom(fields: &[&str], at: &At<'_>) -> Result<OdomRecord, CarmenError> {
     if fields.len() < 8 {
-        return Err(CarmenError { line, message: format!("ODOM needs at least 8 fields, found {}", fields.len()) });
+        return Err(at.err(format!("ODOM needs at least 8 fields, found {}", fields.len())));
     }
-    let p = |k: usize, what: &str| number(fields, 1 + k, what, line);
+    let p = |k: usize, what: &str| number(fields, 1 + k, what, at);
     Ok(OdomRecord {
-        line,
+        line: at.line,
         pose: Pose2::new(p(0, "x")?, p(1, "y")?, p(2, "theta")?),
         tv_mps: p(3, "tv")?,
         rv_radps: p(4, "rv")?,
@@ -132,16 +143,16 @@ fn parse_odom(fields: &[&str], line: usize) -> Result<OdomRecord, CarmenError> {
     })
 }
 
-/// Parses a log from a reader of its text.
-pub fn parse_carmen(reader: impl BufRead) -> Result<CarmenLog, CarmenError> {
+/// Parses a log from a reader of its text; `file` names it in errors.
+pub fn parse_carmen(reader: impl BufRead, file: &str) -> Result<CarmenLog, CarmenError> {
     let mut log = CarmenLog::default();
     for (i, text) in reader.lines().enumerate() {
-        let line = i + 1;
-        let text = text.map_err(|e| CarmenError { line, message: format!("cannot read: {e}") })?;
+        let at = At { file, line: i + 1 };
+        let text = text.map_err(|e| at.err(format!("cannot read: {e}")))?;
         let fields: Vec<&str> = text.split_whitespace().collect();
         match fields.first() {
-            Some(&"FLASER") => log.scans.push(parse_flaser(&fields, line)?),
-            Some(&"ODOM") => log.odometry.push(parse_odom(&fields, line)?),
+            Some(&"FLASER") => log.scans.push(parse_flaser(&fields, &at)?),
+            Some(&"ODOM") => log.odometry.push(parse_odom(&fields, &at)?),
             _ => {}
         }
     }
@@ -150,12 +161,13 @@ pub fn parse_carmen(reader: impl BufRead) -> Result<CarmenLog, CarmenError> {
 
 /// Reads a log file, gzip-compressed or not (told by its first two bytes).
 pub fn read_carmen_file(path: &Path) -> Result<CarmenLog, CarmenError> {
-    let file_err = |e: std::io::Error| CarmenError { line: 0, message: format!("{}: {e}", path.display()) };
-    let mut file = BufReader::new(std::fs::File::open(path).map_err(file_err)?);
-    let gzip = file.fill_buf().map_err(file_err)?.starts_with(&[0x1f, 0x8b]);
+    let file = path.display().to_string();
+    let file_err = |e: std::io::Error| CarmenError { file: file.clone(), line: 0, message: e.to_string() };
+    let mut reader = BufReader::new(std::fs::File::open(path).map_err(file_err)?);
+    let gzip = reader.fill_buf().map_err(file_err)?.starts_with(&[0x1f, 0x8b]);
     let reader: Box<dyn Read> =
-        if gzip { Box::new(flate2::bufread::MultiGzDecoder::new(file)) } else { Box::new(file) };
-    parse_carmen(BufReader::new(reader))
+        if gzip { Box::new(flate2::bufread::MultiGzDecoder::new(reader)) } else { Box::new(reader) };
+    parse_carmen(BufReader::new(reader), &file)
 }
 
 #[cfg(test)]
@@ -170,7 +182,7 @@ mod tests {
             fields in prop::collection::vec(prop_oneof!["-?[0-9]{1,3}(\\.[0-9]{1,3})?", "[a-z]{1,4}", Just("nan".to_string()), Just("1e999".to_string())], 0..12),
         ) {
             let text = format!("ODOM 0 0 0 0 0 0 1 h 1\n{kind} {}\n", fields.join(" "));
-            match parse_carmen(text.as_bytes()) {
+            match parse_carmen(text.as_bytes(), "x.log") {
                 Ok(log) => prop_assert!(!log.odometry.is_empty()),
                 Err(e) => prop_assert_eq!(e.line, 2),
             }
@@ -187,7 +199,7 @@ mod tests {
             "# comment\nPARAM robot_frontlaser_offset 0.0 nohost 0\nODOM 1 2 0.5 0.3 0.1 0 3.25 pippo 3.25\n{}\nNEFF 15\n\n",
             flaser("1.0 2.5 81.83", 3)
         );
-        let log = parse_carmen(text.as_bytes()).expect("parses");
+        let log = parse_carmen(text.as_bytes(), "x.log").expect("parses");
         assert_eq!(log.odometry.len(), 1);
         assert_eq!(log.odometry[0].pose, Pose2::new(1.0, 2.0, 0.5));
         assert_eq!(log.odometry[0].line, 3);
@@ -213,9 +225,21 @@ mod tests {
             (flaser("1 -2 3", 3), 1, "negative"),
         ];
         for (text, line, what) in cases {
-            let e = parse_carmen(text.as_bytes()).expect_err(&text);
+            let e = parse_carmen(text.as_bytes(), "x.log").expect_err(&text);
             assert_eq!(e.line, line, "{text}: {e}");
-            assert!(e.to_string().starts_with(&format!("line {line}: ")) && e.message.contains(what), "{e}");
+            assert!(e.to_string().starts_with(&format!("x.log:{line}: ")) && e.message.contains(what), "{e}");
+        }
+    }
+
+    /// Found by review while writing the fuzz tests (`tests/tests/fuzz.rs`): a beam count of
+    /// `usize::MAX` wrapped the count of fields needed around to 8, and the ranges were then
+    /// reserved for `usize::MAX` beams (a capacity-overflow panic).
+    #[test]
+    fn a_beam_count_near_the_largest_integer_is_an_error_not_an_overflow() {
+        for n in [usize::MAX, usize::MAX - 8, usize::MAX / 2, 1_000_000_000] {
+            let text = format!("FLASER {n} 1 2 3 4 5 6 7 8 9 10 11 12\n");
+            let e = parse_carmen(text.as_bytes(), "x.log").expect_err("too few fields");
+            assert!(e.to_string().starts_with("x.log:1: FLASER with") && e.message.contains("needs at least"), "{e}");
         }
     }
 
@@ -234,7 +258,7 @@ mod tests {
         enc.finish().expect("finish");
         assert_eq!(read_carmen_file(&plain).expect("plain"), read_carmen_file(&gz).expect("gzip"));
         let e = read_carmen_file(&dir.join("missing.log")).expect_err("missing");
-        assert!(e.message.contains("missing.log"), "{e}");
+        assert!(e.to_string().starts_with(&format!("{}: ", dir.join("missing.log").display())), "{e}");
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -263,7 +263,12 @@ impl SlamConfig {
             return fail("matcher.search_step_rad", "must be positive when the rotation window is");
         }
         if self.max_size_m / self.resolution_m > 4096.0 {
-            return fail("max_size_m", "more than 4096 cells per axis");
+            // Both keys are named: either may be the one to change.
+            let message = format!(
+                "{} m at resolution_m {:?} m is more than 4096 cells per axis",
+                self.max_size_m, self.resolution_m
+            );
+            return fail("max_size_m", &message);
         }
         if m.search_window_m > 5.0 || m.search_window_rad > std::f64::consts::PI {
             return fail("matcher.search_window_m", "the search window is at most 5 m and pi rad");

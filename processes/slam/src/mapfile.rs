@@ -10,7 +10,11 @@
 //! `negate` is 1); `p > occupied_thresh` is occupied (100), `p < free_thresh` free (0), anything
 //! else unknown (-1), the `trinary` mode. `mode: scale` keeps in-between values as
 //! `99 (p - free_thresh) / (occupied_thresh - free_thresh)`; `mode: raw` takes the pixel value.
-//! The origin's yaw must be 0, since a grid cannot be rotated.
+//! The origin's yaw must be 0, since a grid cannot be rotated, and the thresholds must satisfy
+//! `0 <= free_thresh < occupied_thresh <= 1`. The image must be a plain file, at least one pixel
+//! wide and high. Errors name the YAML and its line (`FILE:LINE: message`; a missing field
+//! after the last line), or the image and the PGM field (`magic`, `width`, `height`, `maxval`,
+//! `pixels`).
 //!
 //! Files are written atomically (`vantage_record::write_atomic`): to a temporary file in the
 //! same folder, then renamed.
@@ -114,6 +118,8 @@ pub fn write_map_yaml_pgm(grid: &Grid<i8>, stem: &Path, thresholds: &MapThreshol
 #[derive(Debug, Clone, PartialEq)]
 struct MapYaml {
     image: String,
+    /// The line of `image`, for errors reading the image.
+    image_line: usize,
     resolution: f64,
     origin: [f64; 3],
     negate: bool,
@@ -137,6 +143,8 @@ fn parse_yaml(text: &str, file: &str) -> Result<MapYaml, MapError> {
     let mut negate = None;
     let mut occupied = None;
     let mut free = None;
+    let mut origin_line = 0;
+    let mut thresholds_line = 0;
     let mut mode = Mode::Trinary;
     let mut last_line = 0;
     for (i, raw) in text.lines().enumerate() {
@@ -159,7 +167,7 @@ fn parse_yaml(text: &str, file: &str) -> Result<MapYaml, MapError> {
                 .ok_or_else(|| err(n, format!("{what}: {value:?} is not a number")))
         };
         match key {
-            "image" => image = Some(unquoted.to_string()),
+            "image" => image = Some((unquoted.to_string(), n)),
             "resolution" => {
                 let r = number("resolution")?;
                 if r <= 0.0 {
@@ -174,6 +182,7 @@ fn parse_yaml(text: &str, file: &str) -> Result<MapYaml, MapError> {
                     .ok_or_else(|| err(n, format!("origin: expected `[x, y, yaw]`, found {value:?}")))?;
                 let parts: Vec<Option<f64>> =
                     inner.split(',').map(|s| s.trim().parse::<f64>().ok().filter(|v| v.is_finite())).collect();
+                origin_line = n;
                 match parts.as_slice() {
                     [Some(x), Some(y), Some(yaw)] => origin = Some([*x, *y, *yaw]),
                     _ => return Err(err(n, format!("origin: expected three numbers `[x, y, yaw]`, found {value:?}"))),
@@ -186,8 +195,14 @@ fn parse_yaml(text: &str, file: &str) -> Result<MapYaml, MapError> {
                     _ => return Err(err(n, format!("negate: expected 0 or 1, found {value:?}"))),
                 })
             }
-            "occupied_thresh" => occupied = Some(number("occupied_thresh")?),
-            "free_thresh" => free = Some(number("free_thresh")?),
+            "occupied_thresh" => {
+                occupied = Some(number("occupied_thresh")?);
+                thresholds_line = thresholds_line.max(n);
+            }
+            "free_thresh" => {
+                free = Some(number("free_thresh")?);
+                thresholds_line = thresholds_line.max(n);
+            }
             "mode" => {
                 mode = match unquoted {
                     "trinary" => Mode::Trinary,
@@ -200,33 +215,46 @@ fn parse_yaml(text: &str, file: &str) -> Result<MapYaml, MapError> {
             _ => {}
         }
     }
-    let missing = |field: &str| err(last_line, format!("missing field `{field}`"));
+    // A missing field is reported after the last line, where it could have been.
+    let missing = |field: &str| err(last_line + 1, format!("missing field `{field}`"));
     let origin = origin.ok_or_else(|| missing("origin"))?;
     if origin[2] != 0.0 {
-        return Err(MapError::Yaml {
-            file: file.to_string(),
-            line: 0,
-            message: format!("origin: yaw {} is not supported (must be 0)", origin[2]),
-        });
+        return Err(err(origin_line, format!("origin: yaw {} is not supported (must be 0)", origin[2])));
+    }
+    let (image, image_line) = image.ok_or_else(|| missing("image"))?;
+    let occupied_thresh = occupied.ok_or_else(|| missing("occupied_thresh"))?;
+    let free_thresh = free.ok_or_else(|| missing("free_thresh"))?;
+    if !(0.0..=1.0).contains(&free_thresh) || !(0.0..=1.0).contains(&occupied_thresh) || free_thresh >= occupied_thresh
+    {
+        let message = format!(
+            "free_thresh {free_thresh} and occupied_thresh {occupied_thresh} must satisfy \
+             0 <= free_thresh < occupied_thresh <= 1"
+        );
+        return Err(err(thresholds_line, message));
     }
     Ok(MapYaml {
-        image: image.ok_or_else(|| missing("image"))?,
+        image,
+        image_line,
         resolution: resolution.ok_or_else(|| missing("resolution"))?,
         origin,
         negate: negate.unwrap_or(false),
-        occupied_thresh: occupied.ok_or_else(|| missing("occupied_thresh"))?,
-        free_thresh: free.ok_or_else(|| missing("free_thresh"))?,
+        occupied_thresh,
+        free_thresh,
         mode,
     })
 }
 
-/// A PGM image: width, height, maxval, and one byte per pixel, rows from the top.
+/// The header fields of a PGM image, in order.
+const PGM_HEADER: [&str; 4] = ["magic", "width", "height", "maxval"];
+
+/// A PGM image: width, height, maxval, and one byte per pixel, rows from the top. Every error
+/// names the field it is about: `magic`, `width`, `height`, `maxval` or `pixels`.
 fn parse_pgm(bytes: &[u8], file: &str) -> Result<(usize, usize, Vec<u8>), MapError> {
     let bad = |message: String| MapError::Format { file: file.to_string(), message };
     let mut pos = 0;
     // The header: magic, width, height, maxval, separated by whitespace and `#` comments.
     let mut tokens: Vec<String> = Vec::new();
-    while tokens.len() < 4 {
+    while tokens.len() < PGM_HEADER.len() {
         while pos < bytes.len() && (bytes[pos].is_ascii_whitespace() || bytes[pos] == b'#') {
             if bytes[pos] == b'#' {
                 while pos < bytes.len() && bytes[pos] != b'\n' {
@@ -241,7 +269,7 @@ fn parse_pgm(bytes: &[u8], file: &str) -> Result<(usize, usize, Vec<u8>), MapErr
             pos += 1;
         }
         if start == pos {
-            return Err(bad("truncated PGM header".into()));
+            return Err(bad(format!("the PGM header ends before its {}", PGM_HEADER[tokens.len()])));
         }
         tokens.push(String::from_utf8_lossy(&bytes[start..pos]).into_owned());
     }
@@ -250,34 +278,44 @@ fn parse_pgm(bytes: &[u8], file: &str) -> Result<(usize, usize, Vec<u8>), MapErr
         "P2" => true,
         other => return Err(bad(format!("not a PGM image (magic {other:?}; expected P5 or P2)"))),
     };
-    let num = |i: usize, what: &str| {
-        tokens[i].parse::<usize>().map_err(|_| bad(format!("PGM {what} {:?} is not a number", tokens[i])))
+    let num = |i: usize| {
+        let what = PGM_HEADER[i];
+        match tokens[i].parse::<usize>() {
+            Ok(0) => Err(bad(format!("PGM {what} 0: must be at least 1"))),
+            Ok(v) => Ok(v),
+            Err(_) => Err(bad(format!("PGM {what} {:?} is not a positive integer", tokens[i]))),
+        }
     };
-    let (w, h, maxval) = (num(1, "width")?, num(2, "height")?, num(3, "maxval")?);
-    if maxval == 0 || maxval > 255 {
+    let (w, h, maxval) = (num(1)?, num(2)?, num(3)?);
+    if maxval > 255 {
         return Err(bad(format!("PGM maxval {maxval} is not supported (1..=255)")));
     }
-    let n = w.checked_mul(h).ok_or_else(|| bad("PGM size overflows".into()))?;
+    // The size is checked against the data before anything is sized by it.
+    let n = w.checked_mul(h).ok_or_else(|| bad(format!("PGM width x height {w} x {h} is too large")))?;
     let scale = |v: usize| (v.min(maxval) * 255 / maxval) as u8;
     let pixels = if ascii {
         let text = String::from_utf8_lossy(&bytes[pos..]);
         let values: Vec<u8> = text
             .split_whitespace()
             .take(n)
-            .map(|t| t.parse::<usize>().map(scale))
-            .collect::<Result<_, _>>()
-            .map_err(|_| bad("PGM pixel values are not numbers".into()))?;
+            .enumerate()
+            .map(|(i, t)| {
+                t.parse::<usize>()
+                    .map(scale)
+                    .map_err(|_| bad(format!("PGM pixels: value {} {t:?} is not a non-negative integer", i + 1)))
+            })
+            .collect::<Result<_, _>>()?;
         values
     } else {
         // Exactly one whitespace byte separates the header from the data.
         let data = bytes.get(pos + 1..).unwrap_or(&[]);
         if data.len() < n {
-            return Err(bad(format!("PGM data truncated: {} of {n} pixels", data.len())));
+            return Err(bad(format!("PGM pixels truncated: {} of {w} x {h} = {n}", data.len())));
         }
         data[..n].iter().map(|v| scale(usize::from(*v))).collect()
     };
     if pixels.len() < n {
-        return Err(bad(format!("PGM data truncated: {} of {n} pixels", pixels.len())));
+        return Err(bad(format!("PGM pixels truncated: {} of {w} x {h} = {n}", pixels.len())));
     }
     Ok((w, h, pixels))
 }
@@ -286,12 +324,23 @@ fn parse_pgm(bytes: &[u8], file: &str) -> Result<(usize, usize, Vec<u8>), MapErr
 /// 100 occupied (in-between values with `mode: scale` or `raw`).
 pub fn read_map_yaml(path: &Path) -> Result<Grid<i8>, MapError> {
     let file = path.display().to_string();
-    let io = |file: &str, source| MapError::Io { file: file.to_string(), source };
-    let text = std::fs::read_to_string(path).map_err(|e| io(&file, e))?;
-    let yaml = parse_yaml(&text, &file)?;
+    let bytes = std::fs::read(path).map_err(|source| MapError::Io { file: file.clone(), source })?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        let line = 1 + bytes[..e.valid_up_to()].iter().filter(|b| **b == b'\n').count();
+        MapError::Yaml { file: file.clone(), line, message: "not UTF-8 text".into() }
+    })?;
+    let yaml = parse_yaml(text, &file)?;
     let image_path = path.parent().unwrap_or(Path::new("")).join(&yaml.image);
     let image_file = image_path.display().to_string();
-    let bytes = std::fs::read(&image_path).map_err(|e| io(&image_file, e))?;
+    // The image is named by the YAML, so its errors point there too; it must be a plain file
+    // (not a device that never ends).
+    let image_err = |message: String| MapError::Yaml { file: file.clone(), line: yaml.image_line, message };
+    match std::fs::metadata(&image_path) {
+        Ok(m) if m.is_file() => {}
+        Ok(_) => return Err(image_err(format!("image: {image_file} is not a file"))),
+        Err(e) => return Err(image_err(format!("image: cannot read {image_file}: {e}"))),
+    }
+    let bytes = std::fs::read(&image_path).map_err(|e| image_err(format!("image: cannot read {image_file}: {e}")))?;
     let (w, h, pixels) = parse_pgm(&bytes, &image_file)?;
     let geometry = GridGeometry::new(yaml.resolution, [yaml.origin[0], yaml.origin[1]], w, h);
     let mut grid = Grid::new(geometry, -1i8);
@@ -399,10 +448,64 @@ mod tests {
         )
         .expect("write");
         let e = read_map_yaml(&yaml).expect_err("no image").to_string();
-        assert!(e.contains("x.pgm"), "{e}");
+        assert!(e.contains("bad.yaml:1: image: cannot read") && e.contains("x.pgm"), "{e}");
         std::fs::write(dir.0.join("x.pgm"), b"P5\n4 4\n255\n\x00\x00").expect("write");
         let e = read_map_yaml(&yaml).expect_err("truncated").to_string();
-        assert!(e.contains("x.pgm") && e.contains("truncated"), "{e}");
+        assert!(e.contains("x.pgm: PGM pixels truncated: 2 of 4 x 4 = 16"), "{e}");
+    }
+
+    /// Found by the fuzz tests (`tests/tests/fuzz.rs`): these errors named no line or field.
+    #[test]
+    fn every_map_error_names_a_line_or_a_field() {
+        let dir = TempDir::new("mapfields");
+        let yaml = dir.0.join("m.yaml");
+        let good = "image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.2\n";
+        let cases: [(&[u8], &str); 5] = [
+            (b"image: m.pgm\nresolution: 0.05\n\xff\n", "m.yaml:3: not UTF-8 text"),
+            (
+                b"image: m.pgm\norigin: [0, 0, 0.5]\nresolution: 1\noccupied_thresh: 0.65\nfree_thresh: 0.2\n",
+                "m.yaml:2: origin: yaw 0.5",
+            ),
+            (
+                b"image: m.pgm\norigin: [0, 0, 0]\nresolution: 1\noccupied_thresh: 0.2\nfree_thresh: 0.65\n",
+                "m.yaml:5: free_thresh 0.65",
+            ),
+            (
+                b"image: m.pgm\norigin: [0, 0, 0]\nresolution: 1\nfree_thresh: 0.2\n",
+                "m.yaml:5: missing field `occupied_thresh`",
+            ),
+            (
+                b"image: .\norigin: [0, 0, 0]\nresolution: 1\noccupied_thresh: 0.65\nfree_thresh: 0.2\n",
+                "m.yaml:1: image: ",
+            ),
+        ];
+        for (text, expected) in cases {
+            std::fs::write(&yaml, text).expect("write");
+            let e = read_map_yaml(&yaml).expect_err(expected).to_string();
+            assert!(e.starts_with(&format!("{}", dir.0.join(expected).display())), "{e} (expected {expected})");
+        }
+        std::fs::write(&yaml, good).expect("write");
+        for (pgm, field) in [
+            (&b"P5 3"[..], "the PGM header ends before its height"),
+            (b"P6 3 1 255\n", "not a PGM image (magic \"P6\""),
+            (b"P5 x 1 255\n", "PGM width \"x\" is not a positive integer"),
+            (b"P5 3 1 65535\n", "PGM maxval 65535"),
+            (b"P2 3 1 255\n0 1 x\n", "PGM pixels: value 3 \"x\""),
+        ] {
+            std::fs::write(dir.0.join("m.pgm"), pgm).expect("write");
+            let e = read_map_yaml(&yaml).expect_err(field).to_string();
+            assert!(e.contains(&format!("m.pgm: {field}")), "{e} (expected {field})");
+        }
+    }
+
+    /// Found by review while fuzzing: an image 0 pixels wide and 10^18 high has no pixels to
+    /// check against the data, so it passed, and reading it looped over every row.
+    #[test]
+    fn an_image_without_columns_or_rows_is_refused_at_once() {
+        for pgm in [&b"P5 0 1000000000000000000 255\n"[..], b"P5 1000000000000000000 0 255\n", b"P2 0 5 255\n"] {
+            let e = parse_pgm(pgm, "z.pgm").expect_err("no pixels").to_string();
+            assert!(e.starts_with("z.pgm: PGM ") && e.contains(" 0: must be at least 1"), "{e}");
+        }
     }
 
     #[test]

@@ -125,6 +125,10 @@ fn a_scan_with_nothing_but_no_returns_leaves_the_map_unknown() {
     assert!(area > 0.9 * disc && area < 1.1 * disc, "{area}");
     let e = SlamConfig { resolution_m: 0.0, ..SlamConfig::default() }.validate().expect_err("zero resolution");
     assert_eq!(e.field, "resolution_m");
+    // Found by the fuzz tests (`tests/tests/fuzz.rs`): a tiny resolution was blamed on
+    // max_size_m alone, so `--set slam.resolution_m=1e-320` named a key the user had not set.
+    let e = SlamConfig { resolution_m: 1e-320, ..SlamConfig::default() }.validate().expect_err("tiny resolution");
+    assert!(e.to_string().starts_with("slam.max_size_m: 60 m at resolution_m 1e-320 m is more than"), "{e}");
 }
 
 /// The ground truth's free space against the map's, over the cells the map knows.

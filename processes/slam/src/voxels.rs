@@ -341,11 +341,13 @@ pub fn read_ply_xyz(path: &Path) -> std::io::Result<Vec<[f32; 3]>> {
         return Err(bad("fewer than three float properties"));
     }
     let body = &bytes[end..];
-    let mut out = Vec::with_capacity(n);
+    // The count is a number in the file: sized by the data at hand (a vertex is at least six
+    // bytes of text), and checked without overflow.
+    let mut out = Vec::with_capacity(n.min(body.len() / 6));
     match binary {
         Some(true) => {
             let stride = 4 * n_props;
-            if body.len() < n * stride {
+            if n.checked_mul(stride).is_none_or(|size| body.len() < size) {
                 return Err(bad("truncated vertex data"));
             }
             for i in 0..n {
@@ -357,7 +359,7 @@ pub fn read_ply_xyz(path: &Path) -> std::io::Result<Vec<[f32; 3]>> {
             }
         }
         Some(false) => {
-            let text = std::str::from_utf8(body).map_err(|_| bad("body is not UTF-8"))?;
+            let text = std::str::from_utf8(body).map_err(|_| bad("the vertex data is not UTF-8 text"))?;
             for line in text.lines().take(n) {
                 let v: Vec<f32> = line.split_whitespace().take(3).filter_map(|s| s.parse().ok()).collect();
                 if v.len() < 3 {
@@ -374,6 +376,28 @@ pub fn read_ply_xyz(path: &Path) -> std::io::Result<Vec<[f32; 3]>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Found by the fuzz tests (`tests/tests/fuzz.rs`): a vertex count of 4 x 10^17 reserved
+    /// that many vertices before the data was checked; and a count times the stride could wrap
+    /// around past the length check.
+    #[test]
+    fn a_vertex_count_beyond_the_data_is_an_error_not_an_allocation() {
+        let dir = std::env::temp_dir().join(format!("vantage_slam_ply_count_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("bad.ply");
+        for n in [usize::MAX, usize::MAX / 4 + 1, 1 << 40] {
+            let header = format!(
+                "ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\n\
+                 property float z\nend_header\n"
+            );
+            let mut bytes = header.into_bytes();
+            bytes.extend_from_slice(&[0u8; 24]);
+            std::fs::write(&path, &bytes).expect("write");
+            let e = read_ply_xyz(&path).expect_err("truncated");
+            assert!(e.to_string().ends_with("bad.ply: truncated vertex data"), "{e}");
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     #[test]
     fn voxel_keys_round_trip_and_reject_far_points() {

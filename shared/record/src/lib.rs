@@ -8,7 +8,8 @@
 //! without the end byte was cut short and is an error. The writer writes to a temporary name
 //! beside the file and renames it on [`StreamWriter::finish`], so a reader never sees half a
 //! stream. Bump a stream's version whenever its type changes; old files are then refused with a
-//! message saying how they were recorded.
+//! message saying how they were recorded. A record decodes to at most [`MAX_RECORD_BYTES`]: a
+//! corrupt length cannot make the reader allocate what it claims before the data runs out.
 //!
 //! Architecture invariant: knows nothing of the types it stores or of any other vantage crate;
 //! the libraries may use it (it is plain file I/O, no transport).
@@ -22,6 +23,10 @@ use std::path::{Path, PathBuf};
 mod files;
 
 pub use files::{WriteError, write_atomic};
+
+/// The most bytes one record (or the header) may decode to. Lengths inside a record are
+/// checked against it before anything is allocated for them.
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
 
 const MAGIC: &[u8; 8] = b"VTGSTRM1";
 const RECORD: u8 = 1;
@@ -109,7 +114,7 @@ pub fn read_stream<T: DeserializeOwned>(path: &Path, name: &str, version: u32) -
         return Err(RecordError::NotAStream { path: path.to_path_buf() });
     }
     let decode_err = |index, source| RecordError::Decode { path: path.to_path_buf(), index, source };
-    let config = bincode::config::standard();
+    let config = bincode::config::standard().with_limit::<MAX_RECORD_BYTES>();
     let (found_name, found_version): (String, u32) =
         bincode::serde::decode_from_std_read(&mut input, config).map_err(|e| decode_err(0, e))?;
     if found_name != name {
@@ -163,6 +168,34 @@ mod tests {
         assert_eq!(w.finish().unwrap(), path);
         assert_eq!(read_stream::<(u32, Vec<f64>)>(&path, "pairs", 3).unwrap(), records);
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    /// Found by review while writing the fuzz tests (`tests/tests/fuzz.rs`): bincode allocates a
+    /// string's claimed length before reading it, so a corrupt length (here 2^40) asked for a
+    /// terabyte.
+    #[test]
+    fn a_length_beyond_the_record_limit_is_an_error_before_any_allocation() {
+        let d = dir("limit");
+        let path = d.join("s.stream");
+        let mut w = StreamWriter::create(&path, "strings", 1).unwrap();
+        w.write(&"short".to_string()).unwrap();
+        w.finish().unwrap();
+        let mut raw = Vec::new();
+        flate2::read::GzDecoder::new(File::open(&path).unwrap()).read_to_end(&mut raw).unwrap();
+        // The record's string length is one byte (5) after its tag (1) after the header.
+        let at = raw.len() - 1 - 5 - 1;
+        assert_eq!(raw[at], 5);
+        raw.splice(at..=at, [0xFD, 0, 0, 0, 0, 0, 1, 0, 0]);
+        let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+        gz.write_all(&raw).unwrap();
+        std::fs::write(&path, gz.finish().unwrap()).unwrap();
+        let e = read_stream::<String>(&path, "strings", 1).unwrap_err();
+        assert!(
+            matches!(e, RecordError::Decode { index: 0, source: bincode::error::DecodeError::LimitExceeded, .. }),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with(&format!("{}: record 0: ", path.display())), "{e}");
         std::fs::remove_dir_all(&d).unwrap();
     }
 

@@ -1,6 +1,5 @@
 //! The arguments every stage process takes, and loading a stage's TOML configuration.
 
-use anyhow::Context;
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
 use vantage_robot::RobotDescription;
@@ -80,15 +79,59 @@ impl StageArgs {
     }
 }
 
-/// Reads a TOML configuration file; unknown keys are errors when `T` denies them.
+/// Reads a TOML configuration file; unknown keys are errors when `T` denies them. Errors name
+/// the file and, where the problem has a place, its line and column: `FILE:LINE:COLUMN: what`.
 pub fn load_config<T: DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
-    toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))
+    let file = path.display();
+    let bytes = std::fs::read(path).map_err(|e| anyhow::anyhow!("{file}: cannot read the configuration: {e}"))?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        let (line, column) = line_column(&bytes[..e.valid_up_to()]);
+        anyhow::anyhow!("{file}:{line}:{column}: not UTF-8 text")
+    })?;
+    toml::from_str(text).map_err(|e| {
+        let at = e.span().map(|s| line_column(&bytes[..s.start.min(bytes.len())]));
+        let at = at.map(|(line, column)| format!(":{line}:{column}")).unwrap_or_default();
+        anyhow::anyhow!("{file}{at}: {}", e.message().trim_end())
+    })
+}
+
+/// The 1-based line and column (in characters) just after `before`, the text before a place.
+fn line_column(before: &[u8]) -> (usize, usize) {
+    let line_start = before.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
+    let line = 1 + before.iter().filter(|b| **b == b'\n').count();
+    (line, 1 + String::from_utf8_lossy(&before[line_start..]).chars().count())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Made uniform while fuzzing (`tests/tests/fuzz.rs`): errors gave the line only inside a
+    /// multi-line quotation, and none for text that is not UTF-8.
+    #[test]
+    fn configuration_errors_are_file_line_column_and_what() {
+        #[derive(Debug, serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        #[allow(dead_code)]
+        struct C {
+            a: f64,
+        }
+        let dir = std::env::temp_dir().join(format!("vantage-runtime-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("c.toml");
+        for (text, expected) in [
+            (&b"a = 1.0\nb = 2\n"[..], ":2:1: unknown field `b`, expected `a`"),
+            (b"a = \"x\"\n", ":1:5: invalid type: string \"x\", expected f64"),
+            (b"a = 1.0\n# \xe9t\xe9\n", ":2:3: not UTF-8 text"),
+        ] {
+            std::fs::write(&path, text).expect("write");
+            let e = load_config::<C>(&path).expect_err(expected).to_string();
+            assert_eq!(e, format!("{}{expected}", path.display()));
+        }
+        let e = load_config::<C>(&dir.join("none.toml")).expect_err("missing").to_string();
+        assert!(e.starts_with(&format!("{}: cannot read", dir.join("none.toml").display())), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     #[test]
     fn stream_seeds_follow_the_stage_name_not_its_position() {

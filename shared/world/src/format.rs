@@ -7,7 +7,8 @@
 //!
 //! Top-level keys (TOML requires them before the first table):
 //! - `name`: a string.
-//! - `width_m`, `height_m`: the extent of the map, positive.
+//! - `width_m`, `height_m`: the extent of the map, positive and at most [`MAX_EXTENT_M`] (250 m:
+//!   the evaluator rasterises the floor at 5 cm, 5000 x 5000 cells at most).
 //! - `route` (optional): `[[x, y], ...]`, the default waypoint route of the `driver` process. Every
 //!   waypoint must leave room for the robot (radius 0.25 m), and so must the straight leg from
 //!   each waypoint to the next.
@@ -95,6 +96,10 @@ use crate::{
 
 /// The default wall thickness.
 pub const DEFAULT_WALL_THICKNESS_M: f64 = 0.1;
+
+/// The largest `width_m` and `height_m`: rasters of the floor are sized by them, so an extent
+/// is bounded before anything is (250 m is 5000 cells at the evaluator's 5 cm).
+pub const MAX_EXTENT_M: f64 = 250.0;
 
 /// How deep two boxes may overlap before it is an error.
 const OVERLAP_TOLERANCE_M: f64 = 0.01;
@@ -186,6 +191,15 @@ impl Ctx<'_> {
         }
     }
 
+    fn extent(&self, v: &S<f64>, what: &str) -> Result<f64, EnvError> {
+        let x = self.positive(v, what)?;
+        if x <= MAX_EXTENT_M {
+            Ok(x)
+        } else {
+            Err(self.err(v.span(), format!("{what} must be at most {MAX_EXTENT_M} m, got {x}")))
+        }
+    }
+
     fn positive_array<const N: usize>(&self, v: &S<Vec<f64>>, what: &str) -> Result<[f64; N], EnvError> {
         let a: [f64; N] = self.array(v, what)?;
         if a.iter().all(|x| x.is_finite() && *x > 0.0) {
@@ -264,8 +278,8 @@ pub(crate) fn parse(src: &str, file: &str) -> Result<Environment, EnvError> {
         ctx.err(span, message)
     })?;
 
-    let width_m = ctx.positive(&raw.width_m, "width_m")?;
-    let height_m = ctx.positive(&raw.height_m, "height_m")?;
+    let width_m = ctx.extent(&raw.width_m, "width_m")?;
+    let height_m = ctx.extent(&raw.height_m, "height_m")?;
     let mut v = Validator {
         ctx: &ctx,
         bounds: Bounds { width: width_m, height: height_m },

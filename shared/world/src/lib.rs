@@ -20,7 +20,7 @@ mod tests;
 
 use vantage_geometry::Pose2;
 
-pub use format::DEFAULT_WALL_THICKNESS_M;
+pub use format::{DEFAULT_WALL_THICKNESS_M, MAX_EXTENT_M};
 pub use world::Solid;
 
 /// The height of the walls of every environment unless the file says otherwise.
@@ -141,13 +141,19 @@ impl Environment {
     /// Reads and parses an environment file.
     pub fn load(path: &std::path::Path) -> Result<Environment, EnvError> {
         let file = path.display().to_string();
-        let src = std::fs::read_to_string(path).map_err(|e| EnvError {
+        let bytes = std::fs::read(path).map_err(|e| EnvError {
             file: file.clone(),
             line: 1,
             column: 1,
             message: format!("cannot read the environment file: {e}"),
         })?;
-        Environment::from_toml_str(&src, &file)
+        // Text that is not UTF-8 is reported where it stops being UTF-8.
+        let src = std::str::from_utf8(&bytes).map_err(|e| {
+            let before = String::from_utf8_lossy(&bytes[..e.valid_up_to()]);
+            let (line, column) = format::line_column(&before, before.len());
+            EnvError { file: file.clone(), line, column, message: "not UTF-8 text".into() }
+        })?;
+        Environment::from_toml_str(src, &file)
     }
 
     /// A built-in environment by name, or else an environment file by path: how every process

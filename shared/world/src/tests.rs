@@ -716,3 +716,28 @@ proptest! {
         }
     }
 }
+
+/// Found by the fuzz tests (`tests/tests/fuzz.rs`): any extent was accepted, and every raster
+/// of the floor is sized by it (`width_m = 65536` asked the evaluator's 5 cm raster for 524 MB).
+#[test]
+fn an_extent_beyond_the_limit_is_an_error_before_any_raster() {
+    let src = ROOM.replace("width_m = 10\n", "width_m = 1e12\n");
+    expect_error(&src, 2, 11, &["width_m must be at most 250 m, got 1000000000000"]);
+    let src = ROOM.replace("height_m = 8\n", "height_m = 250.5\n");
+    expect_error(&src, 3, 12, &["height_m must be at most 250 m"]);
+}
+
+/// Seen while fuzzing: a file that is not UTF-8 was reported at line 1, column 1, wherever the
+/// bad byte was.
+#[test]
+fn text_that_is_not_utf8_is_reported_where_it_breaks() {
+    let dir = std::env::temp_dir().join(format!("vantage-world-utf8-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    let mut bytes = ROOM.as_bytes().to_vec();
+    bytes.splice(ROOM.find("x = 1").unwrap() + 4..ROOM.find("x = 1").unwrap() + 4, [0xC3u8, b' ']);
+    std::fs::write(&path, &bytes).unwrap();
+    let e = Environment::load(&path).unwrap_err();
+    assert_eq!((e.line, e.column, e.message.as_str()), (5, 5, "not UTF-8 text"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
