@@ -1,5 +1,6 @@
-//! End-to-end tests that start the real processes through the launcher (see `tests/`), and the
-//! one helper every test that reads the reference data uses: [`reference_data`].
+//! End-to-end tests that start the real processes through the launcher (see `tests/`), the
+//! one helper every test that reads the reference data uses: [`reference_data`], and the
+//! mutation fuzzing of every reader of outside input: [`fuzz`] (its tests are `tests/fuzz.rs`).
 //!
 //! The end-to-end tests need the workspace's binaries next to the test executable's profile
 //! folder: build them first with `cargo build --release --workspace --bins` (the README's test
@@ -7,6 +8,8 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+pub mod fuzz;
 
 /// The recorded input stream `name` in the repository's `tests/streams` (see its README), which
 /// the libraries' replay tests read. It is part of the repository, so it is never skipped.
