@@ -69,10 +69,15 @@ fn environment_files() {
 
 #[test]
 fn launch_files() {
+    let seeds = launch_seeds();
+    // An error about a configuration names its key; the validations of some processes name it
+    // within their own words (`viewpoints configuration: cluster_distance_m must be ...`).
+    let keys: Vec<String> = seeds.iter().flat_map(|s| toml_keys(&String::from_utf8_lossy(&s.bytes))).collect();
     Fuzz::new("launch file")
-        .seeds(launch_seeds())
+        .seeds(seeds)
         .cases(2000)
         .fields(["process", "[[process]]", "[robot]"])
+        .fields(keys)
         .locator(launch_error_located)
         .run(|input| {
             let text = input.text();
@@ -82,9 +87,9 @@ fn launch_files() {
         });
 }
 
-/// A launch file's error names the file and a line, or a field: one of `fields`, or it starts
-/// with the key it is about, with its table (`slam.resolution_m: ...`, `robot.camera.width = 0:
-/// ...`, `lrf: unknown field ...`).
+/// A launch file's error names the file and a line, or a field: one of `fields` (the tables and
+/// the keys of the seeds), or it starts with the key it is about, with its table
+/// (`slam.resolution_m: ...`, `robot.camera.width = 0: ...`, `lrf: unknown field ...`).
 fn launch_error_located(r: &Rejection, fields: &[String]) -> Result<(), String> {
     file_and_line_or_field(r, fields).or_else(|e| {
         let body = r.message.strip_prefix(&r.origin).and_then(|b| b.strip_prefix(": ")).unwrap_or_default();
@@ -92,9 +97,11 @@ fn launch_error_located(r: &Rejection, fields: &[String]) -> Result<(), String> 
     })
 }
 
-/// Whether `text` starts with a key, dotted or not, followed by `: ` or ` = `.
+/// Whether `text` starts with a key, dotted or not, maybe indexed (`driver.route[0][1]`),
+/// followed by `: ` or ` = `.
 fn starts_with_key(text: &str) -> bool {
-    let key: String = text.chars().take_while(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-')).collect();
+    let key: String =
+        text.chars().take_while(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-' | '[' | ']')).collect();
     let rest = &text[key.len()..];
     !key.is_empty()
         && !key.starts_with('.')
