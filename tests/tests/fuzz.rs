@@ -359,7 +359,7 @@ fn map_pgm_images() {
     let Some(dir) = rosmap_dir() else { return };
     let yaml = "image: map.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\n\
                 free_thresh: 0.196\nmode: trinary\n";
-    Fuzz::new("map PGM").seeds(pgm_seeds(&dir)).fields(PGM_FIELDS).cases(500).run(move |input| {
+    Fuzz::new("map PGM").seeds(pgm_seeds(&dir)).fields(PGM_FIELDS).run(move |input| {
         let image = input.write_file("map.pgm");
         let path = input.write_file_with("map.yaml", yaml.as_bytes());
         input.judge(image.display().to_string(), vantage_slam::read_map_yaml(&path))
