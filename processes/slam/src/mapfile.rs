@@ -11,7 +11,11 @@
 //! `negate` is 1); `p > occupied_thresh` is occupied (100), `p < free_thresh` free (0), anything
 //! else unknown (-1), the `trinary` mode. `mode: scale` keeps in-between values as
 //! `99 (p - free_thresh) / (occupied_thresh - free_thresh)`; `mode: raw` takes the pixel value.
-//! The origin's yaw must be 0, since a grid cannot be rotated.
+//! The origin's yaw must be 0, since a grid cannot be rotated, and the thresholds must satisfy
+//! `0 <= free_thresh < occupied_thresh <= 1`. The image must be a plain file, at least one pixel
+//! wide and high. Errors name the YAML and its line (`FILE:LINE: message`; a missing field
+//! after the last line), or the image and the PGM field (`magic`, `width`, `height`, `maxval`,
+//! `pixels`).
 //!
 //! Files are written atomically (`vantage_record::write_atomic`): to a temporary file in the
 //! same folder, then renamed.
@@ -116,12 +120,23 @@ pub fn write_map_yaml_pgm(grid: &Grid<i8>, stem: &Path, thresholds: &MapThreshol
 /// 100 occupied (in-between values with `mode: scale` or `raw`).
 pub fn read_map_yaml(path: &Path) -> Result<Grid<i8>, MapError> {
     let file = path.display().to_string();
-    let io = |file: &str, source| MapError::Io { file: file.to_string(), source };
-    let text = std::fs::read_to_string(path).map_err(|e| io(&file, e))?;
-    let yaml = mapfile::parse_map_yaml(&text, &file)?;
+    let bytes = std::fs::read(path).map_err(|source| MapError::Io { file: file.clone(), source })?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        let line = 1 + bytes[..e.valid_up_to()].iter().filter(|b| **b == b'\n').count();
+        MapError::Yaml { file: file.clone(), line, message: "not UTF-8 text".into() }
+    })?;
+    let yaml = mapfile::parse_map_yaml(text, &file)?;
     let image_path = path.parent().unwrap_or(Path::new("")).join(&yaml.image);
     let image_file = image_path.display().to_string();
-    let bytes = std::fs::read(&image_path).map_err(|e| io(&image_file, e))?;
+    // The image is named by the YAML, so its errors point there too; it must be a plain file
+    // (not a device that never ends).
+    let image_err = |message: String| MapError::Yaml { file: file.clone(), line: yaml.image_line, message };
+    match std::fs::metadata(&image_path) {
+        Ok(m) if m.is_file() => {}
+        Ok(_) => return Err(image_err(format!("image: {image_file} is not a file"))),
+        Err(e) => return Err(image_err(format!("image: cannot read {image_file}: {e}"))),
+    }
+    let bytes = std::fs::read(&image_path).map_err(|e| image_err(format!("image: cannot read {image_file}: {e}")))?;
     let pgm = mapfile::parse_pgm(&bytes, &image_file)?;
     Ok(mapfile::decode_map(&yaml, &pgm))
 }
@@ -221,9 +236,63 @@ mod tests {
         )
         .expect("write");
         let e = read_map_yaml(&yaml).expect_err("no image").to_string();
-        assert!(e.contains("x.pgm"), "{e}");
+        assert!(e.contains("bad.yaml:1: image: cannot read") && e.contains("x.pgm"), "{e}");
         std::fs::write(dir.0.join("x.pgm"), b"P5\n4 4\n255\n\x00\x00").expect("write");
         let e = read_map_yaml(&yaml).expect_err("truncated").to_string();
-        assert!(e.contains("x.pgm") && e.contains("truncated"), "{e}");
+        assert!(e.contains("x.pgm: PGM pixels truncated: 2 of 4 x 4 = 16"), "{e}");
+    }
+
+    /// Found by the fuzz tests (`tests/tests/fuzz.rs`): these errors named no line or field.
+    #[test]
+    fn every_map_error_names_a_line_or_a_field() {
+        let dir = TempDir::new("mapfields");
+        let yaml = dir.0.join("m.yaml");
+        let good = "image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\noccupied_thresh: 0.65\nfree_thresh: 0.2\n";
+        let cases: [(&[u8], &str); 5] = [
+            (b"image: m.pgm\nresolution: 0.05\n\xff\n", "m.yaml:3: not UTF-8 text"),
+            (
+                b"image: m.pgm\norigin: [0, 0, 0.5]\nresolution: 1\noccupied_thresh: 0.65\nfree_thresh: 0.2\n",
+                "m.yaml:2: origin: yaw 0.5",
+            ),
+            (
+                b"image: m.pgm\norigin: [0, 0, 0]\nresolution: 1\noccupied_thresh: 0.2\nfree_thresh: 0.65\n",
+                "m.yaml:5: free_thresh 0.65",
+            ),
+            (
+                b"image: m.pgm\norigin: [0, 0, 0]\nresolution: 1\nfree_thresh: 0.2\n",
+                "m.yaml:5: missing field `occupied_thresh`",
+            ),
+            (
+                b"image: .\norigin: [0, 0, 0]\nresolution: 1\noccupied_thresh: 0.65\nfree_thresh: 0.2\n",
+                "m.yaml:1: image: ",
+            ),
+        ];
+        for (text, expected) in cases {
+            std::fs::write(&yaml, text).expect("write");
+            let e = read_map_yaml(&yaml).expect_err(expected).to_string();
+            assert!(e.starts_with(&format!("{}", dir.0.join(expected).display())), "{e} (expected {expected})");
+        }
+        std::fs::write(&yaml, good).expect("write");
+        for (pgm, field) in [
+            (&b"P5 3"[..], "the PGM header ends before its height"),
+            (b"P6 3 1 255\n", "not a PGM image (magic \"P6\""),
+            (b"P5 x 1 255\n", "PGM width \"x\" is not a positive integer"),
+            (b"P5 3 1 65535\n", "PGM maxval 65535"),
+            (b"P2 3 1 255\n0 1 x\n", "PGM pixels: value 3 \"x\""),
+        ] {
+            std::fs::write(dir.0.join("m.pgm"), pgm).expect("write");
+            let e = read_map_yaml(&yaml).expect_err(field).to_string();
+            assert!(e.contains(&format!("m.pgm: {field}")), "{e} (expected {field})");
+        }
+    }
+
+    /// Found by review while fuzzing: an image 0 pixels wide and 10^18 high has no pixels to
+    /// check against the data, so it passed, and reading it looped over every row.
+    #[test]
+    fn an_image_without_columns_or_rows_is_refused_at_once() {
+        for pgm in [&b"P5 0 1000000000000000000 255\n"[..], b"P5 1000000000000000000 0 255\n", b"P2 0 5 255\n"] {
+            let e = vantage_grid::mapfile::parse_pgm(pgm, "z.pgm").expect_err("no pixels").to_string();
+            assert!(e.starts_with("z.pgm: PGM ") && e.contains(" 0: must be at least 1"), "{e}");
+        }
     }
 }

@@ -18,6 +18,8 @@ use crate::{Grid, GridGeometry};
 pub struct MapYaml {
     /// The image's file name, relative to the YAML.
     pub image: String,
+    /// The line of `image`, for errors reading the image.
+    pub image_line: usize,
     pub resolution: f64,
     /// `[x, y, yaw]`; the yaw is 0.
     pub origin: [f64; 3],
@@ -72,6 +74,7 @@ pub fn parse_map_yaml(text: &str, file: &str) -> Result<MapYaml, MapFormatError>
     let mut free = None;
     let mut mode = MapMode::Trinary;
     let mut last_line = 0;
+    let mut thresholds_line = 0;
     for (i, raw) in text.lines().enumerate() {
         let n = i + 1;
         last_line = n;
@@ -92,7 +95,7 @@ pub fn parse_map_yaml(text: &str, file: &str) -> Result<MapYaml, MapFormatError>
                 .ok_or_else(|| err(n, format!("{what}: {value:?} is not a number")))
         };
         match key {
-            "image" => image = Some(unquoted.to_string()),
+            "image" => image = Some((unquoted.to_string(), n)),
             "resolution" => {
                 let r = number("resolution")?;
                 if r <= 0.0 {
@@ -122,8 +125,14 @@ pub fn parse_map_yaml(text: &str, file: &str) -> Result<MapYaml, MapFormatError>
                     _ => return Err(err(n, format!("negate: expected 0 or 1, found {value:?}"))),
                 })
             }
-            "occupied_thresh" => occupied = Some(number("occupied_thresh")?),
-            "free_thresh" => free = Some(number("free_thresh")?),
+            "occupied_thresh" => {
+                occupied = Some(number("occupied_thresh")?);
+                thresholds_line = thresholds_line.max(n);
+            }
+            "free_thresh" => {
+                free = Some(number("free_thresh")?);
+                thresholds_line = thresholds_line.max(n);
+            }
             "mode" => {
                 mode = match unquoted {
                     "trinary" => MapMode::Trinary,
@@ -136,25 +145,43 @@ pub fn parse_map_yaml(text: &str, file: &str) -> Result<MapYaml, MapFormatError>
             _ => {}
         }
     }
-    let missing = |field: &str| err(last_line, format!("missing field `{field}`"));
+    // A missing field is reported after the last line, where it could have been.
+    let missing = |field: &str| err(last_line + 1, format!("missing field `{field}`"));
+    let (image, image_line) = image.ok_or_else(|| missing("image"))?;
+    let occupied_thresh = occupied.ok_or_else(|| missing("occupied_thresh"))?;
+    let free_thresh = free.ok_or_else(|| missing("free_thresh"))?;
+    if !(0.0..=1.0).contains(&free_thresh) || !(0.0..=1.0).contains(&occupied_thresh) || free_thresh >= occupied_thresh
+    {
+        let message = format!(
+            "free_thresh {free_thresh} and occupied_thresh {occupied_thresh} must satisfy \
+             0 <= free_thresh < occupied_thresh <= 1"
+        );
+        return Err(err(thresholds_line, message));
+    }
     Ok(MapYaml {
-        image: image.ok_or_else(|| missing("image"))?,
+        image,
+        image_line,
         resolution: resolution.ok_or_else(|| missing("resolution"))?,
         origin: origin.ok_or_else(|| missing("origin"))?,
         negate: negate.unwrap_or(false),
-        occupied_thresh: occupied.ok_or_else(|| missing("occupied_thresh"))?,
-        free_thresh: free.ok_or_else(|| missing("free_thresh"))?,
+        occupied_thresh,
+        free_thresh,
         mode,
     })
 }
 
-/// Parses a PGM image (binary P5 or ASCII P2, maxval up to 255); `file` names it in errors.
+/// The header fields of a PGM image, in order.
+const PGM_HEADER: [&str; 4] = ["magic", "width", "height", "maxval"];
+
+/// Parses a PGM image (binary P5 or ASCII P2, maxval up to 255, at least one pixel wide and
+/// high); `file` names it in errors, each error the field it is about (`magic`, `width`,
+/// `height`, `maxval` or `pixels`).
 pub fn parse_pgm(bytes: &[u8], file: &str) -> Result<Pgm, MapFormatError> {
     let bad = |message: String| MapFormatError::Image { file: file.to_string(), message };
     let mut pos = 0;
     // The header: magic, width, height, maxval, separated by whitespace and `#` comments.
     let mut tokens: Vec<String> = Vec::new();
-    while tokens.len() < 4 {
+    while tokens.len() < PGM_HEADER.len() {
         while pos < bytes.len() && (bytes[pos].is_ascii_whitespace() || bytes[pos] == b'#') {
             if bytes[pos] == b'#' {
                 while pos < bytes.len() && bytes[pos] != b'\n' {
@@ -169,7 +196,7 @@ pub fn parse_pgm(bytes: &[u8], file: &str) -> Result<Pgm, MapFormatError> {
             pos += 1;
         }
         if start == pos {
-            return Err(bad("truncated PGM header".into()));
+            return Err(bad(format!("the PGM header ends before its {}", PGM_HEADER[tokens.len()])));
         }
         tokens.push(String::from_utf8_lossy(&bytes[start..pos]).into_owned());
     }
@@ -178,34 +205,45 @@ pub fn parse_pgm(bytes: &[u8], file: &str) -> Result<Pgm, MapFormatError> {
         "P2" => true,
         other => return Err(bad(format!("not a PGM image (magic {other:?}; expected P5 or P2)"))),
     };
-    let num = |i: usize, what: &str| {
-        tokens[i].parse::<usize>().map_err(|_| bad(format!("PGM {what} {:?} is not a number", tokens[i])))
+    let num = |i: usize| {
+        let what = PGM_HEADER[i];
+        match tokens[i].parse::<usize>() {
+            Ok(0) => Err(bad(format!("PGM {what} 0: must be at least 1"))),
+            Ok(v) => Ok(v),
+            Err(_) => Err(bad(format!("PGM {what} {:?} is not a positive integer", tokens[i]))),
+        }
     };
-    let (width, height, maxval) = (num(1, "width")?, num(2, "height")?, num(3, "maxval")?);
-    if maxval == 0 || maxval > 255 {
+    let (width, height, maxval) = (num(1)?, num(2)?, num(3)?);
+    if maxval > 255 {
         return Err(bad(format!("PGM maxval {maxval} is not supported (1..=255)")));
     }
-    let n = width.checked_mul(height).ok_or_else(|| bad("PGM size overflows".into()))?;
+    // The size is checked against the data before anything is sized by it.
+    let n =
+        width.checked_mul(height).ok_or_else(|| bad(format!("PGM width x height {width} x {height} is too large")))?;
     let scale = |v: usize| (v.min(maxval) * 255 / maxval) as u8;
     let pixels = if ascii {
         let text = String::from_utf8_lossy(&bytes[pos..]);
         let values: Vec<u8> = text
             .split_whitespace()
             .take(n)
-            .map(|t| t.parse::<usize>().map(scale))
-            .collect::<Result<_, _>>()
-            .map_err(|_| bad("PGM pixel values are not numbers".into()))?;
+            .enumerate()
+            .map(|(i, t)| {
+                t.parse::<usize>()
+                    .map(scale)
+                    .map_err(|_| bad(format!("PGM pixels: value {} {t:?} is not a non-negative integer", i + 1)))
+            })
+            .collect::<Result<_, _>>()?;
         values
     } else {
         // Exactly one whitespace byte separates the header from the data.
         let data = bytes.get(pos + 1..).unwrap_or(&[]);
         if data.len() < n {
-            return Err(bad(format!("PGM data truncated: {} of {n} pixels", data.len())));
+            return Err(bad(format!("PGM pixels truncated: {} of {width} x {height} = {n}", data.len())));
         }
         data[..n].iter().map(|v| scale(usize::from(*v))).collect()
     };
     if pixels.len() < n {
-        return Err(bad(format!("PGM data truncated: {} of {n} pixels", pixels.len())));
+        return Err(bad(format!("PGM pixels truncated: {} of {width} x {height} = {n}", pixels.len())));
     }
     Ok(Pgm { width, height, pixels })
 }
