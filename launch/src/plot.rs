@@ -79,7 +79,8 @@ fn draw_panel<DB: DrawingBackend>(
             bar.map_or(0.0, |(m, s)| m + s).max(paper.unwrap_or(0.0))
         })
         .fold(0.0f64, f64::max);
-    let y_max = if top > 0.0 { top * 1.15 } else { 1.0 };
+    // Headroom for the legend above the highest bar or mark.
+    let y_max = if top > 0.0 { top * 1.4 } else { 1.0 };
     let n_envs = envs.len().max(1);
     let label = |x: &f64| {
         let i = (x - 0.5).round();
@@ -211,7 +212,8 @@ fn draw_sweep_panel<DB: DrawingBackend>(
             bar.map_or(0.0, |(m, s)| m + s).max(paper.unwrap_or(0.0))
         })
         .fold(0.0f64, f64::max);
-    let y_max = if top > 0.0 { top * 1.15 } else { 1.0 };
+    // Headroom for the legend above the highest bar or mark.
+    let y_max = if top > 0.0 { top * 1.4 } else { 1.0 };
     let x_label = |x: &f64| {
         let i = (x - 0.5).round();
         if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
