@@ -2,7 +2,7 @@
 //! (its text is SVG text, laid out by the viewer, so no font is needed here). A bar is a cell's
 //! mean over its completed missions, its whisker the sample standard deviation, and a black
 //! dash the paper's figure. `sweep.svg`: the same figures over a sweep's settings, a line per
-//! environment and strategy, the paper's Table 2 as crosses.
+//! environment and strategy, the paper's Table 2 as crosses in the line's colour.
 
 use crate::missions::seeds_phrase;
 use crate::sweep::{SweepDoc, SweepRow};
@@ -175,7 +175,7 @@ const SERIES: [RGBColor; 8] = [
 ];
 
 /// The SVG text of a sweep's plot: per environment and strategy a line over the settings (the
-/// means, whiskers the standard deviations), the paper's Table 2 as black crosses.
+/// means, whiskers the standard deviations), the paper's Table 2 as crosses in the line's colour.
 pub fn sweep_svg(doc: &SweepDoc) -> Result<String, String> {
     let mut svg = String::new();
     {
@@ -256,10 +256,18 @@ fn draw_sweep_panel<DB: DrawingBackend>(
             .draw_series(points.iter().map(|&(x, m, s)| ErrorBar::new_vertical(x, m - s, m, m + s, col.filled(), 8)))
             .map_err(err)?;
     }
-    let marks: Vec<(f64, f64)> = doc.rows.iter().filter_map(|r| Some((position(&r.setting)?, figure(r).1?))).collect();
+    // The paper's figures: a cross in the colour of its environment and strategy.
+    let marks: Vec<(f64, f64, RGBColor)> = doc
+        .rows
+        .iter()
+        .filter_map(|r| {
+            let k = series.iter().position(|(e, s)| e == &r.env && s == &r.strategy)?;
+            Some((position(&r.setting)?, figure(r).1?, SERIES[k % SERIES.len()]))
+        })
+        .collect();
     if !marks.is_empty() {
         chart
-            .draw_series(marks.iter().map(|&(x, p)| Cross::new((x, p), 6, BLACK.stroke_width(2))))
+            .draw_series(marks.iter().map(|&(x, p, col)| Cross::new((x, p), 6, col.stroke_width(2))))
             .map_err(err)?
             .label("paper (Table 2)")
             .legend(|(x, y)| Cross::new((x + 6, y), 5, BLACK.stroke_width(2)));
