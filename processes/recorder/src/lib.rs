@@ -24,7 +24,7 @@ pub use convert::*;
 pub use file::{CHANNELS, COMPUTE_SCHEMA, McapRecorder, WriterSummary, write_records};
 pub use live::{LiveView, LiveViewError};
 pub use records::*;
-pub use schedule::{Every, Schedule};
+pub use schedule::{Every, Schedule, compute_records};
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;

@@ -8,9 +8,9 @@ use vantage_msg::services::{
 };
 use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, StageAck, Viewpoint, ack_kind};
 use vantage_recorder::{
-    CAMERA_FRAME, ComputeRecord, DepthRecord, FILE_NAME, GridRecord, LASER_FRAME, LiveView, McapRecorder,
-    MissionRecord, Mount, ObjectMark, ObjectsRecord, PoseKind, Record, RecorderConfig, ScanRecord, Schedule,
-    TourRecord, ViewpointMark, ViewpointsRecord,
+    CAMERA_FRAME, DepthRecord, FILE_NAME, GridRecord, LASER_FRAME, LiveView, McapRecorder, MissionRecord, Mount,
+    ObjectMark, ObjectsRecord, PoseKind, Record, RecorderConfig, ScanRecord, Schedule, TourRecord, ViewpointMark,
+    ViewpointsRecord, compute_records,
 };
 use vantage_runtime::convert::{camera_pose, pinhole_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
@@ -66,10 +66,6 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
 
     let mut schedule = Schedule::new(&config);
     let mut tracker = PoseTracker::new(ODOM_HISTORY);
-    // The newest grid not yet written, and the viewpoint sets' part of the mission record.
-    let mut pending_grid: Option<GridRecord> = None;
-    let mut sets_state: (u64, Option<vantage_vocab::ViewpointTriggers>, [bool; 3]) = (0, None, [false; 3]);
-    let mut last_mission: Option<MissionRecord> = None;
     stage.run_loop(|stage, tick| {
         let Some(rec) = recorder.as_mut() else { return Ok(()) };
         for o in odometry.take(tick)? {
@@ -139,8 +135,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         if let Some(g) = grids.latest(tick)? {
             let g = g.payload();
-            if !schedule.grid_written(g.version) && pending_grid.as_ref().is_none_or(|p| p.version != g.version) {
-                pending_grid = Some(GridRecord {
+            if schedule.wants_grid(g.version) {
+                schedule.offer_grid(GridRecord {
                     stamp_ns: g.header.stamp_ns,
                     version: g.version,
                     resolution_m: g.resolution_m,
@@ -151,10 +147,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 });
             }
         }
-        let grid_due = pending_grid.as_ref().is_some_and(|g| tick.shutdown || schedule.grid_due(g.version, g.stamp_ns));
-        if grid_due && let Some(g) = pending_grid.take() {
-            // On the shutdown tick the last grid is written whatever the rate.
-            let _ = schedule.grid_due(g.version, g.stamp_ns);
+        if let Some(g) = schedule.take_grid(tick.shutdown) {
             rec.send(Record::Grid(g))?;
         }
         if let Some(p) = paths.latest(tick)? {
@@ -163,11 +156,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         if let Some(v) = viewpoints.latest(tick)? {
             let v = v.payload();
-            sets_state = (
-                v.version,
-                v.triggers().ok(),
-                [v.exploration_complete != 0, v.coverage_complete != 0, v.verification_complete != 0],
-            );
+            let complete = [v.exploration_complete != 0, v.coverage_complete != 0, v.verification_complete != 0];
+            schedule.sets_state(v.version, v.triggers().ok(), complete);
             if schedule.viewpoints_due(v.version) {
                 rec.send(Record::Viewpoints(ViewpointsRecord {
                     stamp_ns: v.header.stamp_ns,
@@ -211,7 +201,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         }
         if let Some(m) = missions.latest(tick)? {
             let m = m.payload();
-            last_mission = Some(MissionRecord {
+            schedule.offer_mission(MissionRecord {
                 stamp_ns: m.header.stamp_ns,
                 phase: m.phase().ok(),
                 done: m.done != 0,
@@ -225,31 +215,19 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 complete: [false; 3],
             });
         }
-        if let Some(m) = &mut last_mission {
-            (m.sets_version, m.triggers, m.complete) = sets_state;
-            if schedule.mission_due(m) {
-                rec.send(Record::Mission(m.clone()))?;
-            }
+        if let Some(m) = schedule.mission_to_write() {
+            rec.send(Record::Mission(m))?;
         }
-        // Each stage's acknowledgement of an earlier tick carries that tick's compute time. They
-        // arrive in the order the stages finished, so they are written in stage order.
-        let mut computes: Vec<ComputeRecord> = Vec::new();
+        // Each stage's acknowledgement of an earlier tick carries that tick's compute time.
+        let mut done = Vec::new();
         for a in acks.take(tick)? {
             let a = a.payload();
-            if a.kind != ack_kind::TICK_DONE || !config.compute_times {
-                continue;
+            if a.kind == ack_kind::TICK_DONE && config.compute_times {
+                done.push((a.header.tick, a.header.stage_id, stage_name(a), a.compute_ns));
             }
-            let ticks_ago = tick.tick.saturating_sub(a.header.tick);
-            computes.push(ComputeRecord {
-                stamp_ns: tick.sim_time_ns.saturating_sub(ticks_ago * tick.period_ns),
-                tick: a.header.tick,
-                stage_id: a.header.stage_id,
-                stage: stage_name(a),
-                compute_ns: a.compute_ns,
-            });
         }
+        let computes = compute_records(tick.tick, tick.sim_time_ns, tick.period_ns, done);
         if !computes.is_empty() {
-            computes.sort_by_key(|c| (c.tick, c.stage_id));
             rec.send(Record::Compute(computes))?;
         }
         if tick.shutdown

@@ -1,7 +1,8 @@
 //! What is due: rates on simulated stamps, versions and changes.
 
 use crate::RecorderConfig;
-use crate::records::{MissionRecord, ObjectsRecord, PoseKind, TourRecord};
+use crate::records::{ComputeRecord, GridRecord, MissionRecord, ObjectsRecord, PoseKind, TourRecord};
+use vantage_vocab::ViewpointTriggers;
 
 /// A rate in simulated time: due at the first stamp and then once per period, on a fixed grid
 /// of stamps (so that the choice does not drift with the message timing).
@@ -40,16 +41,25 @@ impl Every {
 pub struct Schedule {
     grid: Every,
     last_grid_version: Option<u64>,
+    /// The newest grid not yet written.
+    pending_grid: Option<GridRecord>,
     scan: Every,
     image: Every,
     cloud_frames: Every,
     poses: [Every; 3],
     last_viewpoints_version: Option<u64>,
     last_mission: Option<MissionRecord>,
+    /// The planner's newest mission state, with the viewpoint sets' part filled in from
+    /// `sets_state`.
+    mission: Option<MissionRecord>,
+    sets_state: SetsState,
     last_tour: Option<TourRecord>,
     last_objects: Option<ObjectsRecord>,
     mounts_written: Vec<&'static str>,
 }
+
+/// The viewpoint sets' part of the mission record: version, last triggers, completion flags.
+type SetsState = (u64, Option<ViewpointTriggers>, [bool; 3]);
 
 /// Whether `new` differs from `last` apart from its stamp (`unstamped` clears it); if so it
 /// becomes the last.
@@ -67,12 +77,15 @@ impl Schedule {
         Schedule {
             grid: Every::period_s(config.grid_every_s),
             last_grid_version: None,
+            pending_grid: None,
             scan: Every::hz(config.scan_hz),
             image: Every::hz(config.depth_image_hz),
             cloud_frames: Every::hz(config.cloud_frames_hz),
             poses: [Every::hz(config.pose_hz); 3],
             last_viewpoints_version: None,
             last_mission: None,
+            mission: None,
+            sets_state: (0, None, [false; 3]),
             last_tour: None,
             last_objects: None,
             mounts_written: Vec::new(),
@@ -92,6 +105,29 @@ impl Schedule {
     /// Whether the grid of `version` was already written.
     pub fn grid_written(&self, version: u64) -> bool {
         self.last_grid_version == Some(version)
+    }
+
+    /// Whether a grid of `version` is news: neither written nor the one waiting (so the node
+    /// copies a grid out of shared memory only then).
+    pub fn wants_grid(&self, version: u64) -> bool {
+        !self.grid_written(version) && self.pending_grid.as_ref().is_none_or(|p| p.version != version)
+    }
+
+    /// Keeps `grid` as the newest unwritten one.
+    pub fn offer_grid(&mut self, grid: GridRecord) {
+        self.pending_grid = Some(grid);
+    }
+
+    /// The waiting grid once it is due, and on the shutdown tick whatever the rate.
+    pub fn take_grid(&mut self, shutdown: bool) -> Option<GridRecord> {
+        let g = self.pending_grid.as_ref()?;
+        let (version, stamp_ns) = (g.version, g.stamp_ns);
+        let due = self.grid_due(version, stamp_ns);
+        if !due && !shutdown {
+            return None;
+        }
+        self.last_grid_version = Some(version);
+        self.pending_grid.take()
     }
 
     pub fn scan_due(&mut self, stamp_ns: u64) -> bool {
@@ -119,6 +155,26 @@ impl Schedule {
         changed(&mut self.last_mission, m, |m| MissionRecord { stamp_ns: 0, ..m.clone() })
     }
 
+    /// The viewpoint sets' version, last triggers and completion flags, for the mission record.
+    pub fn sets_state(&mut self, version: u64, triggers: Option<ViewpointTriggers>, complete: [bool; 3]) {
+        self.sets_state = (version, triggers, complete);
+    }
+
+    /// The planner's newest mission state (its sets fields are filled in here).
+    pub fn offer_mission(&mut self, m: MissionRecord) {
+        self.mission = Some(m);
+    }
+
+    /// The mission record with the newest sets state, when it changed (checked every tick: a
+    /// change of either part is written).
+    pub fn mission_to_write(&mut self) -> Option<MissionRecord> {
+        let mut m = self.mission.take()?;
+        (m.sets_version, m.triggers, m.complete) = self.sets_state;
+        let due = self.mission_due(&m);
+        self.mission = Some(m.clone());
+        due.then_some(m)
+    }
+
     /// The tour is written when its stops or its target change (the planner publishes it
     /// every tick).
     pub fn tour_due(&mut self, t: &TourRecord) -> bool {
@@ -138,4 +194,27 @@ impl Schedule {
         }
         due
     }
+}
+
+/// The compute times of one tick's acknowledgements, each `(tick, stage_id, stage, compute_ns)`
+/// of an earlier tick, stamped at that tick's simulated time and sorted in stage order (they
+/// arrive in the order the stages finished).
+pub fn compute_records(
+    now_tick: u64,
+    now_sim_time_ns: u64,
+    period_ns: u64,
+    acks: impl IntoIterator<Item = (u64, u32, String, u64)>,
+) -> Vec<ComputeRecord> {
+    let mut computes: Vec<ComputeRecord> = acks
+        .into_iter()
+        .map(|(tick, stage_id, stage, compute_ns)| ComputeRecord {
+            stamp_ns: now_sim_time_ns.saturating_sub(now_tick.saturating_sub(tick) * period_ns),
+            tick,
+            stage_id,
+            stage,
+            compute_ns,
+        })
+        .collect();
+    computes.sort_by_key(|c| (c.tick, c.stage_id));
+    computes
 }

@@ -53,6 +53,62 @@ fn a_grid_is_written_only_when_its_version_changed_and_at_most_at_the_grid_rate(
     assert!(s.grid_written(3) && !s.grid_written(2));
 }
 
+fn grid(version: u64, stamp_ns: u64) -> GridRecord {
+    GridRecord { stamp_ns, version, resolution_m: 0.05, origin_m: [0.0, 0.0], width: 1, height: 1, cells: vec![0] }
+}
+
+#[test]
+fn the_newest_unwritten_grid_waits_for_the_rate_and_the_shutdown_takes_it_anyway() {
+    let mut s = Schedule::new(&RecorderConfig { grid_every_s: 2.0, ..Default::default() });
+    assert!(s.wants_grid(1));
+    s.offer_grid(grid(1, 0));
+    assert!(!s.wants_grid(1), "already waiting");
+    assert_eq!(s.take_grid(false).map(|g| g.version), Some(1));
+    assert!(!s.wants_grid(1) && s.wants_grid(2), "written");
+    s.offer_grid(grid(2, 500_000_000));
+    assert_eq!(s.take_grid(false), None, "too soon");
+    s.offer_grid(grid(3, 1_000_000_000));
+    assert_eq!(s.take_grid(false), None, "still too soon: it waits");
+    assert_eq!(s.take_grid(true).map(|g| g.version), Some(3), "the shutdown tick writes it");
+    assert_eq!(s.take_grid(true), None);
+}
+
+#[test]
+fn the_mission_record_carries_the_newest_sets_state_and_is_written_when_either_changes() {
+    let mut s = Schedule::new(&RecorderConfig::default());
+    assert_eq!(s.mission_to_write(), None, "no mission yet");
+    let m = MissionRecord {
+        stamp_ns: 0,
+        phase: Some(MissionPhase::Integrated),
+        done: false,
+        completed: false,
+        termination: Some(Termination::Running),
+        n_replans: 1,
+        n_reached: [0; 4],
+        n_dropped: 0,
+        sets_version: 0,
+        triggers: None,
+        complete: [false; 3],
+    };
+    s.sets_state(7, Some(ViewpointTriggers::GRID_UPDATE), [true, false, false]);
+    s.offer_mission(m.clone());
+    let written = s.mission_to_write().expect("first");
+    assert_eq!((written.sets_version, written.complete), (7, [true, false, false]));
+    assert_eq!(s.mission_to_write(), None, "nothing changed");
+    s.sets_state(8, Some(ViewpointTriggers::GRID_UPDATE), [true, false, false]);
+    assert_eq!(s.mission_to_write().map(|m| m.sets_version), Some(8), "the sets changed");
+    s.offer_mission(MissionRecord { stamp_ns: 50, ..m });
+    assert_eq!(s.mission_to_write(), None, "only the stamp differs");
+}
+
+#[test]
+fn compute_times_are_stamped_at_their_tick_and_sorted_in_stage_order() {
+    let acks = vec![(9, 4, "slam".to_string(), 30), (9, 1, "sim".to_string(), 10), (8, 7, "planner".to_string(), 5)];
+    let c = compute_records(10, 500_000_000, 50_000_000, acks);
+    let order: Vec<(u64, u32, u64)> = c.iter().map(|c| (c.tick, c.stage_id, c.stamp_ns)).collect();
+    assert_eq!(order, vec![(8, 7, 400_000_000), (9, 1, 450_000_000), (9, 4, 450_000_000)]);
+}
+
 #[test]
 fn viewpoints_and_mission_are_written_on_change_and_mounts_once() {
     let mut s = Schedule::new(&RecorderConfig::default());
