@@ -158,20 +158,6 @@ fn lockstep_runs_with_one_seed_give_identical_trajectories_even_two_at_once() {
     assert!(ta != tc, "different seeds should give different odometry noise");
 }
 
-/// The pids of the processes whose command line mentions `needle`.
-fn pids_with(needle: &str) -> Vec<u32> {
-    let mut pids = Vec::new();
-    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
-        if let Ok(cmdline) = std::fs::read(entry.path().join("cmdline"))
-            && String::from_utf8_lossy(&cmdline).contains(needle)
-        {
-            pids.push(pid);
-        }
-    }
-    pids
-}
-
 #[test]
 fn killing_a_process_stops_the_run_and_cleans_up() {
     let out = out_dir("kill");
@@ -186,7 +172,7 @@ fn killing_a_process_stops_the_run_and_cleans_up() {
     let needle = lrf_config.to_str().unwrap().to_string();
     let deadline = Instant::now() + Duration::from_secs(60);
     let lrf_pid = loop {
-        if let Some(pid) = pids_with(&needle).first() {
+        if let Some(pid) = vantage_tests::pids_with(&needle).first() {
             break *pid;
         }
         assert!(Instant::now() < deadline, "lrf never started");
@@ -207,14 +193,14 @@ fn killing_a_process_stops_the_run_and_cleans_up() {
     assert_eq!(r["status"], "failed");
     assert!(r["error"].as_str().unwrap().contains("lrf"), "{}", r["error"]);
     // Every other process of the run is gone and its shared memory removed.
-    assert!(pids_with(out.to_str().unwrap()).is_empty(), "processes of the run are still alive");
+    assert!(vantage_tests::pids_with(out.to_str().unwrap()).is_empty(), "processes of the run are still alive");
     let prefix = r["run_prefix"].as_str().unwrap();
     assert!(vantage_runtime::run_files(prefix).is_empty(), "{:?}", vantage_runtime::run_files(prefix));
 }
 
 #[test]
 fn a_stage_killed_after_a_simulated_minute_leaves_the_figures_trajectory_and_map_reached() {
-    let out = out_dir("kill-slam");
+    let out = out_dir("slam-killed");
     let mut launcher = Command::new(bin_dir().join("vantage"))
         .args(["run", "--env", "A", "--strategy", "int", "--progress", "0", "--no-record", "--out"])
         .arg(&out)
@@ -229,7 +215,7 @@ fn a_stage_killed_after_a_simulated_minute_leaves_the_figures_trajectory_and_map
         let passed = checkpoint
             .and_then(|t| serde_json::from_str::<Value>(&t).ok())
             .is_some_and(|r| r["sim_time_s"].as_f64().unwrap_or(0.0) >= 60.0);
-        if passed && let Some(pid) = pids_with(slam_config.to_str().unwrap()).first() {
+        if passed && let Some(pid) = vantage_tests::pids_with(slam_config.to_str().unwrap()).first() {
             break *pid;
         }
         assert!(Instant::now() < deadline, "no checkpoint at 60 s within 120 s");
@@ -248,7 +234,7 @@ fn a_stage_killed_after_a_simulated_minute_leaves_the_figures_trajectory_and_map
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert!(csv.lines().count() >= 1200 && csv.ends_with('\n'), "{} rows", csv.lines().count());
     assert!(out.join("map.pgm").is_file() && out.join("map.yaml").is_file());
-    assert!(pids_with(out.to_str().unwrap()).is_empty(), "processes of the run are still alive");
+    assert!(vantage_tests::pids_with(out.to_str().unwrap()).is_empty(), "processes of the run are still alive");
 }
 
 /// A mission on an environment written for the test: its report's `mission` section.
@@ -309,7 +295,7 @@ fn a_stopped_stage_is_named_within_the_stall_timeout_and_nothing_is_left_running
     let needle = out.join("config").join("slam.toml").to_str().unwrap().to_string();
     let deadline = Instant::now() + Duration::from_secs(60);
     let slam_pid = loop {
-        if let Some(pid) = pids_with(&needle).first() {
+        if let Some(pid) = vantage_tests::pids_with(&needle).first() {
             break *pid;
         }
         assert!(Instant::now() < deadline, "slam never started");
@@ -329,7 +315,7 @@ fn a_stopped_stage_is_named_within_the_stall_timeout_and_nothing_is_left_running
     let r: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(r["status"], "failed");
     assert!(r["sim_time_s"].as_f64().unwrap() > 0.0 && r["ticks"].as_u64().unwrap() > 0, "{r}");
-    assert!(pids_with(out.to_str().unwrap()).is_empty(), "processes of the run are still alive");
+    assert!(vantage_tests::pids_with(out.to_str().unwrap()).is_empty(), "processes of the run are still alive");
 }
 
 #[test]
@@ -343,7 +329,7 @@ fn a_killed_launcher_leaves_its_last_checkpoint_and_its_stages_stop_within_two_s
         .unwrap();
     let needle = out.to_str().unwrap().to_string();
     let deadline = Instant::now() + Duration::from_secs(60);
-    while pids_with(&needle).len() < 8 {
+    while vantage_tests::pids_with(&needle).len() < 8 {
         assert!(Instant::now() < deadline, "the processes never started");
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -355,8 +341,8 @@ fn a_killed_launcher_leaves_its_last_checkpoint_and_its_stages_stop_within_two_s
     launcher.kill().unwrap();
     launcher.wait().unwrap();
     let killed_at = Instant::now();
-    while !pids_with(&needle).is_empty() {
-        assert!(killed_at.elapsed() < Duration::from_secs(2), "still running: {:?}", pids_with(&needle));
+    while !vantage_tests::pids_with(&needle).is_empty() {
+        assert!(killed_at.elapsed() < Duration::from_secs(2), "still running: {:?}", vantage_tests::pids_with(&needle));
         std::thread::sleep(Duration::from_millis(20));
     }
     let log = std::fs::read_to_string(out.join("logs/slam.log")).unwrap();
