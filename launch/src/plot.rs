@@ -82,14 +82,7 @@ fn draw_panel<DB: DrawingBackend>(
     // Headroom for the legend above the highest bar or mark.
     let y_max = if top > 0.0 { top * 1.4 } else { 1.0 };
     let n_envs = envs.len().max(1);
-    let label = |x: &f64| {
-        let i = (x - 0.5).round();
-        if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
-            envs.get(i as usize).map_or(String::new(), |e| e.to_string())
-        } else {
-            String::new()
-        }
-    };
+    let label = |x: &f64| category_label(&envs, *x);
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 16))
         .margin(12)
@@ -214,14 +207,7 @@ fn draw_sweep_panel<DB: DrawingBackend>(
         .fold(0.0f64, f64::max);
     // Headroom for the legend above the highest bar or mark.
     let y_max = if top > 0.0 { top * 1.4 } else { 1.0 };
-    let x_label = |x: &f64| {
-        let i = (x - 0.5).round();
-        if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
-            labels.get(i as usize).cloned().unwrap_or_default()
-        } else {
-            String::new()
-        }
-    };
+    let x_label = |x: &f64| category_label(&labels, *x);
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 16))
         .margin(12)
@@ -280,6 +266,17 @@ fn draw_sweep_panel<DB: DrawingBackend>(
         .draw()
         .map_err(err)?;
     Ok(())
+}
+
+/// The name of the category whose slot is centred at `x` (slot `i` spans `i..i + 1`), or
+/// nothing between the centres.
+fn category_label<S: AsRef<str>>(labels: &[S], x: f64) -> String {
+    let i = (x - 0.5).round();
+    if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
+        labels.get(i as usize).map_or(String::new(), |l| l.as_ref().to_string())
+    } else {
+        String::new()
+    }
 }
 
 #[cfg(test)]

@@ -8,7 +8,7 @@
 
 use crate::missions::seeds_phrase;
 use crate::stats::{self, Spread};
-use crate::table::{Cell, TableDoc};
+use crate::table::{Cell, TableDoc, opt, p_text, spread_text};
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -320,10 +320,10 @@ impl SweepDoc {
                 r.strategy,
                 r.n_completed,
                 r.n_missions,
-                spread_text(r.time_min),
-                opt(r.paper_time_min),
-                spread_text(r.distance_m),
-                opt(r.paper_distance_m)
+                spread_text(r.time_min, 1),
+                opt(r.paper_time_min, 1),
+                spread_text(r.distance_m, 1),
+                opt(r.paper_distance_m, 1)
             );
         }
         if !self.shapes.is_empty() {
@@ -364,26 +364,6 @@ impl SweepDoc {
             }
         }
         s
-    }
-}
-
-fn opt(v: Option<f64>) -> String {
-    v.map_or("-".to_string(), |v| format!("{v:.1}"))
-}
-
-fn spread_text(s: Option<Spread>) -> String {
-    match s {
-        None => "-".into(),
-        Some(Spread { mean, std: None, .. }) => format!("{mean:.1}"),
-        Some(Spread { mean, std: Some(std), .. }) => format!("{mean:.1} ± {std:.1}"),
-    }
-}
-
-fn p_text(p: Option<f64>) -> String {
-    match p {
-        None => "-".into(),
-        Some(p) if p < 0.001 => format!("{p:.1e}"),
-        Some(p) => format!("{p:.3}"),
     }
 }
 

@@ -513,12 +513,12 @@ impl TableDoc {
     }
 }
 
-fn opt(v: Option<f64>, digits: usize) -> String {
+pub(crate) fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or("-".to_string(), |v| format!("{v:.digits$}"))
 }
 
 /// `mean ± std`, `mean` for one value, `-` for none.
-fn spread_text(s: Option<Spread>, digits: usize) -> String {
+pub(crate) fn spread_text(s: Option<Spread>, digits: usize) -> String {
     match s {
         None => "-".into(),
         Some(Spread { mean, std: None, .. }) => format!("{mean:.digits$}"),
@@ -527,7 +527,7 @@ fn spread_text(s: Option<Spread>, digits: usize) -> String {
 }
 
 /// A p-value: three decimals, or two significant digits below 0.001.
-fn p_text(p: Option<f64>) -> String {
+pub(crate) fn p_text(p: Option<f64>) -> String {
     match p {
         None => "-".into(),
         Some(p) if p < 0.001 => format!("{p:.1e}"),

@@ -61,6 +61,21 @@ fn present_or_skip(path: &Path, test: &str, ci: bool) -> Option<PathBuf> {
     None
 }
 
+/// The pids of the processes whose command line mentions `needle` (from Linux's `/proc`), for
+/// the end-to-end tests that find, kill or wait for a run's processes.
+pub fn pids_with(needle: &str) -> Vec<u32> {
+    let mut pids = Vec::new();
+    for entry in std::fs::read_dir("/proc").expect("/proc is readable").flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
+        if let Ok(cmdline) = std::fs::read(entry.path().join("cmdline"))
+            && String::from_utf8_lossy(&cmdline).contains(needle)
+        {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -100,20 +100,6 @@ fn reference() -> &'static PathBuf {
     })
 }
 
-/// The pids of the processes whose command line mentions `needle`.
-fn pids_with(needle: &str) -> Vec<u32> {
-    let mut pids = Vec::new();
-    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
-        if let Ok(cmdline) = std::fs::read(entry.path().join("cmdline"))
-            && String::from_utf8_lossy(&cmdline).contains(needle)
-        {
-            pids.push(pid);
-        }
-    }
-    pids
-}
-
 fn wait_for(what: &str, timeout: Duration, mut done: impl FnMut() -> bool) {
     let deadline = Instant::now() + timeout;
     while !done() {
@@ -174,16 +160,16 @@ fn a_failed_mission_is_recorded_an_interrupted_table_resumes_and_retrying_gives_
     // Kill the first mission's laser: the run fails and the table goes on with the second.
     let first = out.join(MISSIONS[0]);
     let lrf_config = first.join("config").join("lrf.toml").to_str().unwrap().to_string();
-    wait_for("the first mission's lrf", Duration::from_secs(60), || !pids_with(&lrf_config).is_empty());
+    wait_for("the first mission's lrf", Duration::from_secs(60), || !vantage_tests::pids_with(&lrf_config).is_empty());
     std::thread::sleep(Duration::from_millis(1500));
-    for pid in pids_with(&lrf_config) {
+    for pid in vantage_tests::pids_with(&lrf_config) {
         assert!(Command::new("kill").args(["-9", &pid.to_string()]).status().unwrap().success());
     }
     // Interrupt the table (only its own process: it stops the running mission itself) once the
     // second mission is under way.
     let second = out.join(MISSIONS[1]);
     let second_lrf = second.join("config").join("lrf.toml").to_str().unwrap().to_string();
-    wait_for("the second mission's lrf", Duration::from_secs(60), || !pids_with(&second_lrf).is_empty());
+    wait_for("the second mission's lrf", Duration::from_secs(60), || !vantage_tests::pids_with(&second_lrf).is_empty());
     std::thread::sleep(Duration::from_millis(1500));
     assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
     let deadline = Instant::now() + Duration::from_secs(60);
@@ -198,7 +184,7 @@ fn a_failed_mission_is_recorded_an_interrupted_table_resumes_and_retrying_gives_
     std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
     assert_eq!(status.code(), Some(130), "{err}");
     assert!(err.contains("two_rooms-int-s1: failed: process lrf"), "{err}");
-    assert!(pids_with(out.to_str().unwrap()).is_empty(), "processes of the table are still alive");
+    assert!(vantage_tests::pids_with(out.to_str().unwrap()).is_empty(), "processes of the table are still alive");
     let md = read(&out.join("table.md"));
     assert!(md.contains("| two_rooms-int-s1 | failed |") && md.contains("process lrf"), "{md}");
     assert!(md.contains("- two_rooms-seq-s1: not finished (the run was interrupted)"), "{md}");
