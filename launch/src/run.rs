@@ -315,7 +315,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
                 failure = Some(format!("the launcher's control services failed: {e}"));
                 break;
             }
-            if let Some(f) = reap(&mut procs, &control, false) {
+            if let Some(f) = reap(&mut procs, &mut control, false) {
                 failure = Some(f);
                 break;
             }
@@ -353,7 +353,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
                 failure = Some(format!("the launcher's control services failed: {e}"));
                 break;
             }
-            if let Some(f) = reap(&mut procs, &control, true) {
+            if let Some(f) = reap(&mut procs, &mut control, true) {
                 failure = Some(f);
                 break;
             }
@@ -714,13 +714,19 @@ fn write_text(path: &Path, text: &str) -> Result<(), vantage_runtime::WriteError
 /// Notes every process that exited. Returns a failure message for the first one that exited
 /// uncleanly: before the run started, or during it with a non-zero status, by a signal, or
 /// without having said it was exiting after the last tick.
-fn reap(procs: &mut [Proc], control: &RunControl, running: bool) -> Option<String> {
+fn reap(procs: &mut [Proc], control: &mut RunControl, running: bool) -> Option<String> {
     let mut failure = None;
     for p in procs.iter_mut().filter(|p| p.status.is_none()) {
         p.sample_usage();
         let Ok(Some(status)) = p.child.try_wait() else { continue };
         p.status = Some(status);
-        let said_goodbye = control.seen.get(&p.stage_id).is_some_and(|s| s.exiting);
+        let mut said_goodbye = control.seen.get(&p.stage_id).is_some_and(|s| s.exiting);
+        if !said_goodbye && status.success() {
+            // A stage says goodbye, then exits: its goodbye may have arrived after the last
+            // poll. It is waiting in the subscriber's buffer now.
+            let _ = control.poll();
+            said_goodbye = control.seen.get(&p.stage_id).is_some_and(|s| s.exiting);
+        }
         let clean = running && status.success() && said_goodbye;
         if !clean && failure.is_none() {
             let when = if running { "died" } else { "exited before the run started" };
