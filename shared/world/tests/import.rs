@@ -29,7 +29,9 @@ fn scratch(test: &str) -> PathBuf {
 fn kth_floors_become_a_few_hundred_rectangles_and_pass_the_check() {
     let Some(dir) = vantage_tests::reference_data("rosmaps") else { return };
     for id in ["50052752", "50052753"] {
-        let imported = import_rosmap_file(&dir.join(format!("kth-{id}.yaml")), &furnished(id, 1, 1.0)).unwrap();
+        let mut cfg = furnished(id, 1, 1.0);
+        cfg.furnish = Some(FurnishConfig { furniture_per_m2: 0.15, objects_per_m2: 0.2, ..FurnishConfig::default() });
+        let imported = import_rosmap_file(&dir.join(format!("kth-{id}.yaml")), &cfg).unwrap();
         // What `vantage check-env` does: the text parses and validates.
         let env = Environment::from_toml_str(&imported.text, "kth.toml").unwrap_or_else(|e| panic!("{e}"));
         assert_eq!((env.width_m, env.height_m), (39.3, 12.8), "{id}");
@@ -39,9 +41,10 @@ fn kth_floors_become_a_few_hundred_rectangles_and_pass_the_check() {
         let s = &imported.stats;
         assert!(s.n_furniture >= 4 && s.n_objects >= 8, "{id}: {s:?}");
         assert!(s.n_objects_on_tall_furniture >= 1 && s.n_objects > s.n_objects_on_furniture, "{id}: {s:?}");
-        // The office floor is about 400 m² and the robot's start region a good part of it.
+        // The office floor is about 400 m²; at true size its doors are too narrow for the
+        // clearance, so the start's region is a large room.
         assert!((350.0..450.0).contains(&s.floor_m2), "{id}: {s:?}");
-        assert!(s.reachable_m2 > 100.0 && s.regions_m2.len() >= 2, "{id}: {s:?}");
+        assert!(s.reachable_m2 > 40.0 && s.regions_m2.len() >= 10, "{id}: {s:?}");
     }
 }
 
@@ -78,7 +81,7 @@ fn a_larger_scale_opens_the_doors() {
         s.reachable_m2 / s.floor_m2
     };
     let (true_size, larger) = (share(1.0), share(1.2));
-    assert!(larger > true_size + 0.2, "reachable share {true_size:.2} at scale 1, {larger:.2} at 1.2");
+    assert!(true_size < 0.3 && larger > 0.7, "reachable share {true_size:.2} at scale 1, {larger:.2} at 1.2");
 }
 
 /// The named environments are what the importer makes of the reference data today: after a

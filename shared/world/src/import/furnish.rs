@@ -277,7 +277,8 @@ impl Floor {
     /// where the robot fits with its clearance.
     fn new(plan: &Plan, walls: &[Wall], cfg: &ImportConfig, pocket_m2: f64) -> Result<Floor, ImportError> {
         let res = cfg.raster_resolution_m;
-        let mut raster = FloorRaster::new(plan.width_m, plan.height_m, res);
+        let radii = [cfg.robot.body.radius_m + cfg.reach_margin_m, cfg.robot.clearance_m() + cfg.reach_margin_m];
+        let mut raster = FloorRaster::new(plan.width_m, plan.height_m, res, radii[1] + 2.0 * res);
         let wall_boxes: Vec<Footprint> = walls.iter().flat_map(Wall::segment_footprints).collect();
         for f in &wall_boxes {
             raster.mark(f);
@@ -285,19 +286,17 @@ impl Floor {
         if let Some(poly) = &plan.interior {
             raster.mark_outside(poly);
         }
-        let radii = [cfg.robot.body.radius_m, cfg.robot.clearance_m()];
+        let regions = radii.map(|r| Regions::of(&raster.geometry, &raster.free_at(r)));
         let d = raster.distance();
-        let regions = radii.map(|r| {
-            let free: Vec<bool> = d.iter().map(|&x| fits(x, r)).collect();
-            Regions::of(&raster.geometry, &free)
-        });
         let Some(largest) = regions[1].largest() else {
             return Err(ImportError::Plan(format!(
-                "nowhere does the robot fit with its clearance of {} m (radius {} m plus margin {} m): every \
-                 passage of the plan at scale {} is narrower than {} m; import it at a larger --scale",
+                "nowhere does the robot fit with its clearance of {} m (radius {} m, margin {} m, and {} m for the \
+                 map's cells): every passage of the plan at scale {} is narrower than {} m; import it at a larger \
+                 --scale",
                 radii[1],
                 cfg.robot.body.radius_m,
                 cfg.robot.body.clearance_margin_m,
+                cfg.reach_margin_m,
                 cfg.scale,
                 2.0 * radii[1]
             )));
@@ -331,11 +330,7 @@ impl Floor {
     }
 
     fn regions_of(&self, raster: &FloorRaster) -> [Regions; 2] {
-        let d = raster.distance();
-        self.radii.map(|r| {
-            let free: Vec<bool> = d.iter().map(|&x| fits(x, r)).collect();
-            Regions::of(&raster.geometry, &free)
-        })
+        self.radii.map(|r| Regions::of(&raster.geometry, &raster.free_at(r)))
     }
 
     fn update_reach(&mut self) {
@@ -544,7 +539,7 @@ pub(crate) fn furnish(plan: &Plan, cfg: &ImportConfig) -> Result<Furnished, Impo
         floor_m2: floor_area_m2,
         regions_m2: regions_at_clearance_m2,
         regions_at_radius_m2,
-        clearance_m: cfg.robot.clearance_m(),
+        clearance_m: cfg.robot.clearance_m() + cfg.reach_margin_m,
         reachable_m2: reachable_floor_m2(&floor),
         n_furniture: pieces.len(),
         n_tall_furniture: pieces.iter().filter(|p| tall(p)).count(),

@@ -15,10 +15,11 @@
 //! it back with the format's validator, so that what it returns is what `vantage check-env`
 //! accepts. The same input, configuration and seed give the same bytes.
 //!
-//! "Reachable" everywhere here is the navigator's: the obstacles of the floor (walls, furniture,
-//! floor objects) rasterised at [`ImportConfig::raster_resolution_m`], inflated by the clearance
-//! (cell centres within `radius + margin` of an obstacle cell's centre are blocked), and the free
-//! cells 8-connected without cutting a blocked corner.
+//! "Reachable" everywhere here is the navigator's: on a raster of [`ImportConfig::raster_resolution_m`]
+//! (SLAM's cells), a robot centre fits at a cell centre farther than the clearance (radius plus
+//! margin, and [`ImportConfig::reach_margin_m`]) from every obstacle of the floor (walls,
+//! furniture, floor objects), and the cells where it fits are 8-connected without cutting a
+//! blocked corner.
 //!
 //! [`BENCHMARKS`] are the named environments imported from the reference data, which
 //! `Environment::builtin` knows next to A-D.
@@ -126,6 +127,12 @@ pub struct ImportConfig {
     pub robot: RobotDescription,
     /// The cells of the floor raster on which reachability is decided, metres (SLAM's).
     pub raster_resolution_m: f64,
+    /// Added to the body's radius and to the clearance where the importer decides what is
+    /// reachable, metres. The importer measures exact distances from cell centres to the
+    /// footprints; the navigator plans on SLAM's map, where the cell holding a wall's surface
+    /// may have its centre half a cell in front of it. Half a cell (0.025 m) keeps what the
+    /// importer calls reachable reachable on any such map.
+    pub reach_margin_m: f64,
     pub wall_height_m: f64,
     pub houseexpo: HouseExpoConfig,
     /// Furniture and objects; `None` imports the bare plan.
@@ -140,6 +147,7 @@ impl Default for ImportConfig {
             scale: 1.0,
             robot: RobotDescription::DEFAULT,
             raster_resolution_m: 0.05,
+            reach_margin_m: 0.025,
             wall_height_m: crate::DEFAULT_WALL_HEIGHT_M,
             houseexpo: HouseExpoConfig::default(),
             furnish: None,
@@ -160,6 +168,9 @@ impl ImportConfig {
         }
         if !(self.raster_resolution_m.is_finite() && self.raster_resolution_m > 0.0) {
             return bad(format!("raster_resolution_m: must be positive, got {}", self.raster_resolution_m));
+        }
+        if !(self.reach_margin_m.is_finite() && self.reach_margin_m >= 0.0) {
+            return bad(format!("reach_margin_m: must be zero or positive, got {}", self.reach_margin_m));
         }
         if !(self.wall_height_m.is_finite() && self.wall_height_m > 0.0) {
             return bad(format!("wall_height_m: must be positive, got {}", self.wall_height_m));
@@ -229,7 +240,8 @@ pub struct ImportStats {
     pub regions_m2: Vec<f64>,
     /// The same with the body's bare radius: the regions if passages needed no margin.
     pub regions_at_radius_m2: Vec<f64>,
-    /// The clearance the regions were computed with, metres.
+    /// The clearance the regions were computed with, metres: the robot description's and
+    /// [`ImportConfig::reach_margin_m`].
     pub clearance_m: f64,
     /// The floor the body covers from the start's region, after furnishing, square metres.
     pub reachable_m2: f64,

@@ -5,23 +5,28 @@ use vantage_grid::{GridGeometry, distance_transform};
 
 use crate::Footprint;
 
-/// The obstacles of the floor (everything standing on it) as cells: a cell is occupied when a
-/// footprint overlaps it, so that no wall thinner than a cell slips between cell centres (for
-/// the rectangles of a raster plan on the same cells, the ground-truth raster's cells).
+/// The obstacles of the floor (everything standing on it) on a raster: the cells a footprint
+/// overlaps (so that no wall thinner than a cell slips between cell centres; lines of sight and
+/// areas), and each cell centre's exact distance to the nearest footprint (what is reachable).
 #[derive(Debug, Clone)]
 pub(crate) struct FloorRaster {
     pub geometry: GridGeometry,
     pub occupied: Vec<bool>,
+    /// The distance from each cell centre to the nearest footprint (0 inside one), metres; at
+    /// most `horizon_m`.
+    pub clearance: Vec<f64>,
+    horizon_m: f64,
 }
 
 impl FloorRaster {
-    /// An empty floor covering `[0, width_m] x [0, height_m]` (a partial last cell is kept).
-    pub fn new(width_m: f64, height_m: f64, resolution_m: f64) -> FloorRaster {
+    /// An empty floor covering `[0, width_m] x [0, height_m]` (a partial last cell is kept), whose
+    /// distances are exact up to `horizon_m`.
+    pub fn new(width_m: f64, height_m: f64, resolution_m: f64, horizon_m: f64) -> FloorRaster {
         // The slack keeps 20 m / 0.05 m at 400 cells, as the ground-truth raster does.
         let w = (width_m / resolution_m - 1e-9).ceil().max(1.0) as usize;
         let h = (height_m / resolution_m - 1e-9).ceil().max(1.0) as usize;
         let geometry = GridGeometry::new(resolution_m, [0.0, 0.0], w, h);
-        FloorRaster { geometry, occupied: vec![false; w * h] }
+        FloorRaster { geometry, occupied: vec![false; w * h], clearance: vec![horizon_m; w * h], horizon_m }
     }
 
     /// The cells that `f` overlaps (more than touches).
@@ -29,14 +34,7 @@ impl FloorRaster {
         let g = &self.geometry;
         let res = g.resolution_m;
         let (lo, hi) = f.aabb();
-        let range = |lo: f64, hi: f64, n: usize| {
-            let first = (lo / res).floor().max(0.0);
-            let last = ((hi / res).ceil() - 1.0).min(n as f64 - 1.0);
-            (first <= last).then_some((first as usize, last as usize))
-        };
-        let (Some((c0, c1)), Some((r0, r1))) = (range(lo[0], hi[0], g.width), range(lo[1], hi[1], g.height)) else {
-            return Vec::new();
-        };
+        let Some((c0, c1, r0, r1)) = self.window(lo, hi) else { return Vec::new() };
         let mut out = Vec::new();
         for row in r0..=r1 {
             for col in c0..=c1 {
@@ -49,13 +47,40 @@ impl FloorRaster {
         out
     }
 
+    /// The columns and rows of the cells that meet the box `[lo, hi]`, clamped to the raster.
+    fn window(&self, lo: [f64; 2], hi: [f64; 2]) -> Option<(usize, usize, usize, usize)> {
+        let g = &self.geometry;
+        let res = g.resolution_m;
+        let range = |lo: f64, hi: f64, n: usize| {
+            let first = (lo / res).floor().max(0.0);
+            let last = ((hi / res).ceil() - 1.0).min(n as f64 - 1.0);
+            (first <= last).then_some((first as usize, last as usize))
+        };
+        let (c0, c1) = range(lo[0], hi[0], g.width)?;
+        let (r0, r1) = range(lo[1], hi[1], g.height)?;
+        Some((c0, c1, r0, r1))
+    }
+
     pub fn mark(&mut self, f: &Footprint) {
         for i in self.cells_of(f) {
             self.occupied[i] = true;
         }
+        let (lo, hi) = f.aabb();
+        let e = self.horizon_m;
+        let Some((c0, c1, r0, r1)) = self.window([lo[0] - e, lo[1] - e], [hi[0] + e, hi[1] + e]) else { return };
+        for row in r0..=r1 {
+            for col in c0..=c1 {
+                let i = self.geometry.index(col, row);
+                let d = f.distance_to_point(self.geometry.cell_center(col, row));
+                if d < self.clearance[i] {
+                    self.clearance[i] = d;
+                }
+            }
+        }
     }
 
-    /// Marks the cells whose centres lie outside the polygon `poly` (even-odd rule).
+    /// Marks the cells whose centres lie outside the polygon `poly` (even-odd rule) as occupied,
+    /// at distance 0.
     pub fn mark_outside(&mut self, poly: &[[f64; 2]]) {
         let g = self.geometry;
         for i in 0..g.n_cells() {
@@ -69,6 +94,7 @@ impl FloorRaster {
             }
             if !inside {
                 self.occupied[i] = true;
+                self.clearance[i] = 0.0;
             }
         }
     }
@@ -77,10 +103,18 @@ impl FloorRaster {
     pub fn distance(&self) -> Vec<f32> {
         distance_transform(&self.geometry, &self.occupied)
     }
+
+    /// Where a robot centre fits at `radius_m`: the cell centres farther than that from every
+    /// footprint.
+    pub fn free_at(&self, radius_m: f64) -> Vec<bool> {
+        debug_assert!(radius_m < self.horizon_m);
+        self.clearance.iter().map(|&d| d > radius_m).collect()
+    }
 }
 
-/// Whether a cell is free for a robot centre at `clearance_m`, from the obstacle distance:
-/// the complement of `vantage_grid::inflate` (within the radius, tolerance included, is blocked).
+/// Whether a cell is free for a robot centre at `clearance_m`, from a distance between cell
+/// centres: the complement of `vantage_grid::inflate` (within the radius, tolerance included, is
+/// blocked).
 pub(crate) fn fits(distance_m: f32, clearance_m: f64) -> bool {
     f64::from(distance_m) > clearance_m + 1e-6
 }
@@ -210,16 +244,20 @@ mod tests {
 
     #[test]
     fn a_footprint_marks_the_cells_it_overlaps_and_not_those_it_touches() {
-        let mut floor = FloorRaster::new(2.0, 1.0, 0.25);
+        let mut floor = FloorRaster::new(2.0, 1.0, 0.25, 1.0);
         assert_eq!((floor.geometry.width, floor.geometry.height), (8, 4));
         // A thin wall between cell centres: x 0.7..1.3 overlaps columns 2..=5, y 0.45..0.55
         // rows 1 and 2.
         floor.mark(&Footprint { center: [1.0, 0.5], half_extents: [0.3, 0.05], yaw_rad: 0.0 });
         assert_eq!(floor.occupied.iter().filter(|o| **o).count(), 8);
         // Exactly on cell edges: x 0.25..0.5, y 0..0.25 is one cell.
-        let mut floor = FloorRaster::new(2.0, 1.0, 0.25);
+        let mut floor = FloorRaster::new(2.0, 1.0, 0.25, 1.0);
         floor.mark(&Footprint { center: [0.375, 0.125], half_extents: [0.125, 0.125], yaw_rad: 0.0 });
         assert_eq!(floor.occupied.iter().filter(|o| **o).count(), 1);
         assert!(floor.occupied[1]);
+        // Distances are exact, not between cell centres: cell (3, 0)'s centre is 0.375 m to the
+        // right of the box's edge at x = 0.5.
+        assert!((floor.clearance[3] - 0.375).abs() < 1e-12);
+        assert_eq!(floor.clearance[1], 0.0);
     }
 }

@@ -43,14 +43,14 @@ pub(crate) fn environment_toml(plan: &Plan, f: &Furnished, cfg: &ImportConfig) -
     comment(
         &mut out,
         &format!(
-            "Scale {}. The robot fits in {} regions with its clearance of {} m ({} with its bare radius of {} m); it \
-             starts at the point farthest from the walls in the largest, whose floor is {:.1} of the building's {:.1} \
-             m² ({share:.0}%).",
+            "Scale {}. The robot fits in {} regions with its clearance of {} m and a margin of {} m for the map's cells \
+             ({} with its bare radius and the margin); it starts at the point farthest from the walls in the largest, \
+             whose floor is {:.1} of the building's {:.1} m² ({share:.0}%).",
             cfg.scale,
             s.regions_m2.len(),
-            num(s.clearance_m),
+            num(cfg.robot.clearance_m()),
+            num(cfg.reach_margin_m),
             s.regions_at_radius_m2.len(),
-            num(cfg.robot.body.radius_m),
             s.reachable_m2,
             s.floor_m2
         ),
