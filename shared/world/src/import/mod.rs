@@ -190,12 +190,9 @@ pub enum ImportError {
     /// The input file is malformed: `file` names it, `message` the line or field.
     #[error("{file}: {message}")]
     Input { file: String, message: String },
-    #[error("{file}: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// A file cannot be read (the message is the system's, once: not also as a source).
+    #[error("{file}: {error}")]
+    Io { file: String, error: std::io::Error },
     /// A bad option.
     #[error("{0}")]
     Config(String),
@@ -256,7 +253,7 @@ pub struct ImportStats {
 /// Reads a HouseExpo JSON file and imports it.
 pub fn import_houseexpo_file(path: &Path, cfg: &ImportConfig) -> Result<Imported, ImportError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ImportError::Io { file: file.clone(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|error| ImportError::Io { file: file.clone(), error })?;
     let plan = houseexpo_plan(&text, &file_name(path), cfg)?;
     import(plan, cfg)
 }
@@ -264,7 +261,7 @@ pub fn import_houseexpo_file(path: &Path, cfg: &ImportConfig) -> Result<Imported
 /// Reads a ROS `map_server` map (the YAML and the image its `image` field names) and imports it.
 pub fn import_rosmap_file(path: &Path, cfg: &ImportConfig) -> Result<Imported, ImportError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ImportError::Io { file: file.clone(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|error| ImportError::Io { file: file.clone(), error })?;
     let yaml = mapfile::parse_map_yaml(&text, &file)?;
     let image_path = path.parent().unwrap_or(Path::new("")).join(&yaml.image);
     let bytes = std::fs::read(&image_path).map_err(|e| ImportError::Input {
