@@ -187,7 +187,14 @@ fn options_are_checked_by_name() {
 }
 
 #[test]
-fn benchmark_names_are_the_builtin_ones() {
+fn the_named_environments_are_built_in_and_valid() {
     let names: Vec<&str> = BENCHMARKS.iter().map(|b| b.name).collect();
     assert_eq!(names, Environment::benchmark_names());
+    for b in &BENCHMARKS {
+        let (file, src) = Environment::builtin_source(b.name).unwrap();
+        let env = Environment::from_toml_str(src, file).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(env.name, b.title);
+        assert!(!env.objects.is_empty() && env.route.len() >= 2, "{}", b.name);
+        assert!(src.starts_with(&format!("# {}\n", b.title)), "{} is not an imported file", b.name);
+    }
 }
