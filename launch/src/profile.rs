@@ -30,7 +30,11 @@ const CHAINS: &[(&str, &[Link])] = &[
             Link { service: "vantage/slam/grid", at: "viewpoints", what: "grid at the viewpoint generator" },
             Link { service: "vantage/viewpoints/sets", at: "planner", what: "viewpoint sets at the planner" },
             Link { service: "vantage/planner/tour", at: "navigator", what: "tour at the navigator" },
-            Link { service: "vantage/cmd_vel", at: "sim", what: "cmd_vel at the simulator (steered by the pose)" },
+            Link {
+                service: "vantage/cmd_vel",
+                at: "sim",
+                what: "cmd_vel at the simulator (from the pose, or the odometry after it)",
+            },
         ],
     ),
     (

@@ -34,11 +34,12 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     stage.ready()?;
 
     let mut tracker = PoseTracker::new(ODOM_HISTORY);
-    let mut source_ns = 0;
+    let (mut pose_source_ns, mut odometry_source_ns) = (0, 0);
     let mut last_logged = None;
     stage.run_loop(|_, tick| {
         for o in odometry.take(tick)? {
             tracker.add_odometry(o.payload().header.stamp_ns, pose_from_msg(&o.payload().pose));
+            odometry_source_ns = o.payload().header.source_ns;
         }
         if let Some(g) = grids.latest(tick)? {
             let g = g.payload();
@@ -50,7 +51,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         if let Some(p) = poses.latest(tick)? {
             let p = p.payload();
             tracker.set_estimate(p.header.stamp_ns, pose_from_msg(&p.pose));
-            source_ns = p.header.source_ns;
+            pose_source_ns = p.header.source_ns;
             new_pose = true;
         }
         if let Some(t) = tours.latest(tick)? {
@@ -80,7 +81,10 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 pose.y
             );
         }
-        let source = if source_ns > 0 { source_ns } else { tick.woke_ns };
+        // The reading that steered this command: a new pose (the laser chain), or else the
+        // odometry that moved the last pose on (the laser runs slower than the control loop).
+        let steered_by = if new_pose { pose_source_ns } else { odometry_source_ns.max(pose_source_ns) };
+        let source = if steered_by > 0 { steered_by } else { tick.woke_ns };
         cmd_out.publish(tick, source, |m| {
             m.linear_mps = out.cmd.0;
             m.angular_radps = out.cmd.1;
