@@ -58,8 +58,7 @@ pub struct RecorderConfig {
     pub map_thresholds: vantage_slam::MapThresholds,
 }
 
-/// Long runs write their trajectory (and the launcher its report) this often, simulated seconds.
-pub const CHECKPOINT_EVERY_S: f64 = 60.0;
+pub use vantage_runtime::CHECKPOINT_EVERY_S;
 
 /// A ground-truth object counts as seen by the camera when at least this many of its pixels (the
 /// detector's default minimum)
@@ -389,6 +388,18 @@ pub fn run(
                 && let Err(e) = vantage_slam::write_map_yaml_pgm(&g.to_grid(), &dir.join("map"), &config.map_thresholds)
             {
                 eprintln!("[vantage] checkpoint: cannot write the map: {e}");
+            }
+            if let Some(objects) = &rec.objects {
+                let semantic = crate::eval::semantic_objects(objects);
+                let written = serde_json::to_string_pretty(&vantage_detector::semantic_map_json(&semantic))
+                    .map_err(anyhow::Error::from)
+                    .and_then(|json| {
+                        let path = dir.join("semantic_map.json");
+                        Ok(vantage_runtime::write_atomic(&path, |w| w.write_all((json + "\n").as_bytes()))?)
+                    });
+                if let Err(e) = written {
+                    eprintln!("[vantage] checkpoint: cannot write semantic_map.json: {e:#}");
+                }
             }
         }
         stage.tick_done(&tick)?;

@@ -333,8 +333,9 @@ fn a_killed_launcher_leaves_its_last_checkpoint_and_its_stages_stop_within_two_s
         assert!(Instant::now() < deadline, "the processes never started");
         std::thread::sleep(Duration::from_millis(50));
     }
-    // The first checkpoint comes after 60 simulated seconds: report.json and trajectory.csv.
-    while !out.join("report.json").is_file() {
+    // The first checkpoint comes after 60 simulated seconds: the launcher's report.json,
+    // trajectory.csv, map and semantic map, and SLAM's cloud.ply.
+    while !out.join("report.json").is_file() || !out.join("cloud.ply").is_file() {
         assert!(Instant::now() < deadline, "no checkpoint after 60 s of wall time");
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -360,6 +361,15 @@ fn a_killed_launcher_leaves_its_last_checkpoint_and_its_stages_stop_within_two_s
     assert!(lines[0] == b"P5" && lines[3] == b"255" && lines[4].len() == size[0] * size[1], "{size:?}");
     let yaml = std::fs::read_to_string(out.join("map.yaml")).unwrap();
     assert!(yaml.contains("image: map.pgm"), "{yaml}");
+    // The point cloud whole (three f32 per vertex after the header), and the objects mapped so far.
+    let ply = std::fs::read(out.join("cloud.ply")).unwrap();
+    let header_end = ply.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let header = std::str::from_utf8(&ply[..header_end]).unwrap();
+    let n: usize = header.lines().find_map(|l| l.strip_prefix("element vertex ")).unwrap().parse().unwrap();
+    assert!(n > 1000 && ply.len() == header_end + 12 * n, "{n} vertices, {} bytes", ply.len());
+    let semantic: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("semantic_map.json")).unwrap()).unwrap();
+    assert!(semantic["objects"].is_array(), "{semantic}");
     // What the dead launcher left in shared memory, `vantage clean` removes and names.
     let prefix = format!("vtg{}_", launcher.id());
     let left = vantage_runtime::run_files(&prefix);

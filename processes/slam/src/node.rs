@@ -49,6 +49,7 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
     // The source stamp of the oldest scan integrated since the last grid went out.
     let mut grid_source_ns: Option<u64> = None;
     let mut n_depth_points = 0usize;
+    let mut next_cloud_s = vantage_runtime::CHECKPOINT_EVERY_S;
     stage.run_loop(|stage, tick| {
         for o in odometry.take(tick)? {
             tracker.add_odometry(o.payload().header.stamp_ns, pose_from_msg(&o.payload().pose));
@@ -119,6 +120,16 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
             result?;
             published_version = slam.version();
             last_grid_ns = Some(tick.sim_time_ns);
+        }
+        // The point cloud as far as it got, at each checkpoint: a run killed later keeps it.
+        if !tick.shutdown
+            && tick.time_s() >= next_cloud_s
+            && let Some(dir) = &args.out_dir
+        {
+            next_cloud_s += vantage_runtime::CHECKPOINT_EVERY_S;
+            if let Err(e) = slam.write_ply(&dir.join("cloud.ply")) {
+                eprintln!("slam: checkpoint: {e}");
+            }
         }
         if tick.shutdown {
             stage.report_extra("scans", slam.n_scans() as f64);

@@ -44,6 +44,11 @@ pub mod raw {
 pub use stage::{ClockStart, Stage, StageError, Tick};
 pub use stats::Histogram;
 
+/// Long runs write what they have this often, simulated seconds: the launcher its report,
+/// trajectory, map and semantic map, SLAM its point cloud, so that a run killed at any moment
+/// leaves its last checkpoint on disk.
+pub const CHECKPOINT_EVERY_S: f64 = 60.0;
+
 /// Ends a stage process's `main`: on error, prints it once, prefixed with the process's name, and
 /// exits with status 1 (the launcher then reports the process and stops the run).
 pub fn exit_on_error(process: &str, result: anyhow::Result<()>) {
