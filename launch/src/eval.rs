@@ -1,5 +1,6 @@
 //! Scoring a run against ground truth: the evaluator's side of the launcher.
 
+use crate::observable::Reach;
 use crate::recorder::{GridSnapshot, TrajectoryRow};
 use serde::Serialize;
 use vantage_grid::occupancy::{CellState, classify};
@@ -27,6 +28,10 @@ pub struct SlamSection {
     pub explored_area_m2: Option<f64>,
     /// See [`explored_share`].
     pub explored_share: Option<f64>,
+    /// The floor the robot can reach with its planning clearance, m² (see `observable::Reach`).
+    pub reachable_floor_m2: f64,
+    /// The share of that floor the map holds as free: see [`explored_share_reachable`].
+    pub explored_share_reachable: Option<f64>,
 }
 
 fn rmse(errors: &[f64]) -> Option<f64> {
@@ -48,8 +53,25 @@ pub fn explored_share(grid: &GridSnapshot, truth: &GroundTruthGrid, occupancy: &
     (truth_m2 > 0.0).then(|| inter as f64 * grid.resolution_m * grid.resolution_m / truth_m2)
 }
 
+/// The share of the floor the robot can reach (its clearance, from its start) that the map holds
+/// as free: closets behind doors it does not fit through do not count against it.
+pub fn explored_share_reachable(grid: &GridSnapshot, reach: &Reach, occupancy: &Occupancy) -> Option<f64> {
+    let (inter, _) = map_free_overlap(grid, occupancy, |p| reach.is_floor_at(p));
+    let floor_m2 = reach.floor_m2();
+    (floor_m2 > 0.0).then(|| inter as f64 * grid.resolution_m * grid.resolution_m / floor_m2)
+}
+
 /// Known cells free in both the map and the ground truth, and free in either.
 fn free_overlap(grid: &GridSnapshot, truth: &GroundTruthGrid, occupancy: &Occupancy) -> (usize, usize) {
+    map_free_overlap(grid, occupancy, |p| truth.is_reachable_at(p))
+}
+
+/// Known cells free in both the map and `true_free`, and free in either.
+fn map_free_overlap(
+    grid: &GridSnapshot,
+    occupancy: &Occupancy,
+    true_free: impl Fn([f64; 2]) -> bool,
+) -> (usize, usize) {
     let (mut inter, mut union) = (0usize, 0usize);
     for row in 0..grid.height {
         for col in 0..grid.width {
@@ -62,7 +84,7 @@ fn free_overlap(grid: &GridSnapshot, truth: &GroundTruthGrid, occupancy: &Occupa
                 grid.origin[1] + (row as f64 + 0.5) * grid.resolution_m,
             ];
             let map_free = state == CellState::Free;
-            let true_free = truth.is_reachable_at(p);
+            let true_free = true_free(p);
             inter += usize::from(map_free && true_free);
             union += usize::from(map_free || true_free);
         }
@@ -75,6 +97,7 @@ pub fn slam_section(
     rows: &[TrajectoryRow],
     grid: Option<&GridSnapshot>,
     truth: &GroundTruthGrid,
+    reach: &Reach,
     occupancy: &Occupancy,
     source: Option<Result<PoseSource, UnknownCode>>,
 ) -> Option<SlamSection> {
@@ -101,6 +124,8 @@ pub fn slam_section(
         free_iou: grid.and_then(|g| free_iou(g, truth, occupancy)),
         explored_area_m2: grid.map(|g| g.free_area_m2),
         explored_share: grid.and_then(|g| explored_share(g, truth, occupancy)),
+        reachable_floor_m2: reach.floor_m2(),
+        explored_share_reachable: grid.and_then(|g| explored_share_reachable(g, reach, occupancy)),
     })
 }
 
@@ -131,14 +156,32 @@ pub fn semantic_objects(objects: &[vantage_msg::MapObject]) -> Vec<vantage_detec
         .collect()
 }
 
-/// The `objects` section: the map scored against the environment's objects.
+/// The `objects` section: the map scored against the environment's objects, over all of them,
+/// over those the camera saw, and over those some reachable pose could see (`observable`).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ObjectsSection {
+    #[serde(flatten)]
+    pub scores: vantage_detector::ObjectsReport,
+    /// Objects some reachable pose of the camera sees (see `observable::Oracle`).
+    pub observable_count: usize,
+    pub recall_observable: Option<f64>,
+    pub verified_recall_observable: Option<f64>,
+}
+
 pub fn objects_section(
     objects: &[vantage_detector::SemanticObject],
     env: &vantage_world::Environment,
     seen: &[bool],
-) -> vantage_detector::ObjectsReport {
+    observable: &[bool],
+) -> ObjectsSection {
     let truth: Vec<(u16, [f64; 3])> = env.objects.iter().map(|o| (o.class_id, o.center_3d())).collect();
-    vantage_detector::evaluate(objects, &truth, seen)
+    let over_observable = vantage_detector::evaluate(objects, &truth, observable);
+    ObjectsSection {
+        scores: vantage_detector::evaluate(objects, &truth, seen),
+        observable_count: over_observable.seen_count,
+        recall_observable: over_observable.recall_seen,
+        verified_recall_observable: over_observable.verified_recall_seen,
+    }
 }
 
 #[cfg(test)]
@@ -162,14 +205,17 @@ mod tests {
     fn ate_is_the_rms_position_error_over_ticks_with_estimates() {
         let rows =
             [row(0, [0.0, 0.0], Some([0.3, 0.4])), row(1, [1.0, 0.0], None), row(2, [2.0, 0.0], Some([2.0, 0.0]))];
-        let truth = GroundTruthGrid::rasterize(&vantage_world::Environment::builtin("A").expect("A"), 0.05, 0.3);
-        let s = slam_section(&rows, None, &truth, &Occupancy::default(), Some(Ok(PoseSource::Slam))).expect("section");
+        let env = vantage_world::Environment::builtin("A").expect("A");
+        let truth = GroundTruthGrid::rasterize(&env, 0.05, 0.3);
+        let reach = Reach::new(&truth, &env, 0.37);
+        let s = slam_section(&rows, None, &truth, &reach, &Occupancy::default(), Some(Ok(PoseSource::Slam)))
+            .expect("section");
         assert_eq!(s.n_estimates, 2);
         assert!((s.ate_rmse_m.expect("ate") - (0.25f64 / 2.0).sqrt()).abs() < 1e-12);
         assert!((s.odometry_ate_rmse_m.expect("odo") - 1.0).abs() < 1e-12);
         assert_eq!(s.final_error_m, Some(0.0));
         assert_eq!(s.pose_source, "slam");
-        assert!(slam_section(&rows[1..2], None, &truth, &Occupancy::default(), None).is_none());
+        assert!(slam_section(&rows[1..2], None, &truth, &reach, &Occupancy::default(), None).is_none());
     }
 
     #[test]
@@ -194,5 +240,15 @@ mod tests {
         let share = 1.0 - forgotten * truth.resolution_m * truth.resolution_m / truth.free_area_m2();
         assert!(share < 0.99, "{share}");
         assert!((explored_share(&grid, &truth, &Occupancy::default()).expect("share") - share).abs() < 1e-9);
+        // Over the floor the robot reaches, the whole map scores 1 and the forgotten block less;
+        // the reachable floor is smaller than the free floor (gaps under the clearance).
+        let reach = Reach::new(&truth, &env, 0.37);
+        assert!(reach.floor_m2() < truth.free_area_m2());
+        let reachable = explored_share_reachable(&grid, &reach, &Occupancy::default()).expect("share");
+        assert!(reachable < 0.99 && reachable > 0.5, "{reachable}");
+        let whole =
+            GridSnapshot { cells: truth.reachable.iter().map(|r| if *r { 0 } else { 100 }).collect(), ..grid.clone() };
+        let all = explored_share_reachable(&whole, &reach, &Occupancy::default()).expect("share");
+        assert!((all - 1.0).abs() < 1e-9, "{all}");
     }
 }

@@ -10,6 +10,7 @@ pub mod eval;
 pub mod import;
 pub mod launchfile;
 pub mod missions;
+pub mod observable;
 pub mod plot;
 pub mod profile;
 pub mod python_contract;

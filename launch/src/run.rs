@@ -570,14 +570,22 @@ fn add_sections(
         }
         Err(e) => eprintln!("[vantage] cannot make the {name} section of report.json: {e}"),
     };
-    if let Some(slam) = eval::slam_section(&rec.rows, rec.grid.as_ref(), truth, &robot.occupancy, rec.pose_source) {
+    // The honest denominators: the floor this robot reaches, what its camera could see from it.
+    let reach = crate::observable::Reach::new(truth, env, robot.clearance_m());
+    let world = vantage_world::World::build(env);
+    let oracle = crate::observable::Oracle::new(&world, &reach, robot);
+    if let Some(slam) =
+        eval::slam_section(&rec.rows, rec.grid.as_ref(), truth, &reach, &robot.occupancy, rec.pose_source)
+    {
         insert("slam", serde_json::to_value(slam));
     }
     if let Some(surfaces) = &rec.surfaces {
-        insert("coverage_3d", serde_json::to_value(surfaces.summary()));
+        let observable = oracle.surfaces(&surfaces.points);
+        insert("coverage_3d", serde_json::to_value(surfaces.summary(Some(&observable))));
     }
     if let Some(objects) = semantic {
-        insert("objects", serde_json::to_value(eval::objects_section(objects, env, &rec.seen_by_camera)));
+        let observable = oracle.objects(env);
+        insert("objects", serde_json::to_value(eval::objects_section(objects, env, &rec.seen_by_camera, &observable)));
     }
     let coverage_2d = rec.viewpoints.as_ref().map(Coverage2dSection::from_summary);
     if let Some(mission) = &rec.mission {

@@ -79,6 +79,16 @@ pub struct Coverage3d {
     pub share_seen: f64,
     pub wall_share_seen: f64,
     pub furniture_top_share_seen: f64,
+    /// The samples some reachable pose of the camera sees (see `observable::Oracle`), and the
+    /// shares of them seen: 3D coverage over what can be covered at all.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub n_observable: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub share_of_observable_seen: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_share_of_observable_seen: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub furniture_top_share_of_observable_seen: Option<f64>,
 }
 
 impl SurfaceCoverage {
@@ -180,23 +190,31 @@ impl SurfaceCoverage {
         }
     }
 
-    pub fn summary(&self) -> Coverage3d {
-        let share = |kind: Option<SurfaceKind>| {
+    /// The shares seen, over every sample and, given which samples are `observable`, over those.
+    pub fn summary(&self, observable: Option<&[bool]>) -> Coverage3d {
+        let share = |kind: Option<SurfaceKind>, only: Option<&[bool]>| {
             let sel: Vec<bool> = self
                 .points
                 .iter()
                 .zip(&self.seen)
-                .filter(|(p, _)| kind.is_none_or(|k| p.kind == k))
-                .map(|(_, s)| *s)
+                .enumerate()
+                .filter(|(i, (p, _))| {
+                    kind.is_none_or(|k| p.kind == k) && only.is_none_or(|o| o.get(*i).copied().unwrap_or(false))
+                })
+                .map(|(_, (_, s))| *s)
                 .collect();
             if sel.is_empty() { 0.0 } else { sel.iter().filter(|s| **s).count() as f64 / sel.len() as f64 }
         };
         Coverage3d {
             n_points: self.points.len(),
             n_seen: self.seen.iter().filter(|s| **s).count(),
-            share_seen: share(None),
-            wall_share_seen: share(Some(SurfaceKind::Wall)),
-            furniture_top_share_seen: share(Some(SurfaceKind::FurnitureTop)),
+            share_seen: share(None, None),
+            wall_share_seen: share(Some(SurfaceKind::Wall), None),
+            furniture_top_share_seen: share(Some(SurfaceKind::FurnitureTop), None),
+            n_observable: observable.map(|o| o.iter().filter(|v| **v).count()),
+            share_of_observable_seen: observable.map(|o| share(None, Some(o))),
+            wall_share_of_observable_seen: observable.map(|o| share(Some(SurfaceKind::Wall), Some(o))),
+            furniture_top_share_of_observable_seen: observable.map(|o| share(Some(SurfaceKind::FurnitureTop), Some(o))),
         }
     }
 }
@@ -222,7 +240,7 @@ mod tests {
         let mut rgbd = Rgbd::new(&config);
         let frame = rgbd.render(&world, &env.robot_start);
         cov.observe(&geometry(&frame, &frame.depth_m));
-        let s = cov.summary();
+        let s = cov.summary(None);
         assert!(s.n_seen > 10, "one frame should see some surface: {s:?}");
         for (p, seen) in cov.points.iter().zip(&cov.seen) {
             if *seen {
@@ -235,7 +253,7 @@ mod tests {
         let mut fresh = SurfaceCoverage::sample(&env, &truth, ViewLimits::default());
         let blank = vec![0.0; frame.depth_m.len()];
         fresh.observe(&geometry(&frame, &blank));
-        assert_eq!(fresh.summary().n_seen, 0);
+        assert_eq!(fresh.summary(None).n_seen, 0);
     }
 
     #[test]
@@ -253,7 +271,7 @@ mod tests {
             let robot = launch.check_configs().expect("valid");
             let mut cov = SurfaceCoverage::sample(&env, &truth, ViewLimits::of_camera(&robot.camera));
             cov.observe(&geometry(&frame, &frame.depth_m));
-            cov.summary().n_seen
+            cov.summary(None).n_seen
         };
         let default = seen_with(None);
         assert_eq!(

@@ -73,13 +73,15 @@ pub struct TableRow {
     pub collisions: u64,
     /// `coverage_2d.share_covered`.
     pub coverage_2d: Option<f64>,
-    /// `coverage_3d.share_seen`.
+    /// `coverage_3d.share_of_observable_seen` (over the surface some reachable pose sees; reports
+    /// of older builds: `share_seen`, over all of it).
     pub coverage_3d: Option<f64>,
-    /// `slam.explored_share`: how much of the building's free space the final map holds. A
-    /// mission that declared exploration complete too early shows here.
+    /// `slam.explored_share_reachable` (older reports: `explored_share`): how much of the floor
+    /// the robot can reach the final map holds. A mission that declared exploration complete too
+    /// early shows here.
     pub explored: Option<f64>,
     /// `objects.recall` and `objects.verified_recall`: ground-truth objects found, and found and
-    /// verified, over all of them.
+    /// verified, over all of them (`report.json` has them over the observable ones too).
     pub recall: Option<f64>,
     pub verified_recall: Option<f64>,
     /// `objects.precision`.
@@ -120,8 +122,9 @@ impl TableRow {
             distance_m: number("distance_m")?,
             collisions,
             coverage_2d: share("coverage_2d", "share_covered"),
-            coverage_3d: share("coverage_3d", "share_seen"),
-            explored: share("slam", "explored_share"),
+            coverage_3d: share("coverage_3d", "share_of_observable_seen")
+                .or_else(|| share("coverage_3d", "share_seen")),
+            explored: share("slam", "explored_share_reachable").or_else(|| share("slam", "explored_share")),
             recall: share("objects", "recall"),
             verified_recall: share("objects", "verified_recall"),
             precision: share("objects", "precision"),
@@ -412,7 +415,9 @@ impl TableDoc {
             s,
             "\nTime and distance: mean ± sample standard deviation over the completed missions; \
              \"/ paper\" is the mean over the paper's Table 3. Coverage, explored share and recall: \
-             over the missions that ran.\n"
+             over the missions that ran; 3D coverage over the surface some reachable pose of the camera \
+             sees, the explored share over the floor the robot reaches at its clearance, recall over all \
+             objects.\n"
         );
         let _ = writeln!(
             s,
