@@ -275,15 +275,20 @@ impl MissionSection {
 /// What a mission's end says about the building, from the figures the report holds beside it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MissionFacts {
-    /// The free floor reachable from the start (ground truth), m².
+    /// The free floor connected to the start (ground truth), m²: tells an enclosed start.
     pub reachable_free_m2: f64,
+    /// The floor the robot reaches at its planning clearance, m² (`slam.reachable_floor_m2`).
+    pub robot_floor_m2: f64,
     /// The free area of the final map, m².
     pub map_free_m2: f64,
-    /// The share of the reachable free area the map holds as free.
+    /// The share of the robot's floor the map holds as free.
     pub explored_share: Option<f64>,
     /// Coverage targets no reachable pose could cover, and objects no viewpoint could verify.
     pub targets_uncoverable: u32,
     pub objects_unverifiable: u32,
+    /// Objects no reachable pose of the camera can see (ground truth), of how many.
+    pub objects_unobservable: usize,
+    pub n_objects: usize,
 }
 
 /// Below this much reachable free floor the start counts as enclosed, m².
@@ -293,13 +298,19 @@ const ENCLOSED_M2: f64 = 10.0;
 /// so that neither a robot that saw nothing nor an enclosed start reads as a full success.
 pub fn mission_why(termination: &str, f: &MissionFacts) -> String {
     let explored = f.explored_share.map_or("an unknown share".into(), |e| format!("{:.0}%", e * 100.0));
-    let left_over = match (f.targets_uncoverable, f.objects_unverifiable) {
+    let mut left_over = match (f.targets_uncoverable, f.objects_unverifiable) {
         (0, 0) => String::new(),
         (t, o) => format!(
             "; {t} coverage targets could not be covered from any reachable pose and {o} objects could not be verified \
              (coverage_2d)"
         ),
     };
+    if f.objects_unobservable > 0 {
+        left_over += &format!(
+            "; {} of the {} objects no reachable pose of the camera can see (objects.observable_count)",
+            f.objects_unobservable, f.n_objects
+        );
+    }
     match termination {
         "completed" if f.reachable_free_m2 < ENCLOSED_M2 => format!(
             "the start is enclosed: only {:.1} m² of free floor is reachable from it, and the map holds {explored} of \
@@ -308,8 +319,8 @@ pub fn mission_why(termination: &str, f: &MissionFacts) -> String {
         ),
         "completed" => format!(
             "no frontier, coverage target or object to verify was left: the map holds {explored} of the {:.0} m² \
-             reachable{left_over}",
-            f.reachable_free_m2
+             the robot can reach{left_over}",
+            f.robot_floor_m2
         ),
         "no_reachable_goal" if f.map_free_m2 < 1.0 => format!(
             "the map holds no free space ({:.1} m²): no laser beam returned within the laser's range, and a beam \
@@ -318,19 +329,21 @@ pub fn mission_why(termination: &str, f: &MissionFacts) -> String {
             f.map_free_m2
         ),
         "no_reachable_goal" => format!(
-            "goals were left but none the navigator could reach: the map holds {explored} of the {:.0} m² reachable; \
-             the rest lies behind passages too narrow for the robot's clearance, or its goals were given up{left_over}",
-            f.reachable_free_m2
+            "goals were left but none the navigator could reach: the map holds {explored} of the {:.0} m² the robot \
+             can reach; the rest lies behind passages too narrow for the robot's clearance, or its goals were given \
+             up{left_over}",
+            f.robot_floor_m2
         ),
         "time_limit" => format!(
-            "the time limit (--max-sim-time) came first, with {explored} of the {:.0} m² reachable explored{left_over}",
-            f.reachable_free_m2
+            "the time limit (--max-sim-time) came first, with {explored} of the {:.0} m² the robot can reach \
+             explored{left_over}",
+            f.robot_floor_m2
         ),
         "running" => "the run stopped before the mission ended (see the run's status and error)".into(),
         other => format!(
-            "the run ended ({other}) before the mission did, with {explored} of the {:.0} m² reachable explored \
-             (see the run's status and error)",
-            f.reachable_free_m2
+            "the run ended ({other}) before the mission did, with {explored} of the {:.0} m² the robot can reach \
+             explored (see the run's status and error)",
+            f.robot_floor_m2
         ),
     }
 }
@@ -380,13 +393,19 @@ mod tests {
     fn the_why_of_a_mission_tells_an_enclosed_start_and_a_blind_laser_from_a_success() {
         let facts = MissionFacts {
             reachable_free_m2: 250.0,
+            robot_floor_m2: 230.0,
             map_free_m2: 240.0,
             explored_share: Some(0.97),
             targets_uncoverable: 0,
             objects_unverifiable: 0,
+            objects_unobservable: 0,
+            n_objects: 12,
         };
         let done = mission_why("completed", &facts);
-        assert!(done.starts_with("no frontier") && done.contains("97% of the 250 m²"), "{done}");
+        assert!(done.starts_with("no frontier") && done.contains("97% of the 230 m² the robot can reach"), "{done}");
+        assert!(!done.contains("objects"), "{done}");
+        let hidden = mission_why("completed", &MissionFacts { objects_unobservable: 2, ..facts });
+        assert!(hidden.contains("2 of the 12 objects no reachable pose of the camera can see"), "{hidden}");
         let enclosed = mission_why("completed", &MissionFacts { reachable_free_m2: 3.2, ..facts });
         assert!(enclosed.contains("enclosed") && enclosed.contains("3.2 m²"), "{enclosed}");
         let blind = MissionFacts { map_free_m2: 0.0, explored_share: Some(0.0), ..facts };

@@ -583,9 +583,12 @@ fn add_sections(
         let observable = oracle.surfaces(&surfaces.points);
         insert("coverage_3d", serde_json::to_value(surfaces.summary(Some(&observable))));
     }
+    let observable_objects = oracle.objects(env);
     if let Some(objects) = semantic {
-        let observable = oracle.objects(env);
-        insert("objects", serde_json::to_value(eval::objects_section(objects, env, &rec.seen_by_camera, &observable)));
+        insert(
+            "objects",
+            serde_json::to_value(eval::objects_section(objects, env, &rec.seen_by_camera, &observable_objects)),
+        );
     }
     let coverage_2d = rec.viewpoints.as_ref().map(Coverage2dSection::from_summary);
     if let Some(mission) = &rec.mission {
@@ -593,10 +596,13 @@ fn add_sections(
         let cell_m2 = truth.resolution_m * truth.resolution_m;
         let facts = crate::report::MissionFacts {
             reachable_free_m2: truth.reachable.iter().filter(|r| **r).count() as f64 * cell_m2,
+            robot_floor_m2: reach.floor_m2(),
             map_free_m2: rec.grid.as_ref().map_or(0.0, |g| g.free_area_m2),
-            explored_share: rec.grid.as_ref().and_then(|g| eval::explored_share(g, truth, &robot.occupancy)),
+            explored_share: rec.grid.as_ref().and_then(|g| eval::explored_share_reachable(g, &reach, &robot.occupancy)),
             targets_uncoverable: coverage_2d.as_ref().map_or(0, |c| c.targets_uncoverable),
             objects_unverifiable: coverage_2d.as_ref().map_or(0, |c| c.objects_unverifiable),
+            objects_unobservable: observable_objects.iter().filter(|o| !**o).count(),
+            n_objects: env.objects.len(),
         };
         // A run that the launcher ended (its time limit, Ctrl-C, a failure) leaves the planner's
         // termination at running: the run's own says why.

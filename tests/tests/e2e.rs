@@ -280,6 +280,26 @@ fn an_enclosed_start_and_a_floor_without_walls_in_range_end_clearly_and_say_why(
     let m = mission_on("enclosed", &enclosed);
     assert_eq!(m["termination"], "completed", "{m}");
     assert!(m["why"].as_str().unwrap().contains("enclosed"), "{m}");
+    // A vase on a 2.2 m shelf, above every view of the camera: the mission completes, finds the
+    // chair, and says that one object could not be seen from anywhere.
+    let shelf = "name = \"shelf\"\nwidth_m = 6.0\nheight_m = 4.0\nroute = [[1.5, 2.0], [4.5, 2.0]]\n\n\
+         [robot_start]\nx = 1.5\ny = 2.0\nyaw_deg = 0.0\n\n\
+         [[walls]]\npoints = [[0, 0], [6, 0], [6, 4], [0, 4], [0, 0]]\nthickness_m = 0.2\n\n\
+         [[furniture]]\nid = \"shelf\"\nkind = \"shelf\"\ncenter = [5.5, 3.5]\nsize = [0.8, 0.4]\nheight_m = 2.2\n\n\
+         [[objects]]\nclass = \"vase\"\non = \"shelf\"\ncenter = [5.5, 3.5]\nsize = [0.15, 0.15, 0.3]\n\n\
+         [[objects]]\nclass = \"chair\"\ncenter = [3.0, 1.0]\nsize = [0.5, 0.5, 0.9]\n";
+    let dir = out_dir("shelf");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("env.toml"), shelf).unwrap();
+    let env = dir.join("env.toml");
+    let args = ["--env", env.to_str().unwrap(), "--strategy", "int", "--max-sim-time", "300", "--no-record"];
+    let (_, r) = run_to_dir(&dir.join("run"), &args);
+    assert_eq!(r["mission"]["termination"], "completed", "{}", r["mission"]);
+    let why = r["mission"]["why"].as_str().unwrap();
+    assert!(why.contains("1 of the 2 objects no reachable pose of the camera can see"), "{why}");
+    let o = &r["objects"];
+    assert_eq!((&o["observable_count"], &o["ground_truth_count"]), (&json!(1), &json!(2)), "{o}");
+    assert_eq!((&o["recall"], &o["recall_observable"]), (&json!(0.5), &json!(1.0)), "{o}");
 }
 
 #[test]
