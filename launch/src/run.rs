@@ -187,6 +187,10 @@ fn map_thresholds(robot: &vantage_robot::RobotDescription) -> vantage_slam::MapT
 
 /// Runs a pipeline to its end and writes its outputs.
 pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
+    // Catch SIGINT and SIGTERM from the first moment (iceoryx2's handler, which the launcher's
+    // waits read): a Ctrl-C while the processes start must stop the run in order, not kill the
+    // launcher and leave its children to find out.
+    let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
     let wall_start = Instant::now();
     let env = Environment::resolve(&opts.env).map_err(|e| {
         // A missing file has no line to point at: say only what is wrong.
@@ -329,19 +333,23 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
                 break;
             }
             if control.pause(Duration::from_millis(5)).is_err() {
-                failure = Some("interrupted before the run started".into());
+                eprintln!("[vantage] interrupted before the run started: stopping the processes");
+                interrupted_at = Some(Instant::now());
                 break;
             }
         }
     }
 
     let participants: Vec<u32> = ids.iter().copied().filter(|id| *id != 0).chain([LAUNCHER_STAGE_ID]).collect();
+    // Interrupted before the start: nothing ran, so nothing is lost; the processes are stopped.
+    let interrupted_before_start = interrupted_at.is_some();
     if failure.is_none()
+        && !interrupted_before_start
         && let Err(e) = control.start(&participants, opts.realtime.is_none(), opts.realtime.unwrap_or(1.0))
     {
         failure = Some(format!("cannot start the clock: {e}"));
     }
-    if failure.is_none() {
+    if failure.is_none() && !interrupted_before_start {
         let mut last_progress = Instant::now();
         // In lockstep the launcher names a stage that stops acknowledging; in real time nobody
         // acknowledges, and a slow stage counts deadline misses instead.
@@ -418,7 +426,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
         }
     }
 
-    if failure.is_some() {
+    if failure.is_some() || interrupted_before_start {
         for p in procs.iter_mut().filter(|p| p.status.is_none()) {
             let _ = p.child.kill();
         }

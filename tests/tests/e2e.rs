@@ -803,3 +803,87 @@ fn import_writes_an_environment_that_check_env_and_run_accept() {
     assert!(err.contains("bad.json:1:"), "{err}");
     assert!(!dir.join("bad.toml").exists());
 }
+
+/// Ctrl-C (SIGINT to `vantage run`) at three moments: while the processes start, early in the
+/// run, and later in it. Each time the launcher exits within the interrupt's grace, leaves no
+/// process and no shared-memory file of the run, and a folder whose every listed output exists
+/// whole, without a temporary file, with a report that says it was interrupted and figures that
+/// agree with the trajectory.
+#[test]
+fn an_interrupt_at_any_moment_leaves_a_complete_consistent_folder() {
+    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("envs/two_rooms.toml");
+    for (moment, after_start_ms) in [("starting", None), ("early", Some(300)), ("later", Some(3000))] {
+        let out = out_dir(&format!("interrupt-{moment}"));
+        let mut launcher = Command::new(bin_dir().join("vantage"))
+            .args(["run", "--env", env.to_str().unwrap(), "--strategy", "int", "--progress", "0", "--out"])
+            .arg(&out)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let needle = out.to_str().unwrap().to_string();
+        match after_start_ms {
+            // While the processes are being started.
+            None => std::thread::sleep(Duration::from_millis(150)),
+            Some(ms) => {
+                let deadline = Instant::now() + Duration::from_secs(60);
+                while !out.join("config").join("navigator.toml").is_file()
+                    || vantage_tests::pids_with(&needle).len() < 8
+                {
+                    assert!(Instant::now() < deadline, "{moment}: the processes never started");
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                std::thread::sleep(Duration::from_millis(ms));
+            }
+        }
+        assert!(Command::new("kill").args(["-INT", &launcher.id().to_string()]).status().unwrap().success());
+        let sent = Instant::now();
+        let status = loop {
+            if let Some(s) = launcher.try_wait().unwrap() {
+                break s;
+            }
+            assert!(sent.elapsed() < Duration::from_secs(20), "{moment}: still running 20 s after the interrupt");
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let mut err = String::new();
+        std::io::Read::read_to_string(&mut launcher.stderr.take().unwrap(), &mut err).unwrap();
+        assert!(vantage_tests::pids_with(&needle).is_empty(), "{moment}: processes of the run are left");
+        let report: Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("report.json"))
+                .unwrap_or_else(|e| panic!("{moment}: no report: {e}\n{err}")),
+        )
+        .unwrap();
+        // Interrupted in the run: 130 and termination "interrupted"; before it started: a failed
+        // run that says so.
+        let said = format!("{} {}", report["termination"], report["error"]);
+        match status.code() {
+            Some(130) => assert_eq!(report["termination"], "interrupted", "{moment}: {said}"),
+            Some(1) => assert!(said.contains("interrupted"), "{moment}: {said}\n{err}"),
+            other => panic!("{moment}: exit {other:?}\n{err}"),
+        }
+        if after_start_ms.is_some() {
+            assert_eq!(status.code(), Some(130), "{moment}: {err}");
+        }
+        let prefix = report["run_prefix"].as_str().unwrap();
+        assert!(vantage_runtime::run_files(prefix).is_empty(), "{moment}: {:?}", vantage_runtime::run_files(prefix));
+        for entry in report["output_files"].as_array().unwrap() {
+            if entry["status"] == "written" {
+                let file = out.join(entry["file"].as_str().unwrap());
+                assert!(std::fs::metadata(&file).is_ok_and(|m| m.len() > 0), "{moment}: {} is listed", file.display());
+            }
+        }
+        for entry in std::fs::read_dir(&out).unwrap() {
+            let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(!name.ends_with(".tmp"), "{moment}: a temporary file is left: {name}");
+        }
+        // The figures agree with the trajectory: a row per tick reached.
+        let ticks = report["ticks"].as_u64().unwrap();
+        if let Ok(csv) = std::fs::read_to_string(out.join("trajectory.csv")) {
+            let rows = csv.lines().count() as u64 - 1;
+            assert!(csv.ends_with('\n') && rows.abs_diff(ticks) <= 2, "{moment}: {rows} rows for {ticks} ticks");
+            let sim = report["sim_time_s"].as_f64().unwrap();
+            assert!((sim - ticks as f64 * 0.05).abs() < 0.11, "{moment}: {sim} s for {ticks} ticks");
+        } else {
+            assert_eq!(ticks, 0, "{moment}: {ticks} ticks but no trajectory");
+        }
+    }
+}
