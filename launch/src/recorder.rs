@@ -208,6 +208,7 @@ pub fn run(
     let mut targets_by_seq: BTreeMap<u64, (Option<ViewpointKind>, [f64; 2])> = BTreeMap::new();
     let keep_waiting = || !abort.load(Ordering::Relaxed);
     let mut next_checkpoint_s = CHECKPOINT_EVERY_S;
+    let mut settled_csv = SettledCsv::new();
     while let Some(tick) = stage.next_tick_while(&keep_waiting)? {
         // The acknowledgements of the last tick first: they close it.
         control.poll()?;
@@ -377,11 +378,23 @@ pub fn run(
             && !tick.shutdown
         {
             next_checkpoint_s += CHECKPOINT_EVERY_S;
-            let mut rows = rec.rows.clone();
-            fill_rows(&mut rows, &odom_by_tick, &est_by_stamp);
-            let csv = trajectory_csv(&rows);
-            if let Err(e) = vantage_runtime::write_atomic(&dir.join("trajectory.csv"), |w| w.write_all(csv.as_bytes()))
-            {
+            // The rows old enough to have their odometry and estimate are formatted once and
+            // kept; only the newest are formatted again, so a checkpoint costs the rows since the
+            // last one, not the whole run (the final trajectory is made afresh from every row).
+            let settled = rec.rows.len().saturating_sub(SETTLE_ROWS);
+            for row in &rec.rows[settled_csv.rows.min(settled)..settled] {
+                settled_csv.push(&filled(row, &odom_by_tick, &est_by_stamp));
+            }
+            settled_csv.rows = settled_csv.rows.max(settled);
+            let mut tail = String::new();
+            for row in &rec.rows[settled_csv.rows..] {
+                push_csv_row(&mut tail, &filled(row, &odom_by_tick, &est_by_stamp));
+            }
+            let written = vantage_runtime::write_atomic(&dir.join("trajectory.csv"), |w| {
+                w.write_all(settled_csv.text.as_bytes())?;
+                w.write_all(tail.as_bytes())
+            });
+            if let Err(e) = written {
                 eprintln!("[vantage] checkpoint: {e}");
             }
             if let Some(g) = &rec.grid
@@ -418,29 +431,106 @@ pub fn run(
 /// Joins each row with the odometry of its tick and the estimate of its stamp.
 fn fill_rows(rows: &mut [TrajectoryRow], odometry: &BTreeMap<u64, Pose2Msg>, estimates: &BTreeMap<u64, Pose2Msg>) {
     for row in rows {
-        row.odometry = odometry.get(&row.tick).copied();
-        row.estimate = estimates.get(&row.stamp_ns).copied();
+        *row = filled(row, odometry, estimates);
     }
 }
 
+fn filled(
+    row: &TrajectoryRow,
+    odometry: &BTreeMap<u64, Pose2Msg>,
+    estimates: &BTreeMap<u64, Pose2Msg>,
+) -> TrajectoryRow {
+    TrajectoryRow {
+        odometry: odometry.get(&row.tick).copied(),
+        estimate: estimates.get(&row.stamp_ns).copied(),
+        ..*row
+    }
+}
+
+/// A checkpoint's rows older than this many ticks have their odometry (one tick late) and their
+/// estimate (a scan or two late) and are not formatted again.
+const SETTLE_ROWS: usize = 100;
+
+/// The checkpoints' `trajectory.csv` text of the settled rows.
+struct SettledCsv {
+    text: String,
+    rows: usize,
+}
+
+impl SettledCsv {
+    fn new() -> SettledCsv {
+        SettledCsv { text: CSV_HEADER.to_string(), rows: 0 }
+    }
+
+    fn push(&mut self, row: &TrajectoryRow) {
+        push_csv_row(&mut self.text, row);
+        self.rows += 1;
+    }
+}
+
+const CSV_HEADER: &str =
+    "tick,time_s,gt_x_m,gt_y_m,gt_yaw_rad,odom_x_m,odom_y_m,odom_yaw_rad,est_x_m,est_y_m,est_yaw_rad\n";
+
 /// `trajectory.csv`: one row per tick, fixed decimals so that equal runs give equal bytes.
 pub fn trajectory_csv(rows: &[TrajectoryRow]) -> String {
-    let mut out = String::from(
-        "tick,time_s,gt_x_m,gt_y_m,gt_yaw_rad,odom_x_m,odom_y_m,odom_yaw_rad,est_x_m,est_y_m,est_yaw_rad\n",
-    );
-    let pose = |p: Option<Pose2Msg>| match p {
-        Some(p) => format!("{:.6},{:.6},{:.6}", p.x_m, p.y_m, p.yaw_rad),
-        None => ",,".to_string(),
-    };
+    let mut out = String::from(CSV_HEADER);
     for r in rows {
-        out.push_str(&format!(
-            "{},{:.3},{},{},{}\n",
-            r.tick,
-            r.time_s,
-            pose(Some(r.ground_truth)),
-            pose(r.odometry),
-            pose(r.estimate)
-        ));
+        push_csv_row(&mut out, r);
     }
     out
+}
+
+fn push_csv_row(out: &mut String, r: &TrajectoryRow) {
+    use std::fmt::Write as _;
+    let pose = |out: &mut String, p: Option<Pose2Msg>| match p {
+        Some(p) => write!(out, "{:.6},{:.6},{:.6}", p.x_m, p.y_m, p.yaw_rad),
+        None => write!(out, ",,"),
+    };
+    let _ = write!(out, "{},{:.3},", r.tick, r.time_s);
+    let _ = pose(out, Some(r.ground_truth));
+    out.push(',');
+    let _ = pose(out, r.odometry);
+    out.push(',');
+    let _ = pose(out, r.estimate);
+    out.push('\n');
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_checkpoint_s_settled_rows_and_fresh_tail_give_the_whole_trajectory_s_bytes() {
+        let p = |x: f64| Pose2Msg { x_m: x, y_m: -x, yaw_rad: 0.1 * x };
+        let rows: Vec<TrajectoryRow> = (0..250u64)
+            .map(|t| TrajectoryRow {
+                tick: t,
+                stamp_ns: t * 50_000_000,
+                time_s: t as f64 * 0.05,
+                ground_truth: p(t as f64),
+                odometry: None,
+                estimate: None,
+            })
+            .collect();
+        let odometry: BTreeMap<u64, Pose2Msg> = (0..250u64).map(|t| (t, p(t as f64 + 0.5))).collect();
+        let estimates: BTreeMap<u64, Pose2Msg> =
+            (0..250u64).step_by(2).map(|t| (t * 50_000_000, p(t as f64 + 0.25))).collect();
+        let mut whole = rows.clone();
+        fill_rows(&mut whole, &odometry, &estimates);
+        let mut settled = SettledCsv::new();
+        for row in &rows[..150] {
+            settled.push(&filled(row, &odometry, &estimates));
+        }
+        let mut text = settled.text.clone();
+        for row in &rows[150..] {
+            push_csv_row(&mut text, &filled(row, &odometry, &estimates));
+        }
+        assert_eq!(text, trajectory_csv(&whole));
+        assert_eq!(settled.rows, 150);
+        assert!(
+            text.lines()
+                .nth(2)
+                .is_some_and(|l| l == "1,0.050,1.000000,-1.000000,0.100000,1.500000,-1.500000,0.150000,,,")
+        );
+    }
 }
