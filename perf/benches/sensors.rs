@@ -3,7 +3,7 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use vantage_lrf::{Lrf, LrfConfig, Scan};
-use vantage_rgbd::{Rgbd, RgbdConfig};
+use vantage_rgbd::{CastPath, Rgbd, RgbdConfig};
 use vantage_sim::{Sim, SimConfig, VelocityCmd};
 use vantage_world::{Environment, World};
 
@@ -48,6 +48,35 @@ fn rgbd_frame(c: &mut Criterion) {
     group.finish();
 }
 
+/// One default 160 x 120 frame on one thread in environment A, at the start and along the route,
+/// by each cast path: the binned path is the one the camera runs, the per-ray path the
+/// reference it reproduces bit for bit.
+fn rgbd_cast_path(c: &mut Criterion) {
+    let env = env_a();
+    let world = World::build(&env);
+    let mut poses = vec![env.robot_start];
+    poses.extend(
+        env.route
+            .windows(2)
+            .map(|w| vantage_geometry::Pose2::new(w[0][0], w[0][1], (w[1][1] - w[0][1]).atan2(w[1][0] - w[0][0]))),
+    );
+    let mut group = c.benchmark_group("rgbd_cast_path");
+    group.sample_size(30);
+    for (name, path) in [("binned", CastPath::Binned), ("per_ray", CastPath::PerRay)] {
+        let mut rgbd = Rgbd::new(&RgbdConfig { render_threads: 1, ..RgbdConfig::default() });
+        let mut frame = rgbd.render(&world, &env.robot_start);
+        group.bench_with_input(BenchmarkId::new(name, poses.len()), &path, |b, &path| {
+            b.iter(|| {
+                for pose in &poses {
+                    rgbd.render_with(&world, pose, &mut frame, path);
+                    black_box(&frame);
+                }
+            })
+        });
+    }
+    group.finish();
+}
+
 fn sim_step(c: &mut Criterion) {
     let env = env_a();
     let mut sim = Sim::new(&env, &SimConfig::default());
@@ -56,5 +85,5 @@ fn sim_step(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, lrf_scan, rgbd_frame, sim_step);
+criterion_group!(benches, lrf_scan, rgbd_frame, rgbd_cast_path, sim_step);
 criterion_main!(benches);

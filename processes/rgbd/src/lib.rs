@@ -40,7 +40,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use vantage_geometry::{Pose2, Pose3};
 use vantage_robot::{ConfigError, RobotDescription, check};
-use vantage_world::World;
+use vantage_world::{PinholeView, World};
 
 pub use vantage_robot::{DepthNoise, Pinhole, mount_to_optical, optical_to_mount};
 
@@ -284,13 +284,30 @@ impl Frame {
     }
 }
 
-/// The camera: its configuration, the per-pixel ray table and its noise generator.
+/// The camera: its configuration, the per-pixel ray table, its noise generator and the buffers
+/// a frame is computed in.
 #[derive(Debug, Clone)]
 pub struct Rgbd {
     config: RgbdConfig,
-    /// Per pixel, the unit ray in the mount frame and the z-depth per metre along it.
-    rays: Vec<([f64; 3], f64)>,
+    /// Per pixel, its ray, row-major.
+    rays: Vec<PixelRay>,
+    /// The longest of the rays' lengths (a corner pixel's).
+    longest_m: f64,
     rng: ChaCha8Rng,
+    /// The frame's noise draws, one per pixel.
+    noise: Vec<f64>,
+    /// The world's boxes binned by image tile for the frame's pose.
+    view: PinholeView,
+}
+
+/// How a frame's rays are cast: both give the same frame, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CastPath {
+    /// Each pixel tries the boxes binned for its image tile ([`PinholeView`]).
+    Binned,
+    /// Each pixel walks the world's whole hierarchy ([`World::cast_ray`]): the reference the
+    /// tests and the benchmark compare [`CastPath::Binned`] with.
+    PerRay,
 }
 
 impl Rgbd {
@@ -302,10 +319,18 @@ impl Rgbd {
                 let o = pinhole.ray(u as f64, v as f64);
                 let n = (o[0] * o[0] + o[1] * o[1] + 1.0).sqrt();
                 let d = optical_to_mount([o[0] / n, o[1] / n, o[2] / n]);
-                rays.push((d, 1.0 / n));
+                let z_per_m = 1.0 / n;
+                rays.push(PixelRay { dir: d, z_per_m, max_len_m: config.range_max_m / z_per_m + 1e-3 });
             }
         }
-        Rgbd { config: *config, rays, rng: ChaCha8Rng::seed_from_u64(config.seed ^ NOISE_SEED_SALT) }
+        Rgbd {
+            config: *config,
+            longest_m: rays.iter().map(|r| r.max_len_m).fold(0.0, f64::max),
+            rays,
+            rng: ChaCha8Rng::seed_from_u64(config.seed ^ NOISE_SEED_SALT),
+            noise: Vec::new(),
+            view: PinholeView::new(),
+        }
     }
 
     pub fn config(&self) -> &RgbdConfig {
@@ -336,16 +361,21 @@ impl Rgbd {
 
     /// Like [`Rgbd::render`], reusing `out`'s buffers.
     pub fn render_into(&mut self, world: &World, robot: &Pose2, out: &mut Frame) {
+        self.render_with(world, robot, out, CastPath::Binned);
+    }
+
+    /// Like [`Rgbd::render_into`], casting the rays along `path`.
+    pub fn render_with(&mut self, world: &World, robot: &Pose2, out: &mut Frame, path: CastPath) {
         let c = &self.config;
-        let (fx, fy, cx, cy) = c.intrinsics();
+        let pinhole = c.pinhole();
         let pose = c.camera_pose(robot);
         *out = Frame {
             width: c.width,
             height: c.height,
-            fx,
-            fy,
-            cx,
-            cy,
+            fx: pinhole.fx,
+            fy: pinhole.fy,
+            cx: pinhole.cx,
+            cy: pinhole.cy,
             camera_pose: pose,
             range_min_m: c.range_min_m,
             range_max_m: c.range_max_m,
@@ -355,51 +385,75 @@ impl Rgbd {
             depth_m: std::mem::take(&mut out.depth_m),
             instance: std::mem::take(&mut out.instance),
         };
+        let n = self.rays.len();
         out.depth_m.clear();
+        out.depth_m.resize(n, NO_DEPTH);
         out.instance.clear();
-        out.depth_m.reserve(self.rays.len());
-        out.instance.reserve(self.rays.len());
+        out.instance.resize(n, 0);
+        self.noise.clear();
+        self.noise.extend((0..n).map(|_| -> f64 { StandardNormal.sample(&mut self.rng) }));
 
         let m = pose.rotation_matrix();
         let origin = pose.translation;
-        let noise: Vec<f64> = (0..self.rays.len()).map(|_| StandardNormal.sample(&mut self.rng)).collect();
-        out.depth_m.resize(self.rays.len(), NO_DEPTH);
-        out.instance.resize(self.rays.len(), 0);
-        let cast = |rays: &[([f64; 3], f64)], noise: &[f64], depth: &mut [f32], instance: &mut [u16]| {
-            for (k, &(ray, z_per_m)) in rays.iter().enumerate() {
-                let dir = mat_vec(&m, ray);
-                // The longest ray whose z-depth is still in range, plus a little for rounding.
-                let max_len = c.range_max_m / z_per_m + 1e-3;
-                if let Some(hit) = world.cast_ray(origin, dir, max_len) {
-                    let z = hit.distance_m * z_per_m;
+        if path == CastPath::Binned {
+            self.view.update(world, &pose, &pinhole, self.longest_m);
+        }
+        let view = &self.view;
+        let width = c.width.max(1);
+        // Casts the pixels from index `first` on into the slices.
+        let cast = |first: usize, rays: &[PixelRay], noise: &[f64], depth: &mut [f32], instance: &mut [u16]| {
+            let (mut u, mut v) = (first % width, first / width);
+            for (k, &PixelRay { dir, z_per_m, max_len_m: max_len }) in rays.iter().enumerate() {
+                let dir = mat_vec(&m, dir);
+                let hit = match path {
+                    CastPath::Binned => view.cast(world, u, v, dir, max_len).map(|h| (h.distance_m, h.part)),
+                    CastPath::PerRay => world.cast_ray(origin, dir, max_len).map(|h| (h.distance_m, h.part)),
+                };
+                u += 1;
+                if u == width {
+                    (u, v) = (0, v + 1);
+                }
+                if let Some((distance_m, part)) = hit {
+                    let z = distance_m * z_per_m;
                     if (c.range_min_m..=c.range_max_m).contains(&z) {
                         let noisy = (z + c.noise.sigma_m(z) * noise[k]).clamp(c.range_min_m, c.range_max_m);
                         depth[k] = noisy as f32;
-                        instance[k] = hit.part.instance_id();
+                        instance[k] = part.instance_id();
                     }
                 }
             }
         };
-        let chunk = self.rays.len().div_ceil(c.render_threads.max(1)).max(1);
+        let chunk = n.div_ceil(c.render_threads.max(1)).max(1);
         std::thread::scope(|scope| {
             let parts = self
                 .rays
                 .chunks(chunk)
-                .zip(noise.chunks(chunk))
+                .zip(self.noise.chunks(chunk))
                 .zip(out.depth_m.chunks_mut(chunk).zip(out.instance.chunks_mut(chunk)));
             let mut first = None;
             for (k, ((rays, noise), (depth, instance))) in parts.enumerate() {
                 if k == 0 {
                     first = Some((rays, noise, depth, instance));
                 } else {
-                    scope.spawn(move || cast(rays, noise, depth, instance));
+                    scope.spawn(move || cast(k * chunk, rays, noise, depth, instance));
                 }
             }
             if let Some((rays, noise, depth, instance)) = first {
-                cast(rays, noise, depth, instance);
+                cast(0, rays, noise, depth, instance);
             }
         });
     }
+}
+
+/// A pixel's ray in the camera's mount frame.
+#[derive(Debug, Clone, Copy)]
+struct PixelRay {
+    /// The unit direction.
+    dir: [f64; 3],
+    /// The z-depth per metre along the ray.
+    z_per_m: f64,
+    /// The longest ray whose z-depth is still in range, plus a little for rounding.
+    max_len_m: f64,
 }
 
 fn mat_vec(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {

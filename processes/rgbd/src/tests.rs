@@ -266,3 +266,82 @@ fn the_camera_comes_from_the_robot_description_and_only_render_threads_is_a_key(
     assert_eq!((c.range_max_m, c.hfov_rad), (6.0, 60f64.to_radians()));
     assert_eq!(RgbdConfig::default().hfov_rad, 58f64.to_radians());
 }
+
+/// Poses across the whole of `env`, seeded: on its route, and anywhere in its bounds with any
+/// heading (against and inside walls, furniture and objects too).
+fn poses_across(env: &Environment, n_random: usize, seed: u64) -> Vec<Pose2> {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut poses: Vec<Pose2> = env
+        .route
+        .windows(2)
+        .map(|w| Pose2::new(w[0][0], w[0][1], (w[1][1] - w[0][1]).atan2(w[1][0] - w[0][0])))
+        .collect();
+    poses.push(env.robot_start);
+    for _ in 0..n_random {
+        let x = rng.random_range(0.0..env.width_m);
+        let y = rng.random_range(0.0..env.height_m);
+        poses.push(Pose2::new(x, y, rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)));
+    }
+    // Close up to every object and piece of furniture, facing it from 0.3 m and 1 m.
+    let targets = env.objects.iter().map(|o| o.center).chain(env.furniture.iter().map(|f| f.center));
+    for (k, c) in targets.enumerate() {
+        let a = k as f64 * 2.4;
+        for r in [0.3, 1.0] {
+            poses.push(Pose2::new(c[0] - r * a.cos(), c[1] - r * a.sin(), a));
+        }
+    }
+    poses
+}
+
+#[test]
+fn binned_frames_are_bit_identical_to_per_ray_frames_in_the_built_in_environments() {
+    for (name, seed) in [("A", 1u64), ("B", 2), ("C", 3), ("D", 4)] {
+        let env = Environment::builtin(name).unwrap();
+        let world = World::build(&env);
+        for render_threads in [1, 2] {
+            let config = RgbdConfig { seed, render_threads, ..RgbdConfig::default() };
+            let (mut binned, mut per_ray) = (Rgbd::new(&config), Rgbd::new(&config));
+            let (mut a, mut b) = (binned.render(&world, &env.robot_start), per_ray.render(&world, &env.robot_start));
+            let mut n_depth = 0;
+            for (i, pose) in poses_across(&env, 40, seed).iter().enumerate() {
+                binned.render_with(&world, pose, &mut a, CastPath::Binned);
+                per_ray.render_with(&world, pose, &mut b, CastPath::PerRay);
+                let bits = |f: &Frame| f.depth_m.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+                assert!(bits(&a) == bits(&b), "{name}, frame {i} at {pose:?}: the depths differ");
+                assert!(a.instance == b.instance, "{name}, frame {i} at {pose:?}: the instance ids differ");
+                assert_eq!(a, b);
+                n_depth += a.depth_m.iter().filter(|d| **d != NO_DEPTH).count();
+            }
+            assert!(n_depth > 0, "{name}: no frame saw anything");
+        }
+    }
+}
+
+/// An object in the footprint of a table, as wide and deep and taller: rays entering both
+/// through a side tie, and the tie goes the way the per-ray path resolves it.
+#[test]
+fn a_tie_between_an_object_and_furniture_goes_as_in_the_per_ray_path() {
+    let mut env = Environment::builtin("A").unwrap();
+    let t = &env.furniture[0];
+    let (c, yaw, size, top) = (t.center, t.yaw_rad, t.size, t.height_m);
+    env.objects.push(Object {
+        class_id: 41,
+        center: c,
+        size: [size[0], size[1], top + 0.2],
+        yaw_rad: yaw,
+        on: None,
+        base_z_m: 0.0,
+    });
+    let world = World::build(&env);
+    let config = RgbdConfig { seed: 5, render_threads: 1, ..RgbdConfig::default() };
+    let (mut binned, mut per_ray) = (Rgbd::new(&config), Rgbd::new(&config));
+    let (mut a, mut b) = (binned.render(&world, &env.robot_start), per_ray.render(&world, &env.robot_start));
+    for k in 0..8 {
+        let heading = f64::from(k) * std::f64::consts::FRAC_PI_4;
+        let pose = Pose2::new(c[0] - 1.5 * heading.cos(), c[1] - 1.5 * heading.sin(), heading);
+        binned.render_with(&world, &pose, &mut a, CastPath::Binned);
+        per_ray.render_with(&world, &pose, &mut b, CastPath::PerRay);
+        assert_eq!(a, b, "at {pose:?}");
+    }
+}

@@ -679,6 +679,117 @@ proptest! {
     }
 }
 
+/// Every pixel of a camera at `camera` with image `pinhole`: the view's answer and
+/// [`World::cast_ray`]'s, distance bits and part.
+fn view_agrees_with_cast_ray(
+    world: &World,
+    camera: &vantage_geometry::Pose3,
+    pinhole: &vantage_robot::Pinhole,
+    max_m: f64,
+) -> Result<usize, String> {
+    let mut view = PinholeView::new();
+    view.update(world, camera, pinhole, max_m);
+    let mut n_hits = 0;
+    for v in 0..pinhole.height {
+        for u in 0..pinhole.width {
+            let o = pinhole.ray(u as f64, v as f64);
+            let n = (o[0] * o[0] + o[1] * o[1] + 1.0).sqrt();
+            let dir = camera.rotate_vector(vantage_robot::optical_to_mount([o[0] / n, o[1] / n, 1.0 / n]));
+            let a = view.cast(world, u, v, dir, max_m);
+            let b = world.cast_ray(camera.translation, dir, max_m);
+            let key = |h: Option<(f64, Part)>| h.map(|(d, p)| (d.to_bits(), p));
+            if key(a.map(|h| (h.distance_m, h.part))) != key(b.map(|h| (h.distance_m, h.part))) {
+                return Err(format!("pixel ({u}, {v}) from {camera:?}: view {a:?}, cast_ray {b:?}"));
+            }
+            n_hits += usize::from(a.is_some());
+        }
+    }
+    Ok(n_hits)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(60))]
+
+    /// Odd image sizes (partial tiles), fields of view up to 150 degrees, any pitch and height
+    /// (inside boxes and under the floor too): the view gives cast_ray's answer, bit for bit.
+    #[test]
+    fn pinhole_view_casts_agree_with_cast_ray_bit_for_bit(
+        env in 0usize..4, x in -0.5f64..20.5, y in -0.5f64..20.5, z in -0.2f64..2.8,
+        yaw in -3.2f64..3.2, tilt in -1.5f64..1.5, width in 1usize..50, height in 1usize..40,
+        hfov in 0.2f64..2.6, vfov in 0.2f64..2.6, max_m in 0.5f64..25.0,
+    ) {
+        let world = World::build(&Environment::builtin(["A", "B", "C", "D"][env]).unwrap());
+        let mut camera = vantage_geometry::Pose3::sensor_on_robot(&Pose2::new(x, y, yaw), 0.0, z, tilt);
+        camera.translation[2] = z;
+        let pinhole = vantage_robot::Pinhole::from_fov(width, height, hfov, vfov, [0.1, max_m]);
+        let r = view_agrees_with_cast_ray(&world, &camera, &pinhole, max_m);
+        prop_assert!(r.is_ok(), "{}", r.unwrap_err());
+    }
+}
+
+#[test]
+fn pinhole_view_sees_what_cast_ray_sees_from_the_default_camera_along_every_route() {
+    let pinhole = vantage_robot::Pinhole::from_fov(160, 120, 58f64.to_radians(), 45f64.to_radians(), [0.5, 4.5]);
+    for name in Environment::builtin_names() {
+        let env = Environment::builtin(name).unwrap();
+        let world = World::build(&env);
+        let mut n_hits = 0;
+        for w in env.route.windows(2) {
+            let yaw = (w[1][1] - w[0][1]).atan2(w[1][0] - w[0][0]);
+            let camera = vantage_geometry::Pose3::sensor_on_robot(
+                &Pose2::new(w[0][0], w[0][1], yaw),
+                0.0,
+                1.2,
+                20f64.to_radians(),
+            );
+            n_hits += view_agrees_with_cast_ray(&world, &camera, &pinhole, 6.0).unwrap();
+        }
+        assert!(n_hits > 0, "{name}: nothing seen");
+    }
+}
+
+/// Two boxes of different parts that a ray enters at exactly the same distance: the view
+/// resolves the tie as the hierarchy does, whichever that is.
+#[test]
+fn pinhole_view_resolves_exact_ties_as_cast_ray_does() {
+    let mut env = Environment::builtin("A").unwrap();
+    let t = env.furniture[0].clone();
+    env.objects.push(Object {
+        class_id: 41,
+        center: t.center,
+        size: [t.size[0], t.size[1], t.height_m + 0.2],
+        yaw_rad: t.yaw_rad,
+        on: None,
+        base_z_m: 0.0,
+    });
+    let world = World::build(&env);
+    let pinhole = vantage_robot::Pinhole::from_fov(160, 120, 58f64.to_radians(), 45f64.to_radians(), [0.5, 4.5]);
+    let table = world.solids().iter().position(|s| s.part == Part::Furniture(0)).unwrap();
+    let object = world.solids().len() - 1;
+    let mut n_ties = 0;
+    for k in 0..8 {
+        let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
+        let robot = Pose2::new(t.center[0] - 1.5 * a.cos(), t.center[1] - 1.5 * a.sin(), a);
+        let camera = vantage_geometry::Pose3::sensor_on_robot(&robot, 0.0, 1.2, 20f64.to_radians());
+        view_agrees_with_cast_ray(&world, &camera, &pinhole, 6.0).unwrap();
+        // The ties are real: rays that enter the table and the object at one distance.
+        for v in 0..pinhole.height {
+            for u in 0..pinhole.width {
+                let o = pinhole.ray(u as f64, v as f64);
+                let dir = camera.rotate_vector(vantage_robot::optical_to_mount(o));
+                let n = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+                let ray = parry3d::query::Ray::new(
+                    world::to_vec(camera.translation),
+                    world::to_vec([dir[0] / n, dir[1] / n, dir[2] / n]),
+                );
+                let (p, q) = (world.fast[table].cast(&ray, 10.0), world.fast[object].cast(&ray, 10.0));
+                n_ties += usize::from(p.is_some() && p == q);
+            }
+        }
+    }
+    assert!(n_ties > 100, "{n_ties} ties");
+}
+
 #[test]
 fn world_has_one_solid_per_segment_piece_and_object() {
     let env = Environment::builtin("C").unwrap();

@@ -61,7 +61,7 @@ impl FastBox {
     }
 
     #[inline]
-    fn cast(&self, ray: &Ray, max_toi: f32) -> Option<f32> {
+    pub(crate) fn cast(&self, ray: &Ray, max_toi: f32) -> Option<f32> {
         Aabb::new(-self.half, self.half).cast_local_ray(&self.local_ray(ray), max_toi, true)
     }
 
@@ -74,7 +74,7 @@ impl FastBox {
     }
 }
 
-fn to_vec(v: [f64; 3]) -> Vector {
+pub(crate) fn to_vec(v: [f64; 3]) -> Vector {
     Vector::new(v[0] as f32, v[1] as f32, v[2] as f32)
 }
 
