@@ -1,19 +1,20 @@
 //! Shortlists for many rays from one origin: a pinhole camera's frame ([`PinholeView`]).
 //!
 //! A frame's rays all start at the camera and fan out over a small solid angle, so instead of
-//! walking the whole hierarchy once per ray, the view sorts the boxes once per frame into bins
-//! of directions (tiles of the image) that they may cover, nearest first.
-//! A ray then tries only its bin's boxes, with the same single-precision box test as
-//! [`World::cast_ray`], and stops at the first box that lies farther than its best hit.
+//! walking the whole hierarchy once per ray, the view sorts the boxes once per frame into the
+//! tiles of the image they may cover (8 x 8 pixels; a box's tiles are those that meet the hull
+//! of its projected corners), nearest first. A ray then tries only its tile's boxes: a slab test
+//! on a box's grown map-frame bounds first, then the same single-precision box test as
+//! [`World::cast_ray`]; it stops at the first box that lies farther than its best hit.
 //!
 //! The answer is the one [`World::cast_ray`] gives, bit for bit: the box test is the same
 //! function of the box and the ray, the floor is the same double-precision plane, and a box is
-//! accepted under the same rules (strictly nearer than the best so far, and than the floor). The
-//! binning is conservative: boxes are grown by a millimetre and their bins by a margin before they
-//! are binned, far more than the single-precision error of a cast. Only the order in which
-//! boxes are tried differs, which matters only when two boxes of different [`Part`]s are hit at
-//! exactly the same distance; then the ray is cast again through the hierarchy, whose order
-//! decides as before.
+//! accepted under the same rules (strictly nearer than the best so far, and than the floor).
+//! Everything before the box test is conservative: boxes are grown by a millimetre (and tiles by
+//! a pixel) before they are binned, bounded or measured, far more than the single-precision error
+//! of a cast. Only the order in which boxes are tried differs, which matters only when two boxes
+//! of different [`Part`]s are hit at exactly the same distance; then the ray is cast again
+//! through the hierarchy, whose order decides as before.
 
 use parry3d::query::Ray;
 use vantage_geometry::Pose3;
@@ -46,8 +47,8 @@ struct Bins {
     /// Bin `b`'s entries are `entries[start[b]..start[b + 1]]`.
     start: Vec<u32>,
     entries: Vec<Entry>,
-    /// Per box that may be hit, its index, its distance and its bins: `covered[first..end]`.
-    boxes: Vec<(u32, f64, u32, u32)>,
+    /// Per box that may be hit, its entry and its bins: `covered[first..end]`.
+    boxes: Vec<(Entry, u32, u32)>,
     covered: Vec<u32>,
 }
 
@@ -60,11 +61,14 @@ struct BinRect {
     y1: usize,
 }
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Entry {
     solid: u32,
     /// A lower bound on the distance from the origin to any point of the box.
     near_m: f64,
+    /// The grown box's bounds in the map frame: a ray that misses them misses the box.
+    lo: [f32; 3],
+    hi: [f32; 3],
 }
 
 impl Bins {
@@ -73,10 +77,10 @@ impl Bins {
         self.covered.clear();
     }
 
-    /// Adds box `solid` at distance `near_m` to the bins pushed onto `covered` since `first`.
-    fn push(&mut self, solid: usize, near_m: f64, first: usize) {
+    /// Adds the box of `entry` to the bins pushed onto `covered` since `first`.
+    fn push(&mut self, entry: Entry, first: usize) {
         if self.covered.len() > first {
-            self.boxes.push((solid as u32, near_m, first as u32, self.covered.len() as u32));
+            self.boxes.push((entry, first as u32, self.covered.len() as u32));
         }
     }
 
@@ -91,14 +95,14 @@ impl Bins {
             self.start[b + 1] += self.start[b];
         }
         self.entries.clear();
-        self.entries.resize(self.start[n_bins] as usize, Entry { solid: 0, near_m: 0.0 });
+        self.entries.resize(self.start[n_bins] as usize, Entry::default());
         // Boxes go in nearest first (ties by index): each bin is then sorted already.
-        self.boxes.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+        self.boxes.sort_by(|a, b| a.0.near_m.total_cmp(&b.0.near_m).then(a.0.solid.cmp(&b.0.solid)));
         let mut next: Vec<u32> = self.start[..n_bins].to_vec();
-        for &(solid, near_m, first, end) in &self.boxes {
+        for &(entry, first, end) in &self.boxes {
             for &b in &self.covered[first as usize..end as usize] {
                 let slot = &mut next[b as usize];
-                self.entries[*slot as usize] = Entry { solid, near_m };
+                self.entries[*slot as usize] = entry;
                 *slot += 1;
             }
         }
@@ -137,9 +141,24 @@ fn best_in(world: &World, bin: &[Entry], ray: &Ray, limit: f32) -> Result<Option
     let mut best: Option<(usize, f32)> = None;
     let mut best_cost = limit;
     let mut tie = false;
+    let o = ray.origin.to_array();
+    let inv = ray.dir.recip().to_array();
     for e in bin {
         if e.near_m > f64::from(best_cost) {
             break;
+        }
+        // The slab test on the grown bounds first: it passes every box the ray enters before
+        // `best_cost` (or at it: a tie) with a millimetre to spare. A zero direction makes
+        // NaN slabs only when the origin lies on a bound, outside the box itself; min and max
+        // drop the NaN and the test fails, as the box test would.
+        let (mut t0, mut t1) = (0.0f32, best_cost);
+        for a in 0..3 {
+            let (p, q) = ((e.lo[a] - o[a]) * inv[a], (e.hi[a] - o[a]) * inv[a]);
+            t0 = t0.max(p.min(q));
+            t1 = t1.min(p.max(q));
+        }
+        if t0 > t1 {
+            continue;
         }
         let i = e.solid as usize;
         let Some(toi) = world.fast.get(i).and_then(|b| b.cast(ray, best_cost)) else { continue };
@@ -210,6 +229,12 @@ impl PinholeView {
         self.bins.clear();
         for i in 0..world.solids.len() {
             let Some((corners, near_m)) = grown_box(world, i, t) else { continue };
+            let mut entry = Entry { solid: i as u32, near_m, lo: [f32::INFINITY; 3], hi: [f32::NEG_INFINITY; 3] };
+            for c in &corners {
+                for ((lo, hi), x) in entry.lo.iter_mut().zip(&mut entry.hi).zip(c) {
+                    (*lo, *hi) = (lo.min(*x as f32), hi.max(*x as f32));
+                }
+            }
             // (NaN values, a degenerate camera, bin nothing.)
             if near_m.is_nan() || max_m.is_nan() || near_m > max_m {
                 continue;
@@ -239,7 +264,7 @@ impl PinholeView {
                 let (hull, n) = convex_hull(points);
                 self.cover(&hull[..n]);
             }
-            self.bins.push(i, near_m, first);
+            self.bins.push(entry, first);
         }
         self.bins.fill(n_tiles);
     }
