@@ -1,11 +1,12 @@
-//! Ray-casting cost of the simulated sensors, and one simulator step, on environment A.
+//! Ray-casting cost of the simulated sensors (each by its binned and its per-ray path), and one
+//! simulator step, on environment A.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use vantage_lrf::{Lrf, LrfConfig, Scan};
-use vantage_rgbd::{CastPath, Rgbd, RgbdConfig};
+use vantage_rgbd::{Rgbd, RgbdConfig};
 use vantage_sim::{Sim, SimConfig, VelocityCmd};
-use vantage_world::{Environment, World};
+use vantage_world::{CastPath, Environment, World};
 
 fn env_a() -> Environment {
     Environment::builtin("A").expect("environment A is built in")
@@ -42,6 +43,38 @@ fn rgbd_frame(c: &mut Criterion) {
             b.iter(|| {
                 rgbd.render_into(&world, &pose, &mut frame);
                 black_box(&frame);
+            })
+        });
+    }
+    group.finish();
+}
+
+/// Route poses of environment A: the start, then the start of each leg facing along it.
+fn route_poses(env: &Environment) -> Vec<vantage_geometry::Pose2> {
+    let mut poses = vec![env.robot_start];
+    poses.extend(
+        env.route
+            .windows(2)
+            .map(|w| vantage_geometry::Pose2::new(w[0][0], w[0][1], (w[1][1] - w[0][1]).atan2(w[1][0] - w[0][0]))),
+    );
+    poses
+}
+
+/// One default 720-beam scan at each route pose of environment A, by each cast path.
+fn lrf_cast_path(c: &mut Criterion) {
+    let env = env_a();
+    let world = World::build(&env);
+    let poses = route_poses(&env);
+    let mut group = c.benchmark_group("lrf_cast_path");
+    for (name, path) in [("binned", CastPath::Binned), ("per_ray", CastPath::PerRay)] {
+        let mut lrf = Lrf::new(&LrfConfig::default());
+        let mut scan = Scan::default();
+        group.bench_with_input(BenchmarkId::new(name, poses.len()), &path, |b, &path| {
+            b.iter(|| {
+                for pose in &poses {
+                    lrf.scan_with(&world, pose, &mut scan, path);
+                    black_box(&scan);
+                }
             })
         });
     }
@@ -85,5 +118,5 @@ fn sim_step(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, lrf_scan, rgbd_frame, rgbd_cast_path, sim_step);
+criterion_group!(benches, lrf_scan, lrf_cast_path, rgbd_frame, rgbd_cast_path, sim_step);
 criterion_main!(benches);

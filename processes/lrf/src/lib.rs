@@ -20,7 +20,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use vantage_geometry::Pose2;
 use vantage_robot::{ConfigError, LrfDescription, RobotDescription};
-use vantage_world::World;
+use vantage_world::{CastPath, FanView, World};
 
 /// The range of a beam that saw nothing within `range_max_m`.
 pub const NO_RETURN: f32 = f32::INFINITY;
@@ -139,13 +139,15 @@ pub struct Scan {
     pub ranges_m: Vec<f32>,
 }
 
-/// The laser: its configuration, a table of beam directions and its noise generator.
+/// The laser: its configuration, a table of beam directions, its noise generator and the
+/// world's boxes binned by direction for the scan's pose.
 #[derive(Debug, Clone)]
 pub struct Lrf {
     config: LrfConfig,
     /// `(cos, sin)` of each beam's angle in the sensor frame.
     beam_dirs: Vec<(f64, f64)>,
     rng: ChaCha8Rng,
+    view: FanView,
 }
 
 impl Lrf {
@@ -157,7 +159,12 @@ impl Lrf {
                 (c, s)
             })
             .collect();
-        Lrf { config: *config, beam_dirs, rng: ChaCha8Rng::seed_from_u64(config.seed ^ NOISE_SEED_SALT) }
+        Lrf {
+            config: *config,
+            beam_dirs,
+            rng: ChaCha8Rng::seed_from_u64(config.seed ^ NOISE_SEED_SALT),
+            view: FanView::new(),
+        }
     }
 
     pub fn config(&self) -> &LrfConfig {
@@ -173,6 +180,11 @@ impl Lrf {
 
     /// Like [`Lrf::scan`], reusing `out`'s buffer.
     pub fn scan_into(&mut self, world: &World, robot: &Pose2, out: &mut Scan) {
+        self.scan_with(world, robot, out, CastPath::Binned);
+    }
+
+    /// Like [`Lrf::scan_into`], casting the beams along `path` (the same scan either way).
+    pub fn scan_with(&mut self, world: &World, robot: &Pose2, out: &mut Scan, path: CastPath) {
         let c = &self.config;
         out.angle_min_rad = c.start_angle_rad as f32;
         out.angle_increment_rad = c.angle_increment_rad() as f32;
@@ -185,12 +197,19 @@ impl Lrf {
 
         let [ox, oy] = robot.transform_point([c.mount_x_m, 0.0]);
         let origin = [ox, oy, c.height_m];
+        if path == CastPath::Binned {
+            self.view.update(world, origin, c.range_max_m);
+        }
         let (sy, cy) = robot.yaw.sin_cos();
         for &(cb, sb) in &self.beam_dirs {
             let dir = [cy * cb - sy * sb, sy * cb + cy * sb, 0.0];
             let noise: f64 = StandardNormal.sample(&mut self.rng);
-            let range = match world.cast_ray(origin, dir, c.range_max_m) {
-                Some(hit) => (hit.distance_m + c.sigma_m * noise).clamp(c.range_min_m, c.range_max_m) as f32,
+            let hit = match path {
+                CastPath::Binned => self.view.cast(world, dir, c.range_max_m).map(|h| h.distance_m),
+                CastPath::PerRay => world.cast_ray(origin, dir, c.range_max_m).map(|h| h.distance_m),
+            };
+            let range = match hit {
+                Some(distance_m) => (distance_m + c.sigma_m * noise).clamp(c.range_min_m, c.range_max_m) as f32,
                 None => NO_RETURN,
             };
             out.ranges_m.push(range);
@@ -334,5 +353,37 @@ mod tests {
         c.apply_robot(&robot);
         assert_eq!(c.n_beams, 360);
         assert_eq!(LrfConfig::default().fov_rad, TAU);
+    }
+
+    #[test]
+    fn binned_scans_are_bit_identical_to_per_ray_scans_in_the_built_in_environments() {
+        use rand::{RngExt, SeedableRng};
+        for (name, seed) in [("A", 1u64), ("B", 2), ("C", 3), ("D", 4)] {
+            let env = Environment::builtin(name).unwrap();
+            let world = World::build(&env);
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut poses: Vec<Pose2> = env.route.iter().map(|p| Pose2::new(p[0], p[1], 0.3)).collect();
+            for _ in 0..60 {
+                let (x, y) = (rng.random_range(0.0..env.width_m), rng.random_range(0.0..env.height_m));
+                poses.push(Pose2::new(x, y, rng.random_range(-3.2..3.2)));
+            }
+            // Against every object and piece of furniture: 5 cm off and at its centre.
+            for c in env.objects.iter().map(|o| o.center).chain(env.furniture.iter().map(|f| f.center)) {
+                poses.push(Pose2::new(c[0], c[1], 1.0));
+                poses.push(Pose2::new(c[0] + 0.05, c[1] - 0.05, -2.0));
+            }
+            let config = LrfConfig { seed, ..LrfConfig::default() };
+            let (mut binned, mut per_ray) = (Lrf::new(&config), Lrf::new(&config));
+            let (mut a, mut b) = (Scan::default(), Scan::default());
+            let mut n_returns = 0;
+            for pose in &poses {
+                binned.scan_with(&world, pose, &mut a, CastPath::Binned);
+                per_ray.scan_with(&world, pose, &mut b, CastPath::PerRay);
+                let bits = |s: &Scan| s.ranges_m.iter().map(|r| r.to_bits()).collect::<Vec<_>>();
+                assert!(bits(&a) == bits(&b), "{name} at {pose:?}: the ranges differ");
+                n_returns += a.ranges_m.iter().filter(|r| r.is_finite()).count();
+            }
+            assert!(n_returns > 0, "{name}: no beam returned");
+        }
     }
 }

@@ -40,6 +40,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use vantage_geometry::{Pose2, Pose3};
 use vantage_robot::{ConfigError, RobotDescription, check};
+pub use vantage_world::CastPath;
 use vantage_world::{PinholeView, World};
 
 pub use vantage_robot::{DepthNoise, Pinhole, mount_to_optical, optical_to_mount};
@@ -298,16 +299,6 @@ pub struct Rgbd {
     noise: Vec<f64>,
     /// The world's boxes binned by image tile for the frame's pose.
     view: PinholeView,
-}
-
-/// How a frame's rays are cast: both give the same frame, bit for bit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CastPath {
-    /// Each pixel tries the boxes binned for its image tile ([`PinholeView`]).
-    Binned,
-    /// Each pixel walks the world's whole hierarchy ([`World::cast_ray`]): the reference the
-    /// tests and the benchmark compare [`CastPath::Binned`] with.
-    PerRay,
 }
 
 impl Rgbd {

@@ -25,7 +25,7 @@ mod tests;
 use vantage_geometry::Pose2;
 
 pub use format::{DEFAULT_WALL_THICKNESS_M, MAX_EXTENT_M};
-pub use view::{PinholeView, ViewHit};
+pub use view::{CastPath, FanView, PinholeView, ViewHit};
 pub use world::Solid;
 
 /// The height of the walls of every environment unless the file says otherwise.

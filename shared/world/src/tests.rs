@@ -790,6 +790,34 @@ fn pinhole_view_resolves_exact_ties_as_cast_ray_does() {
     assert!(n_ties > 100, "{n_ties} ties");
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// Anywhere (inside boxes too), at any height including the tops of the furniture and
+    /// objects, in every direction: the fan view gives cast_ray's answer, bit for bit.
+    #[test]
+    fn fan_view_casts_agree_with_cast_ray_bit_for_bit(
+        env in 0usize..4, x in -0.5f64..20.5, y in -0.5f64..20.5, z in 0.0f64..2.8,
+        on_a_top in proptest::option::of(0usize..40), max_m in 0.1f64..25.0, n_beams in 1usize..400,
+    ) {
+        let world = World::build(&Environment::builtin(["A", "B", "C", "D"][env]).unwrap());
+        let tops: Vec<f64> = world.solids().iter().map(|s| s.center[2] + s.half_extents[2]).collect();
+        let z = on_a_top.map_or(z, |k| tops[k % tops.len()]);
+        let mut view = FanView::new();
+        view.update(&world, [x, y, z], max_m);
+        for k in 0..n_beams {
+            let (s, c) = (k as f64 * std::f64::consts::TAU / n_beams as f64 - 3.0).sin_cos();
+            let a = view.cast(&world, [c, s, 0.0], max_m);
+            let b = world.cast_ray([x, y, z], [c, s, 0.0], max_m);
+            let key = |h: Option<(f64, Part)>| h.map(|(d, p)| (d.to_bits(), p));
+            prop_assert!(
+                key(a.map(|h| (h.distance_m, h.part))) == key(b.map(|h| (h.distance_m, h.part))),
+                "beam {k} of {n_beams} from {:?}: view {a:?}, cast_ray {b:?}", [x, y, z]
+            );
+        }
+    }
+}
+
 #[test]
 fn world_has_one_solid_per_segment_piece_and_object() {
     let env = Environment::builtin("C").unwrap();

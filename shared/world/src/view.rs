@@ -1,4 +1,5 @@
-//! Shortlists for many rays from one origin: a pinhole camera's frame ([`PinholeView`]).
+//! Shortlists for many rays from one origin: a pinhole camera's frame ([`PinholeView`]) and a
+//! laser's horizontal fan ([`FanView`], the same idea with sectors of the turn for tiles).
 //!
 //! A frame's rays all start at the camera and fan out over a small solid angle, so instead of
 //! walking the whole hierarchy once per ray, the view sorts the boxes once per frame into the
@@ -32,6 +33,22 @@ const GROW_M: f64 = 1e-3;
 /// A box with a corner nearer to the camera's image plane than this (or behind it) covers the
 /// whole image: its projection is not bounded by its corners'.
 const NEAR_PLANE_M: f64 = 1e-2;
+
+/// The number of sectors a [`FanView`] divides the full turn into.
+const FAN_SECTORS: usize = 256;
+
+/// Nearer than this to a box's footprint, a fan's origin sees it in every direction.
+const FAN_NEAR_M: f64 = 0.05;
+
+/// How a sensor casts its rays: both give the same answers, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CastPath {
+    /// Each ray tries the boxes its view binned for its direction ([`PinholeView`], [`FanView`]).
+    Binned,
+    /// Each ray walks the world's whole hierarchy ([`World::cast_ray`]): the reference the tests
+    /// and the benchmarks compare [`CastPath::Binned`] with.
+    PerRay,
+}
 
 /// What a ray of a view hit: the distance along it and the part, as in [`crate::Hit`] (views do
 /// not compute normals).
@@ -135,6 +152,17 @@ fn grown_box(world: &World, i: usize, origin: [f64; 3]) -> Option<([[f64; 3]; 8]
     Some((corners, (out.sqrt() - GROW_M).max(0.0)))
 }
 
+/// An entry holding the map-frame bounds of `corners` (and nothing else yet).
+fn bounds_entry(corners: &[[f64; 3]; 8]) -> Entry {
+    let mut entry = Entry { lo: [f32::INFINITY; 3], hi: [f32::NEG_INFINITY; 3], ..Entry::default() };
+    for c in corners {
+        for ((lo, hi), x) in entry.lo.iter_mut().zip(&mut entry.hi).zip(c) {
+            (*lo, *hi) = (lo.min(*x as f32), hi.max(*x as f32));
+        }
+    }
+    entry
+}
+
 /// The best box hit among a bin's boxes, as [`World::cast_ray`] would find it, or `Err(())` when
 /// two boxes of different parts tie for it.
 fn best_in(world: &World, bin: &[Entry], ray: &Ray, limit: f32) -> Result<Option<(usize, f32)>, ()> {
@@ -229,12 +257,7 @@ impl PinholeView {
         self.bins.clear();
         for i in 0..world.solids.len() {
             let Some((corners, near_m)) = grown_box(world, i, t) else { continue };
-            let mut entry = Entry { solid: i as u32, near_m, lo: [f32::INFINITY; 3], hi: [f32::NEG_INFINITY; 3] };
-            for c in &corners {
-                for ((lo, hi), x) in entry.lo.iter_mut().zip(&mut entry.hi).zip(c) {
-                    (*lo, *hi) = (lo.min(*x as f32), hi.max(*x as f32));
-                }
-            }
+            let entry = Entry { solid: i as u32, near_m, ..bounds_entry(&corners) };
             // (NaN values, a degenerate camera, bin nothing.)
             if near_m.is_nan() || max_m.is_nan() || near_m > max_m {
                 continue;
@@ -353,4 +376,72 @@ fn pixel_rect(u0: f64, u1: f64, v0: f64, v1: f64, width: usize, height: usize) -
         return None;
     }
     Some(BinRect { x0: pu0 / TILE_PX, x1: pu1 / TILE_PX, y0: pv0 / TILE_PX, y1: pv1 / TILE_PX })
+}
+
+/// The boxes that horizontal rays from one origin may hit, binned by sectors of the turn:
+/// built once per scan with [`FanView::update`], then asked once per beam with [`FanView::cast`].
+#[derive(Debug, Clone, Default)]
+pub struct FanView {
+    origin: [f64; 3],
+    bins: Bins,
+}
+
+impl FanView {
+    pub fn new() -> FanView {
+        FanView::default()
+    }
+
+    /// Bins the boxes of `world` for horizontal rays from `origin` no longer than `max_m`.
+    pub fn update(&mut self, world: &World, origin: [f64; 3], max_m: f64) {
+        self.origin = origin;
+        self.bins.clear();
+        let width = std::f64::consts::TAU / FAN_SECTORS as f64;
+        for i in 0..world.solids.len() {
+            let Some((corners, near_m)) = grown_box(world, i, origin) else { continue };
+            // (NaN values bin nothing.)
+            if near_m.is_nan() || max_m.is_nan() || near_m > max_m {
+                continue;
+            }
+            // Corners 0-3 are the bottom, 4-7 the top: a horizontal ray meets the box only
+            // between them.
+            if !(corners[0][2] <= origin[2] && origin[2] <= corners[4][2]) {
+                continue;
+            }
+            let entry = Entry { solid: i as u32, near_m, ..bounds_entry(&corners) };
+            let first = self.bins.covered.len();
+            if near_m < FAN_NEAR_M {
+                self.bins.covered.extend(0..FAN_SECTORS as u32);
+            } else {
+                // Seen from outside, a footprint spans less than half a turn, between the angles
+                // of its corners; measured from its centre's direction they do not wrap.
+                let c = world.solids[i].center;
+                let mid = (c[1] - origin[1]).atan2(c[0] - origin[0]);
+                let (mut lo, mut hi) = (0.0f64, 0.0f64);
+                for p in &corners[..4] {
+                    let a = vantage_geometry::normalize_angle((p[1] - origin[1]).atan2(p[0] - origin[0]) - mid);
+                    (lo, hi) = (lo.min(a), hi.max(a));
+                }
+                // A sector more on each side covers the rounding of the angles.
+                let first_sector = ((mid + lo + std::f64::consts::PI) / width).floor() as i64 - 1;
+                let last_sector = ((mid + hi + std::f64::consts::PI) / width).floor() as i64 + 1;
+                let n = (last_sector - first_sector + 1).min(FAN_SECTORS as i64);
+                for k in 0..n {
+                    self.bins.covered.push((first_sector + k).rem_euclid(FAN_SECTORS as i64) as u32);
+                }
+            }
+            self.bins.push(entry, first);
+        }
+        self.bins.fill(FAN_SECTORS);
+    }
+
+    /// The first surface hit by the horizontal ray from the origin along the unit map-frame
+    /// vector `dir` (its z is 0), within `max_m` (at most the `max_m` of [`FanView::update`]):
+    /// the distance and part [`World::cast_ray`] gives for it.
+    pub fn cast(&self, world: &World, dir: [f64; 3], max_m: f64) -> Option<ViewHit> {
+        let width = std::f64::consts::TAU / FAN_SECTORS as f64;
+        let a = dir[1].atan2(dir[0]);
+        // NaN directions land in sector 0 and are refused by the cast.
+        let sector = (((a + std::f64::consts::PI) / width).floor() as i64).rem_euclid(FAN_SECTORS as i64);
+        cast_in(world, self.bins.bin(sector as usize), self.origin, dir, max_m)
+    }
 }
