@@ -88,8 +88,10 @@ pub struct RgbdConfig {
     #[serde(skip)]
     pub seed: u64,
     /// Threads that cast a frame's rays (1: the calling thread only). The frame is the same for
-    /// any number: the noise is drawn in pixel order before the rays are cast. In lockstep the
-    /// other stages wait for the frame, so a second core is otherwise idle.
+    /// any number: the noise is drawn in pixel order before the rays are cast. One by default:
+    /// a binned frame takes about a millisecond, and on two cores shared by a lockstep
+    /// pipeline a second thread mostly waits for a core (A int seed 1: frame p50 1.0 ms with one
+    /// thread, 4.4 ms with two).
     pub render_threads: usize,
 }
 
@@ -108,7 +110,7 @@ impl Default for RgbdConfig {
             noise: DepthNoise::NONE,
             rate_hz: 0.0,
             seed: 0,
-            render_threads: 2,
+            render_threads: 1,
         };
         config.apply_robot(&RobotDescription::DEFAULT);
         config

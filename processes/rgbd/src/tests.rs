@@ -253,8 +253,8 @@ fn bad_camera_values_are_rejected_by_key() {
 
 #[test]
 fn the_camera_comes_from_the_robot_description_and_only_render_threads_is_a_key() {
-    let c: RgbdConfig = toml::from_str("render_threads = 1").expect("valid");
-    assert_eq!(c.render_threads, 1);
+    let c: RgbdConfig = toml::from_str("render_threads = 3").expect("valid");
+    assert_eq!(c.render_threads, 3);
     for moved in ["width = 80", "range_max_m = 6.0", "hfov_rad = 1.0", "rate_hz = 2.0"] {
         assert!(toml::from_str::<RgbdConfig>(moved).is_err(), "{moved}");
     }
