@@ -299,7 +299,8 @@ fn binned_frames_are_bit_identical_to_per_ray_frames_in_the_built_in_environment
     for (name, seed) in [("A", 1u64), ("B", 2), ("C", 3), ("D", 4)] {
         let env = Environment::builtin(name).unwrap();
         let world = World::build(&env);
-        for render_threads in [1, 2] {
+        // Two threads once: the split is checked by its own test.
+        for render_threads in if name == "A" { 1..=2 } else { 1..=1 } {
             let config = RgbdConfig { seed, render_threads, ..RgbdConfig::default() };
             let (mut binned, mut per_ray) = (Rgbd::new(&config), Rgbd::new(&config));
             let (mut a, mut b) = (binned.render(&world, &env.robot_start), per_ray.render(&world, &env.robot_start));
