@@ -395,7 +395,6 @@ impl FanView {
     pub fn update(&mut self, world: &World, origin: [f64; 3], max_m: f64) {
         self.origin = origin;
         self.bins.clear();
-        let width = std::f64::consts::TAU / FAN_SECTORS as f64;
         for i in 0..world.solids.len() {
             let Some((corners, near_m)) = grown_box(world, i, origin) else { continue };
             // (NaN values bin nothing.)
@@ -412,18 +411,19 @@ impl FanView {
             if near_m < FAN_NEAR_M {
                 self.bins.covered.extend(0..FAN_SECTORS as u32);
             } else {
-                // Seen from outside, a footprint spans less than half a turn, between the angles
-                // of its corners; measured from its centre's direction they do not wrap.
+                // Seen from outside, a footprint spans less than half a turn, between the
+                // directions of its corners; measured from its centre's direction (in
+                // pseudo-angle, see `pseudo_angle`) they do not wrap.
                 let c = world.solids[i].center;
-                let mid = (c[1] - origin[1]).atan2(c[0] - origin[0]);
+                let mid = pseudo_angle(c[0] - origin[0], c[1] - origin[1]);
                 let (mut lo, mut hi) = (0.0f64, 0.0f64);
                 for p in &corners[..4] {
-                    let a = vantage_geometry::normalize_angle((p[1] - origin[1]).atan2(p[0] - origin[0]) - mid);
+                    let a = (pseudo_angle(p[0] - origin[0], p[1] - origin[1]) - mid + 6.0).rem_euclid(4.0) - 2.0;
                     (lo, hi) = (lo.min(a), hi.max(a));
                 }
-                // A sector more on each side covers the rounding of the angles.
-                let first_sector = ((mid + lo + std::f64::consts::PI) / width).floor() as i64 - 1;
-                let last_sector = ((mid + hi + std::f64::consts::PI) / width).floor() as i64 + 1;
+                // A sector more on each side covers the rounding.
+                let first_sector = ((mid + lo) * FAN_SECTORS as f64 / 4.0).floor() as i64 - 1;
+                let last_sector = ((mid + hi) * FAN_SECTORS as f64 / 4.0).floor() as i64 + 1;
                 let n = (last_sector - first_sector + 1).min(FAN_SECTORS as i64);
                 for k in 0..n {
                     self.bins.covered.push((first_sector + k).rem_euclid(FAN_SECTORS as i64) as u32);
@@ -438,10 +438,25 @@ impl FanView {
     /// vector `dir` (its z is 0), within `max_m` (at most the `max_m` of [`FanView::update`]):
     /// the distance and part [`World::cast_ray`] gives for it.
     pub fn cast(&self, world: &World, dir: [f64; 3], max_m: f64) -> Option<ViewHit> {
-        let width = std::f64::consts::TAU / FAN_SECTORS as f64;
-        let a = dir[1].atan2(dir[0]);
         // NaN directions land in sector 0 and are refused by the cast.
-        let sector = (((a + std::f64::consts::PI) / width).floor() as i64).rem_euclid(FAN_SECTORS as i64);
+        let a = pseudo_angle(dir[0], dir[1]);
+        let sector = ((a * FAN_SECTORS as f64 / 4.0).floor() as i64).rem_euclid(FAN_SECTORS as i64);
         cast_in(world, self.bins.bin(sector as usize), self.origin, dir, max_m)
+    }
+}
+
+/// A direction's angle on a cheaper scale: in `[0, 4)`, 0 along +x, 1 along +y, 2 along -x, 3
+/// along -y, growing with the angle in between (the diamond angle). The opposite direction is
+/// 2 more, modulo 4.
+fn pseudo_angle(x: f64, y: f64) -> f64 {
+    let r = x.abs() + y.abs();
+    if r == 0.0 {
+        return 0.0;
+    }
+    match (x >= 0.0, y >= 0.0) {
+        (true, true) => y / r,
+        (false, true) => 1.0 - x / r,
+        (false, false) => 2.0 - y / r,
+        (true, false) => 3.0 + x / r,
     }
 }
