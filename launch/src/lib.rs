@@ -10,6 +10,7 @@ pub mod eval;
 pub mod import;
 pub mod launchfile;
 pub mod missions;
+pub mod oracle;
 pub mod plot;
 pub mod profile;
 pub mod python_contract;
@@ -155,8 +156,8 @@ pub struct RunArgs {
     /// else drive].
     #[arg(long)]
     pub pipeline: Option<String>,
-    /// The planner's strategy: int, seq, int-geo or seq-geo (implies the mission pipeline).
-    #[arg(long, value_parser = ["int", "seq", "int-geo", "seq-geo"])]
+    /// The planner's strategy: int, seq, int-geo, seq-geo or oracle (the map known from the start; implies the mission pipeline).
+    #[arg(long, value_parser = ["int", "seq", "int-geo", "seq-geo", "oracle"])]
     pub strategy: Option<String>,
     /// End the run at this simulated time, seconds (the paper's slowest mission took 32 min).
     #[arg(long, default_value_t = 1800.0)]

@@ -121,7 +121,7 @@ impl Mission {
         args
     }
 
-    /// The order of a table: environment name, strategy (int, seq, int-geo, seq-geo, then any
+    /// The order of a table: environment name, strategy (int, seq, int-geo, seq-geo, oracle, then any
     /// other by name), seed.
     pub fn sort_key(&self) -> (String, usize, String, u64) {
         (self.env_name(), strategy_rank(&self.strategy), self.strategy.clone(), self.seed)

@@ -245,6 +245,10 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
     let abort = Arc::new(AtomicBool::new(false));
     // The ground truth the run is scored against: the surfaces to cover and, at the end, the map.
     let truth = GroundTruthGrid::rasterize(&env, GROUND_TRUTH_RESOLUTION_M, robot.lrf.height_m);
+    // The one exception to "only the evaluator reads ground truth": the oracle's known map.
+    if let Some(path) = crate::oracle::prepare(&mut launch, &opts.out, &truth, &map_thresholds(&robot))? {
+        eprintln!("[vantage] strategy oracle: SLAM starts from the known map {}", path.display());
+    }
     let recorder = {
         let (progress, abort) = (progress.clone(), abort.clone());
         let config = RecorderConfig {

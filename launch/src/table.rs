@@ -34,15 +34,21 @@ pub const PAPER_TABLE_3: [(&str, &str, f64, f64); 16] = [
     ("D", "int-geo", 9.5, 98.4),
 ];
 
-/// The strategies in the table's order.
+/// The paper's strategies in the table's order (the default of `--strategies`).
 pub const STRATEGIES: [&str; 4] = ["int", "seq", "int-geo", "seq-geo"];
+
+/// The limit every strategy is measured against: the map known from the start.
+pub const ORACLE: &str = "oracle";
+
+/// Every strategy `--strategies` accepts, in the table's order.
+pub const ALL_STRATEGIES: [&str; 5] = ["int", "seq", "int-geo", "seq-geo", ORACLE];
 
 /// The comparisons the paper draws: each integrated strategy against its sequential one.
 pub const PAIRS: [(&str, &str); 2] = [("int", "seq"), ("int-geo", "seq-geo")];
 
-/// A strategy's place in the table's order (unknown ones after the four).
+/// A strategy's place in the table's order (unknown ones after the oracle).
 pub fn strategy_rank(strategy: &str) -> usize {
-    STRATEGIES.iter().position(|s| *s == strategy).unwrap_or(STRATEGIES.len())
+    ALL_STRATEGIES.iter().position(|s| *s == strategy).unwrap_or(ALL_STRATEGIES.len())
 }
 
 /// The paper's (time in minutes, distance in metres) for a built-in environment and strategy.
@@ -329,6 +335,51 @@ pub fn pairs(rows: &[TableRow]) -> Vec<Pair> {
     out
 }
 
+/// A strategy on one environment against the oracle there: what exploring the unknown costs.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct OverOracle {
+    pub env: String,
+    pub strategy: String,
+    /// The strategy's completed missions, and the oracle's.
+    pub n_completed: usize,
+    pub n_oracle_completed: usize,
+    /// Means over the completed missions.
+    pub time_min: Option<f64>,
+    pub oracle_time_min: Option<f64>,
+    pub distance_m: Option<f64>,
+    pub oracle_distance_m: Option<f64>,
+    /// Mean over the oracle's mean.
+    pub time_ratio: Option<f64>,
+    pub distance_ratio: Option<f64>,
+}
+
+/// Every other strategy's cell over the oracle's cell of the same environment (environments
+/// without an oracle cell have none).
+pub fn over_oracle(cells: &[Cell]) -> Vec<OverOracle> {
+    let mean = |s: Option<Spread>| s.map(|s| s.mean);
+    let ratio = |a: Option<f64>, b: Option<f64>| a.zip(b).filter(|(_, b)| *b > 0.0).map(|(a, b)| a / b);
+    let mut out = Vec::new();
+    for oracle in cells.iter().filter(|c| c.strategy == ORACLE) {
+        for c in cells.iter().filter(|c| c.env == oracle.env && c.strategy != ORACLE) {
+            let (t, ot) = (mean(c.time_min), mean(oracle.time_min));
+            let (d, od) = (mean(c.distance_m), mean(oracle.distance_m));
+            out.push(OverOracle {
+                env: c.env.clone(),
+                strategy: c.strategy.clone(),
+                n_completed: c.n_completed,
+                n_oracle_completed: oracle.n_completed,
+                time_min: t,
+                oracle_time_min: ot,
+                distance_m: d,
+                oracle_distance_m: od,
+                time_ratio: ratio(t, ot),
+                distance_ratio: ratio(d, od),
+            });
+        }
+    }
+    out
+}
+
 /// The environments of `rows`, in the rows' order, each once.
 fn envs_of(rows: &[TableRow]) -> Vec<String> {
     let mut envs: Vec<String> = Vec::new();
@@ -355,6 +406,8 @@ pub struct TableDoc {
     pub settings: TableSettings,
     pub cells: Vec<Cell>,
     pub pairs: Vec<Pair>,
+    /// Each strategy over the oracle, per environment (when the table has the oracle).
+    pub over_oracle: Vec<OverOracle>,
     pub missions: Vec<TableRow>,
     /// Missions of the table that are not finished (not run yet, interrupted, or found
     /// unfinished when collecting).
@@ -388,6 +441,7 @@ impl TableDoc {
             title: title.to_string(),
             seeds: seeds_text(&seeds),
             settings,
+            over_oracle: over_oracle(&cells),
             cells,
             pairs: pairs(&rows),
             missions: rows,
@@ -477,6 +531,35 @@ impl TableDoc {
                     p.paired.len(),
                     fig(&p.time),
                     fig(&p.distance)
+                );
+            }
+        }
+        if !self.over_oracle.is_empty() {
+            let _ = writeln!(
+                s,
+                "\nOver the oracle (the map known from the start, one tour over V_c and V_v): each strategy's \
+                 mean time and distance over its completed missions, divided by the oracle's on the same \
+                 environment. Above 1: what exploring the unknown costs.\n"
+            );
+            let _ = writeln!(
+                s,
+                "| env | strategy | completed | time (min) | oracle | time / oracle | distance (m) | oracle | distance / oracle |"
+            );
+            let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
+            for o in &self.over_oracle {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} (oracle {}) | {} | {} | {} | {} | {} | {} |",
+                    o.env,
+                    o.strategy,
+                    o.n_completed,
+                    o.n_oracle_completed,
+                    opt(o.time_min, 1),
+                    opt(o.oracle_time_min, 1),
+                    opt(o.time_ratio, 2),
+                    opt(o.distance_m, 1),
+                    opt(o.oracle_distance_m, 1),
+                    opt(o.distance_ratio, 2),
                 );
             }
         }
@@ -667,5 +750,43 @@ mod tests {
         assert_eq!(a, b);
         assert!(a.contains("Configuration overrides: `viewpoints.free_area_growth_m2=50`."), "{a}");
         assert!(a.find("| A-int-s2 |") < a.find("| B-seq-s1 |"), "{a}");
+    }
+
+    #[test]
+    fn every_strategy_is_divided_by_the_oracle_of_its_environment() {
+        let rows = vec![
+            row("A", "int", 1, 12.0, 90.0, true),
+            row("A", "int", 2, 14.0, 110.0, true),
+            row("A", "seq", 1, 20.0, 150.0, true),
+            row("A", "seq", 2, 40.0, 300.0, false),
+            row("A", "oracle", 1, 8.0, 60.0, true),
+            row("A", "oracle", 2, 12.0, 40.0, true),
+            // B has no oracle: no ratios for it.
+            row("B", "int", 1, 5.0, 40.0, true),
+        ];
+        let doc = TableDoc::new("Table 3", TableSettings { max_sim_time_s: 1800.0, sets: vec![] }, rows, vec![]);
+        let o = &doc.over_oracle;
+        assert_eq!(
+            o.iter().map(|o| (o.env.as_str(), o.strategy.as_str())).collect::<Vec<_>>(),
+            [("A", "int"), ("A", "seq")]
+        );
+        // Means over the completed missions: int 13 min, 100 m; seq 20 min, 150 m; oracle 10 min, 50 m.
+        assert_eq!((o[0].time_ratio, o[0].distance_ratio), (Some(1.3), Some(2.0)));
+        assert_eq!((o[1].n_completed, o[1].n_oracle_completed), (1, 2));
+        assert_eq!((o[1].time_ratio, o[1].distance_ratio), (Some(2.0), Some(3.0)));
+        // The oracle sorts after the paper's strategies, and its own cell is in the table.
+        assert_eq!(doc.cells.iter().map(|c| c.strategy.as_str()).collect::<Vec<_>>(), ["int", "seq", "oracle", "int"]);
+        let md = doc.markdown();
+        assert!(md.contains("| A | int | 2 (oracle 2) | 13.0 | 10.0 | 1.30 | 100.0 | 50.0 | 2.00 |"), "{md}");
+        assert!(md.contains("| A | seq | 1 (oracle 2) | 20.0 | 10.0 | 2.00 | 150.0 | 50.0 | 3.00 |"), "{md}");
+        // An oracle that never completed leaves the ratios empty rather than dividing by nothing.
+        let rows = vec![row("A", "int", 1, 12.0, 90.0, true), row("A", "oracle", 1, 30.0, 200.0, false)];
+        let doc = TableDoc::new("Table 3", TableSettings { max_sim_time_s: 1800.0, sets: vec![] }, rows, vec![]);
+        assert_eq!((doc.over_oracle[0].time_ratio, doc.over_oracle[0].n_oracle_completed), (None, 0));
+        assert!(doc.markdown().contains("| A | int | 1 (oracle 0) | 12.0 | - | - | 90.0 | - | - |"));
+        // Without an oracle the section is not there.
+        let rows = vec![row("A", "int", 1, 12.0, 90.0, true)];
+        let doc = TableDoc::new("Table 3", TableSettings { max_sim_time_s: 1800.0, sets: vec![] }, rows, vec![]);
+        assert!(doc.over_oracle.is_empty() && !doc.markdown().contains("Over the oracle"));
     }
 }

@@ -6,7 +6,7 @@ use crate::launchfile::LaunchFile;
 use crate::missions::{self, FolderState, Mission, TableSettings};
 use crate::runner::{self, MissionJob, RunnerConfig};
 use crate::sweep::{self, SweepDoc};
-use crate::table::{Missing, STRATEGIES, TableDoc};
+use crate::table::{ALL_STRATEGIES, Missing, TableDoc};
 use anyhow::{Context, bail};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -26,7 +26,7 @@ pub struct TableArgs {
     #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
     pub envs: Vec<String>,
     /// Strategies, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "int,seq,int-geo,seq-geo", value_parser = STRATEGIES)]
+    #[arg(long, value_delimiter = ',', default_value = "int,seq,int-geo,seq-geo", value_parser = ALL_STRATEGIES)]
     pub strategies: Vec<String>,
     /// Seeds: one (`3`), a range (`1-10`), a list (`1,3,5`) or a mix (`1-4,9`) [default: 1].
     #[arg(long, value_parser = parse_seeds_arg, conflicts_with = "seed")]
@@ -308,7 +308,7 @@ pub struct SweepArgs {
     #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
     pub envs: Vec<String>,
     /// Strategies, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "int,seq,int-geo,seq-geo", value_parser = STRATEGIES)]
+    #[arg(long, value_delimiter = ',', default_value = "int,seq,int-geo,seq-geo", value_parser = ALL_STRATEGIES)]
     pub strategies: Vec<String>,
     /// Seeds: one (`3`), a range (`1-10`), a list (`1,3,5`) or a mix [default: 1].
     #[arg(long, value_parser = parse_seeds_arg, conflicts_with = "seed")]

@@ -773,3 +773,49 @@ fn import_writes_an_environment_that_check_env_and_run_accept() {
     assert!(err.contains("bad.json:1:"), "{err}");
     assert!(!dir.join("bad.toml").exists());
 }
+
+#[test]
+fn the_oracle_knows_the_map_covers_and_verifies_in_one_tour_and_never_explores() {
+    // The two-room environment with the map known from the start: the launcher writes the
+    // ground truth's map into the run folder, SLAM starts from it, and the planner's oracle
+    // strategy tours V_c and V_v; coverage and recall are still measured by the camera.
+    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("envs/two_rooms.toml");
+    let args = ["--env", env.to_str().unwrap(), "--strategy", "oracle", "--seed", "1", "--max-sim-time", "600"];
+    let (out, r) = run_to("mission_oracle", &args);
+    assert_eq!((&r["strategy"], &r["completed"], &r["collisions"]), (&json!("oracle"), &json!(true), &json!(0)), "{r}");
+    let m = &r["mission"];
+    assert_eq!(m["termination"], "completed", "{m}");
+    assert_eq!(m["viewpoints_visited"]["exploration"], 0, "{m}");
+    assert_eq!(m["viewpoints_left_on_the_way"]["exploration"], 0, "{m}");
+    assert!(m["viewpoints_visited"]["coverage"].as_u64().unwrap() > 0, "{m}");
+    assert!(r["coverage_2d"]["share_covered"].as_f64().unwrap() >= 0.95, "{}", r["coverage_2d"]);
+    assert_eq!(r["objects"]["verified_true_positives"], 4, "{}", r["objects"]);
+    // The known map is in the run folder and SLAM was pointed at it.
+    let yaml = out.join("oracle/known_map.yaml");
+    assert!(yaml.is_file() && out.join("oracle/known_map.pgm").is_file());
+    let slam_config = std::fs::read_to_string(out.join("config/slam.toml")).unwrap();
+    assert!(slam_config.contains("prior_map") && slam_config.contains("known_map.yaml"), "{slam_config}");
+    // Nothing was ever unknown: exploration was complete at the first sets, never reopened, and
+    // no recorded viewpoint set holds an exploration viewpoint.
+    let log = std::fs::read_to_string(out.join("logs/viewpoints.log")).unwrap();
+    assert!(log.lines().next().unwrap_or_default().contains("exploration complete: 0 frontier clusters"), "{log}");
+    assert!(!log.contains("V_e ") && !log.contains("exploration reopened"), "{log}");
+    let sets: Vec<Value> = read_mcap(&out)
+        .iter()
+        .filter(|m| m.0 == "/viewpoints")
+        .map(|m| serde_json::from_slice(&m.4).unwrap())
+        .collect();
+    assert!(!sets.is_empty());
+    for set in &sets {
+        let names: Vec<&str> = set["entities"].as_array().unwrap().iter().filter_map(|e| e["id"].as_str()).collect();
+        assert!(!names.contains(&"viewpoints/exploration"), "{names:?}");
+    }
+    assert!(sets.iter().any(|s| s["entities"].as_array().unwrap().iter().any(|e| e["id"] == "viewpoints/coverage")));
+    let planner = std::fs::read_to_string(out.join("logs/planner.log")).unwrap();
+    assert!(!planner.contains("= Exploration"), "{planner}");
+    // Without the oracle nothing of the kind is written.
+    let (int_out, _) =
+        run_to("mission_not_oracle", &["--env", env.to_str().unwrap(), "--strategy", "int", "--max-sim-time", "1"]);
+    assert!(!int_out.join("oracle").exists());
+    assert!(!std::fs::read_to_string(int_out.join("config/slam.toml")).unwrap().contains("prior_map"));
+}

@@ -1,5 +1,5 @@
 //! The planner: travelling-salesman tours over the viewpoints (paper 4.3, 5.3) and the mission
-//! strategies `int`, `seq`, `int-geo` and `seq-geo`.
+//! strategies `int`, `seq`, `int-geo`, `seq-geo` and the `oracle` (the map known, nothing to explore).
 //!
 //! - [`tsp`]: distance matrices, nearest neighbour, 2-opt, Or-opt, Held-Karp.
 //! - [`tsplib`]: TSPLIB instances and tours, to check the solver against known optima.

@@ -27,10 +27,14 @@ pub enum Strategy {
     IntGeo,
     /// ST_seq^g: explore, then cover; no verification.
     SeqGeo,
+    /// The limit: the map is known from the start (the launcher hands SLAM the ground truth's
+    /// map), so there is nothing to explore; one tour over V_c and V_v, exploration viewpoints
+    /// never visited and exploration never waited for.
+    Oracle,
 }
 
 impl Strategy {
-    pub const ALL: [Strategy; 4] = [Strategy::Int, Strategy::Seq, Strategy::IntGeo, Strategy::SeqGeo];
+    pub const ALL: [Strategy; 5] = [Strategy::Int, Strategy::Seq, Strategy::IntGeo, Strategy::SeqGeo, Strategy::Oracle];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -38,17 +42,23 @@ impl Strategy {
             Strategy::Seq => "seq",
             Strategy::IntGeo => "int-geo",
             Strategy::SeqGeo => "seq-geo",
+            Strategy::Oracle => "oracle",
         }
     }
 
     /// True when low-confidence objects must be verified before the mission is complete.
     pub fn verifies(self) -> bool {
-        matches!(self, Strategy::Int | Strategy::Seq)
+        matches!(self, Strategy::Int | Strategy::Seq | Strategy::Oracle)
     }
 
     /// True when all kinds share one tour.
     pub fn is_integrated(self) -> bool {
-        matches!(self, Strategy::Int | Strategy::IntGeo)
+        matches!(self, Strategy::Int | Strategy::IntGeo | Strategy::Oracle)
+    }
+
+    /// True when the strategy explores: every one but the oracle, whose map is known.
+    pub fn explores(self) -> bool {
+        self != Strategy::Oracle
     }
 }
 
@@ -60,7 +70,7 @@ impl fmt::Display for Strategy {
 
 /// An unknown strategy name.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown strategy `{0}` (expected int, seq, int-geo or seq-geo)")]
+#[error("unknown strategy `{0}` (expected int, seq, int-geo, seq-geo or oracle)")]
 pub struct UnknownStrategy(pub String);
 
 impl FromStr for Strategy {
@@ -419,11 +429,11 @@ impl Planner {
         }
     }
 
-    /// The mission is complete when exploration, coverage and (for strategies that verify)
-    /// verification are.
+    /// The mission is complete when exploration (for strategies that explore), coverage and (for
+    /// strategies that verify) verification are.
     fn is_complete(&self, status: &SetStatus) -> bool {
         status.generated
-            && status.exploration_complete
+            && (status.exploration_complete || !self.config.strategy.explores())
             && status.coverage_complete
             && (status.verification_complete || !self.config.strategy.verifies())
     }
@@ -438,6 +448,7 @@ impl Planner {
             .iter()
             .copied()
             .filter(|k| *k != ViewpointKind::Verification || strategy.verifies())
+            .filter(|k| *k != ViewpointKind::Exploration || strategy.explores())
             .filter(|k| !status.kind_complete(*k))
             .collect();
         if strategy.is_integrated() {
@@ -729,7 +740,7 @@ mod tests {
         }
         assert_eq!(
             "integrated".parse::<Strategy>().expect_err("unknown").to_string(),
-            "unknown strategy `integrated` (expected int, seq, int-geo or seq-geo)"
+            "unknown strategy `integrated` (expected int, seq, int-geo, seq-geo or oracle)"
         );
     }
 

@@ -135,7 +135,7 @@ impl TrajectoryMetrics {
 }
 
 /// How [`run_log`] makes odometry and runs SLAM.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LogRunConfig {
     /// Each step's relative motion gets Gaussian noise whose RMS is this fraction of the step's
     /// translation (split evenly over x and y in the robot frame) and, independently, of its
@@ -233,7 +233,7 @@ pub fn noisy_odometry(reference: &[Pose2], config: &LogRunConfig) -> Vec<Pose2> 
 
 /// Runs SLAM over a log's scans and scores it and the odometry against the log's poses.
 pub fn run_log(log: &CarmenLog, config: &LogRunConfig) -> Result<LogRun, SlamConfigError> {
-    let mut slam_config = config.slam;
+    let mut slam_config = config.slam.clone();
     if config.slam_knows_noise {
         slam_config.odometry_translation_noise = config.odom_noise_fraction;
         slam_config.odometry_rotation_noise = config.odom_noise_fraction;
@@ -342,7 +342,7 @@ mod tests {
         let config = LogRunConfig { seed: 3, ..LogRunConfig::default() };
         let odo = noisy_odometry(&reference, &config);
         assert_eq!(odo, noisy_odometry(&reference, &config));
-        assert_ne!(odo, noisy_odometry(&reference, &LogRunConfig { seed: 4, ..config }));
+        assert_ne!(odo, noisy_odometry(&reference, &LogRunConfig { seed: 4, ..config.clone() }));
         let errors: Vec<f64> = odo
             .windows(2)
             .zip(reference.windows(2))

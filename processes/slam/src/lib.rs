@@ -92,7 +92,7 @@ pub use mapfile::{MapError, MapFiles, MapThresholds, read_map_yaml, write_map_ya
 pub use matcher::MatcherConfig;
 pub use voxels::{DepthView, VoxelConfig, VoxelMap};
 
-use map::{MapParams, OccupancyMap, ScanRays};
+use map::{MapParams, OccupancyMap, Prior, ScanRays};
 
 /// A laser scan, borrowed from wherever it lives (a message, a log record).
 ///
@@ -113,9 +113,13 @@ pub struct ScanView<'a> {
 
 /// SLAM's parameters. Read from the process's TOML configuration: every field is optional,
 /// unknown keys are errors.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SlamConfig {
+    /// A known map (a `map_server` YAML) the grid starts from, its frame the map frame: the
+    /// oracle's, which the launcher writes from the ground truth (`vantage run --strategy
+    /// oracle`). Read by the node ([`mapfile::read_map_yaml`]) and given to [`Slam::with_prior`].
+    pub prior_map: Option<std::path::PathBuf>,
     /// Cell size of the occupancy grid.
     pub resolution_m: f64,
     /// The grid starts as a square of this size centred on the first pose...
@@ -167,6 +171,7 @@ pub struct SlamConfig {
 impl Default for SlamConfig {
     fn default() -> Self {
         SlamConfig {
+            prior_map: None,
             resolution_m: 0.05,
             initial_size_m: 20.0,
             growth_chunk_m: 6.4,
@@ -338,7 +343,7 @@ impl Slam {
     pub fn new(config: &SlamConfig) -> Result<Slam, SlamConfigError> {
         config.validate()?;
         Ok(Slam {
-            config: *config,
+            config: config.clone(),
             map: None,
             voxels: VoxelMap::new(&config.voxels),
             pose: Pose2::IDENTITY,
@@ -354,6 +359,54 @@ impl Slam {
             hits: Vec::new(),
             clears: Vec::new(),
         })
+    }
+
+    /// SLAM starting from a known map (-1 unknown, else 0..100, classified with the
+    /// thresholds `free_at` and `occupied_at` as everywhere else): the grid covers it (up to
+    /// `max_size_m`) from the start, and the first scan is matched against it. Each fine cell
+    /// takes the known map at the centres of its four quarters, occupied when any is, else free
+    /// when any is: the two grids' cells need not be aligned, and a wall keeps the cells a laser
+    /// hit on its surface would mark.
+    pub fn with_prior(
+        config: &SlamConfig,
+        prior: &Grid<i8>,
+        free_at: i8,
+        occupied_at: i8,
+    ) -> Result<Slam, SlamConfigError> {
+        let mut slam = Slam::new(config)?;
+        let g = prior.geometry;
+        if g.n_cells() == 0 || prior.cells.len() != g.n_cells() {
+            return Err(SlamConfigError { field: "prior_map", message: "the known map has no cells".into() });
+        }
+        let params = config.map_params();
+        let (lo, hi) =
+            (g.origin, [g.origin[0] + g.width as f64 * g.resolution_m, g.origin[1] + g.height as f64 * g.resolution_m]);
+        let mut map = OccupancyMap::new(&params, [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])]);
+        map.ensure_contains(lo, hi);
+        let fine = map.geometry();
+        let quarter = 0.25 * fine.resolution_m;
+        let class_at = |p: [f64; 2]| match prior.at_world(p) {
+            None => Prior::Unknown,
+            Some(v) => match vantage_grid::occupancy::classify(*v, free_at, occupied_at) {
+                vantage_grid::occupancy::CellState::Unknown => Prior::Unknown,
+                vantage_grid::occupancy::CellState::Free => Prior::Free,
+                vantage_grid::occupancy::CellState::Occupied => Prior::Occupied,
+            },
+        };
+        let classes: Vec<Prior> = (0..fine.n_cells())
+            .map(|i| {
+                let c = fine.index_center(i);
+                [[-1.0, -1.0], [1.0, -1.0], [-1.0, 1.0], [1.0, 1.0]]
+                    .iter()
+                    .map(|[dx, dy]| class_at([c[0] + dx * quarter, c[1] + dy * quarter]))
+                    .max()
+                    .unwrap_or(Prior::Unknown)
+            })
+            .collect();
+        map.set_prior(&classes);
+        slam.map = Some(map);
+        slam.version = 1;
+        Ok(slam)
     }
 
     pub fn config(&self) -> &SlamConfig {

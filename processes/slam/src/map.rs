@@ -113,6 +113,14 @@ impl Level {
     }
 }
 
+/// What a known map says about a cell, in the order in which a coarse cell takes the strongest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Prior {
+    Unknown,
+    Free,
+    Occupied,
+}
+
 /// A scan to integrate, in the map frame.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct ScanRays<'a> {
@@ -263,6 +271,34 @@ impl OccupancyMap {
             self.levels[l] = grown;
         }
         true
+    }
+
+    /// Sets every level from a known map (`Prior` per fine cell, row-major like the fine
+    /// level): occupied cells at the clamp's top, free cells at its bottom, unknown cells left
+    /// unobserved. A coarse cell is occupied when any of its fine cells is, else free when any is.
+    pub fn set_prior(&mut self, prior: &[Prior]) {
+        let q_max = self.tables.q_max as u16;
+        let fine = self.levels[0].geometry;
+        for (l, level) in self.levels.iter_mut().enumerate() {
+            let f = 1usize << l;
+            let g = level.geometry;
+            for row in 0..g.height {
+                for col in 0..g.width {
+                    let mut class = Prior::Unknown;
+                    for fr in row * f..(row * f + f).min(fine.height) {
+                        for fc in col * f..(col * f + f).min(fine.width) {
+                            class = class.max(prior[fine.index(fc, fr)]);
+                        }
+                    }
+                    level.cells[g.index(col, row)] = match class {
+                        Prior::Unknown => UNOBSERVED,
+                        Prior::Free => 1,
+                        Prior::Occupied => q_max,
+                    };
+                }
+            }
+        }
+        self.n_free = self.levels[0].cells.iter().filter(|q| self.tables.is_free(**q)).count();
     }
 
     /// Integrates one scan into every level: each cell is updated at most once, hits first.

@@ -28,7 +28,16 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
         config.odometry_min_translation_sigma_m = 1e-6;
         config.odometry_min_rotation_sigma_rad = 1e-6;
     }
-    let mut slam = Slam::new(&config)?;
+    let mut slam = match &config.prior_map {
+        Some(path) => {
+            let prior = vantage_slam::read_map_yaml(path)?;
+            let occupancy = args.robot()?.occupancy;
+            eprintln!("slam: starting from the known map {}", path.display());
+            Slam::with_prior(&config, &prior, occupancy.free_at, occupancy.occupied_at)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        }
+        None => Slam::new(&config)?,
+    };
     let mut tracker = PoseTracker::new(400);
     let mut truth: BTreeMap<u64, Pose2> = BTreeMap::new();
 

@@ -356,3 +356,57 @@ fn configuration_reads_partial_tables_and_rejects_unknown_keys() {
     let e = Slam::new(&SlamConfig { log_odds_miss: 0.4, ..SlamConfig::default() }).expect_err("a positive miss");
     assert_eq!(e.field, "log_odds_miss");
 }
+
+/// The oracle's start: a known map (the ground truth's reachable floor free, its walls and
+/// furniture occupied, the rest unknown) is the grid before any scan, and the very first scan is
+/// matched against it: a prediction 0.15 m and 4 degrees off is undone at once (without the
+/// odometry prior, which at a first scan claims no motion and would rightly hold the pose).
+#[test]
+fn a_known_map_is_the_grid_from_the_start_and_the_first_scan_matches_it() {
+    let env = room();
+    let truth = GroundTruthGrid::rasterize(&env, 0.05, 0.3);
+    let cells = truth
+        .occupied
+        .iter()
+        .zip(&truth.reachable)
+        .map(|(&occupied, &reachable)| {
+            if occupied {
+                100
+            } else if reachable {
+                0
+            } else {
+                -1
+            }
+        })
+        .collect();
+    let geometry = vantage_grid::GridGeometry::new(truth.resolution_m, truth.origin, truth.width, truth.height);
+    let prior = Grid { geometry, cells };
+    let config = SlamConfig { odometry_prior: false, ..SlamConfig::default() };
+    let mut slam = Slam::with_prior(&config, &prior, 25, 65).expect("a known map");
+    assert_eq!(slam.version(), 1);
+    let grid = slam.occupancy();
+    let state = |p: [f64; 2]| grid.at_world(p).map(|v| classify(*v, 25, 65));
+    assert_eq!(state([2.0, 2.0]), Some(CellState::Free));
+    assert_eq!(state([5.0, 1.0]), Some(CellState::Occupied), "the inner wall");
+    assert_eq!(state([1.0, 5.0]), Some(CellState::Occupied), "the cabinet");
+    // Outside the outer wall nothing is known.
+    assert!(state([-0.3, 3.0]).is_none_or(|s| s == CellState::Unknown));
+    let free = slam.free_area_m2();
+    assert!((free - truth.free_area_m2()).abs() < 0.05 * truth.free_area_m2(), "{free} vs {}", truth.free_area_m2());
+
+    let world = World::build(&env);
+    let mut lrf = Lrf::new(&LrfConfig { sigma_m: 0.0, ..LrfConfig::default() });
+    let at = Pose2::new(2.0, 2.0, 0.3);
+    let claimed = at.compose(&Pose2::new(0.15, -0.05, 4f64.to_radians()));
+    let scan = lrf.scan(&world, &at);
+    let step = slam.step(&view(&scan), claimed, 0);
+    let (dt, dr) = pose_error(&step.pose, &at);
+    assert!(step.matched && dt < 0.01 && dr < 0.3f64.to_radians(), "{step:?}: {dt} m, {} deg", dr.to_degrees());
+    // Without the known map the first scan has nothing to match.
+    let mut blank = Slam::new(&config).expect("config");
+    assert!(!blank.step(&view(&scan), claimed, 0).matched);
+
+    let empty = Grid { geometry: vantage_grid::GridGeometry::new(0.05, [0.0, 0.0], 0, 0), cells: Vec::new() };
+    let e = Slam::with_prior(&SlamConfig::default(), &empty, 25, 65).expect_err("no cells");
+    assert_eq!(e.to_string(), "slam.prior_map: the known map has no cells");
+}

@@ -1,4 +1,4 @@
-//! The four strategies on scripted viewpoint streams: a small generator that removes viewpoints
+//! The strategies on scripted viewpoint streams: a small generator that removes viewpoints
 //! when they are reached and raises the completion flags, and a navigator that arrives one tick
 //! after it is given a target.
 
@@ -553,4 +553,37 @@ fn a_moment_of_exploration_complete_changes_nothing_and_a_reopened_frontier_is_e
     // ...and a frontier that opens again is explored again.
     let out = step(&[frontier, cover], 10, reopened);
     assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (MissionPhase::Exploring, Some(1)));
+}
+
+#[test]
+fn the_oracle_covers_and_verifies_in_one_tour_and_never_explores() {
+    // The known map: no frontiers, so coverage and verification are complete once emptied.
+    let base = scenario();
+    let mut script = Script::new(Vec::new(), base.coverage.clone(), base.verification.clone());
+    let run = run(&config(Strategy::Oracle), &mut script, &EuclideanCost, &always_arrive, 100);
+    let first = &run.outputs[0];
+    assert_eq!(first.phase, MissionPhase::Integrated);
+    assert!(first.tour.iter().any(|c| c.kind == ViewpointKind::Coverage));
+    assert!(first.tour.iter().any(|c| c.kind == ViewpointKind::Verification));
+    assert_eq!(first.tour.len(), 5, "one tour over V_c and V_v");
+    let last = run.outputs.last().expect("ran");
+    assert!(last.completed && last.termination == Termination::Completed);
+    assert_eq!(last.counters.n_reached, [0, 3, 2]);
+    // Over the same coverage and verification viewpoints it travels less than int, which also
+    // has to explore.
+    let int_run = self::run(&config(Strategy::Int), &mut scenario(), &EuclideanCost, &always_arrive, 100);
+    assert!(travelled(&run) < travelled(&int_run), "{} vs {}", travelled(&run), travelled(&int_run));
+
+    // A frontier the generator reports anyway is never a target, and the mission does not wait
+    // for exploration to complete.
+    let mut planner = Planner::new(&config(Strategy::Oracle));
+    let stray = vec![vp(1, ViewpointKind::Exploration, 0.5, 0.0), vp(10, ViewpointKind::Coverage, 5.0, 0.0)];
+    let status = SetStatus { generated: true, ..SetStatus::default() };
+    let robot = Pose2::new(0.0, 0.0, 0.0);
+    let out = update_at(&mut planner, 0.0, robot, &stray, 1, status);
+    assert_eq!(out.tour.iter().map(|c| c.id).collect::<Vec<_>>(), [10]);
+    let done = SetStatus { coverage_complete: true, verification_complete: true, ..status };
+    update_at(&mut planner, 1.0, robot, &stray[..1], 2, done);
+    let out = update_at(&mut planner, 7.0, robot, &stray[..1], 2, done);
+    assert!(out.completed, "{out:?}");
 }
