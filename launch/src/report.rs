@@ -154,6 +154,10 @@ pub struct RunReport {
     pub ticks: u64,
     pub distance_m: f64,
     pub collisions: u32,
+    /// The largest number of times the planner chose one exploration goal again after it had
+    /// abandoned it (the planner's `exploration_target_max_rechosen`; see its `targets` module);
+    /// `None` without a planner report.
+    pub exploration_target_max_rechosen: Option<u32>,
     pub processes: Vec<ProcessEntry>,
     /// Messages published per service, summed over the publishers' reports.
     pub messages: BTreeMap<String, u64>,
@@ -193,6 +197,12 @@ impl OutputFile {
     pub fn failed(file: &str, error: String) -> Self {
         OutputFile { file: file.into(), status: "failed".into(), error: Some(error) }
     }
+}
+
+/// A whole-number figure from the planner's report (`extra`), if it sent one.
+pub fn planner_count(stages: &[StageEntry], name: &str) -> Option<u32> {
+    let value = stages.iter().find(|s| s.name == "planner")?.extra.get(name)?;
+    (value.is_finite() && *value >= 0.0).then(|| *value as u32)
 }
 
 /// Sums the published counts of every stage's outputs by service.

@@ -810,6 +810,7 @@ fn build_report(
         ticks: rec.map_or(0, |r| r.last_tick),
         distance_m: rec.map_or(0.0, |r| r.distance_m),
         collisions: rec.map_or(0, |r| r.collisions),
+        exploration_target_max_rechosen: crate::report::planner_count(&stages, "exploration_target_max_rechosen"),
         processes: procs
             .iter()
             .map(|p| ProcessEntry {

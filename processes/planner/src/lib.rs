@@ -5,6 +5,7 @@
 //! - [`tsplib`]: TSPLIB instances and tours, to check the solver against known optima.
 //! - [`paths`]: travel costs as path lengths over known free space inflated by the robot radius.
 //! - [`strategy`]: the [`Planner`] state machine: phases, re-solving, targets, termination.
+//! - [`targets`]: exploration goals across re-solves: switches, abandonments, re-choices.
 //! - [`session`]: the [`Session`], the planner process's state between ticks (the latest sets,
 //!   map, pose and navigator outcome, the map's travel costs, what to log) over plain inputs and
 //!   outputs ([`TickInput`], [`TickOutput`]), recorded as the stream [`STREAM`] for replay tests;
@@ -18,6 +19,7 @@
 pub mod paths;
 pub mod session;
 pub mod strategy;
+pub mod targets;
 pub mod tsp;
 pub mod tsplib;
 
@@ -32,6 +34,7 @@ pub use strategy::{
     Candidate, Counters, MissionPhase, NavOutcome, NavReport, NavState, Planner, PlannerConfig, PlannerInput,
     PlannerOutput, SetStatus, Strategy, Target, Termination, Trigger, ViewpointKind,
 };
+pub use targets::{GoalTracker, Previous, Switch, SwitchCounts};
 pub use tsp::{
     DistanceMatrix, Tour, held_karp, nearest_neighbour, or_opt, place_urgent_early, solve_closed, solve_open, two_opt,
 };

@@ -72,7 +72,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut source_ns = 0u64;
     // What the last publication said: target, phase, done.
     let mut published: Option<(Option<u64>, u8, bool)> = None;
-    stage.run_loop(|_, tick| {
+    stage.run_loop(|stage, tick| {
         let mut input = TickInput { time_s: tick.time_s(), ..TickInput::default() };
         if let Some(s) = viewpoints.latest(tick)? {
             input.sets = Some(sets_from_msg(s.payload()));
@@ -126,11 +126,16 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         if let Some(w) = &mut recording {
             w.write(&Recorded::Step { input, output })?;
         }
-        if tick.shutdown
-            && let Some(w) = recording.take()
-        {
-            let n = w.n_records();
-            eprintln!("planner: {n} records in {}", w.finish()?.display());
+        if tick.shutdown {
+            if let Some(w) = recording.take() {
+                let n = w.n_records();
+                eprintln!("planner: {n} records in {}", w.finish()?.display());
+            }
+            let e = session.counters().exploration;
+            stage.report_extra("exploration_target_switches", f64::from(e.n_switches));
+            stage.report_extra("exploration_target_abandoned", f64::from(e.n_abandoned));
+            stage.report_extra("exploration_target_rechosen", f64::from(e.n_rechosen));
+            stage.report_extra("exploration_target_max_rechosen", f64::from(e.max_rechosen));
         }
         Ok(())
     })

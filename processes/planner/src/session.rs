@@ -6,9 +6,10 @@
 
 use crate::paths::{CostModel, EuclideanCost, LazyGridCost};
 use crate::strategy::{
-    Candidate, MissionPhase, NavOutcome, NavReport, NavState, Planner, PlannerConfig, PlannerInput, PlannerOutput,
-    SetStatus, Termination, ViewpointKind,
+    Candidate, Counters, MissionPhase, NavOutcome, NavReport, NavState, Planner, PlannerConfig, PlannerInput,
+    PlannerOutput, SetStatus, Termination, ViewpointKind,
 };
+use crate::targets::{Previous, Switch};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use vantage_geometry::Pose2;
@@ -84,6 +85,8 @@ pub enum Event {
         tour_length_m: f64,
         phase: MissionPhase,
     },
+    /// The exploration target became another goal ([`crate::targets`]).
+    ExplorationTargetSwitched(Switch),
     /// The planner had a target at the previous tick and has none now, with the mission not
     /// over.
     NoReachableTarget { n_viewpoints: usize, status: SetStatus },
@@ -101,6 +104,26 @@ impl fmt::Display for Event {
                 position[1],
                 phase.code()
             ),
+            Event::ExplorationTargetSwitched(s) => {
+                write!(
+                    f,
+                    "exploration target: goal {} = Exploration {} at ({:.2}, {:.2})",
+                    s.to, s.id, s.position[0], s.position[1]
+                )?;
+                if s.rechosen > 0 {
+                    write!(f, ", re-chosen after abandonment {} times", s.rechosen)?;
+                }
+                match (s.from, s.previous) {
+                    (Some((goal, p)), previous) => {
+                        let what = match previous {
+                            Previous::Abandoned => "abandoned",
+                            Previous::Settled | Previous::None => "reached or dropped",
+                        };
+                        write!(f, "; goal {goal} at ({:.2}, {:.2}) {what}", p[0], p[1])
+                    }
+                    (None, _) => f.write_str("; the first"),
+                }
+            }
             Event::NoReachableTarget { n_viewpoints, status } => write!(
                 f,
                 "no reachable target among {n_viewpoints} viewpoints (exploration {}, coverage {}, verification {} complete)",
@@ -116,7 +139,7 @@ impl fmt::Display for Event {
 /// The name of the planner's recorded stream (`shared/record`).
 pub const STREAM: &str = "planner";
 /// Its format version: bump it whenever [`Recorded`] or a type inside it changes.
-pub const STREAM_VERSION: u32 = 1;
+pub const STREAM_VERSION: u32 = 2;
 
 /// One record of the planner's stream: first its configuration and the robot description (the
 /// configuration's robot fields are not serialized: apply the description again on replay), then
@@ -162,6 +185,11 @@ impl Session {
         }
     }
 
+    /// The planner's counts so far.
+    pub fn counters(&self) -> Counters {
+        self.planner.counters()
+    }
+
     /// True when a map of `version` would be new: the caller need not convert it otherwise.
     pub fn wants_grid(&self, version: u64) -> bool {
         self.cost.as_ref().is_none_or(|(v, _)| *v != version)
@@ -205,7 +233,7 @@ impl Session {
             nav: self.nav,
             cost,
         });
-        let mut events = Vec::new();
+        let mut events: Vec<Event> = out.switch.iter().cloned().map(Event::ExplorationTargetSwitched).collect();
         if let Some(t) = &out.target
             && t.seq != self.last_logged_seq
         {
@@ -273,7 +301,17 @@ mod tests {
             robot,
             ..TickInput::default()
         });
-        assert!(matches!(first.events[..], [Event::TargetChosen { seq: 1, id: 1, .. }]), "{:?}", first.events);
+        assert!(
+            matches!(
+                first.events[..],
+                [
+                    Event::ExplorationTargetSwitched(Switch { to: 1, id: 1, .. }),
+                    Event::TargetChosen { seq: 1, id: 1, .. }
+                ]
+            ),
+            "{:?}",
+            first.events
+        );
         let again = s.step(&TickInput { time_s: 0.1, ..TickInput::default() });
         assert!(again.events.is_empty(), "{:?}", again.events);
         let gone = s.step(&TickInput { time_s: 0.2, sets: Some(sets(vec![], 2)), ..TickInput::default() });
@@ -311,6 +349,19 @@ mod tests {
         assert_eq!(
             Event::NoReachableTarget { n_viewpoints: 4, status }.to_string(),
             "no reachable target among 4 viewpoints (exploration true, coverage false, verification false complete)"
+        );
+        let switch = Switch {
+            from: Some((2, [-13.5, 4.0])),
+            previous: Previous::Abandoned,
+            to: 1,
+            id: 31,
+            position: [13.52, 4.0],
+            rechosen: 2,
+        };
+        assert_eq!(
+            Event::ExplorationTargetSwitched(switch).to_string(),
+            "exploration target: goal 1 = Exploration 31 at (13.52, 4.00), re-chosen after abandonment 2 times; goal 2 \
+             at (-13.50, 4.00) abandoned"
         );
         let over = Event::MissionOver { termination: Termination::Completed, completed: true };
         assert_eq!(

@@ -6,6 +6,7 @@
 //! the returned phase, tour and target. Nothing here reads a clock: time is `PlannerInput::time_s`.
 
 use crate::paths::{CostModel, PathCostConfig};
+use crate::targets::{GoalTracker, Switch, SwitchCounts};
 use crate::tsp::{DistanceMatrix, place_urgent_early, solve_open};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
@@ -204,6 +205,10 @@ pub struct PlannerConfig {
     /// robot covers all it knows before it explores on, and the coverage viewpoints it visits
     /// meanwhile were chosen on a smaller map than it could have had.
     pub exploration_delay_weight: f64,
+    /// An exploration viewpoint within this distance of an exploration goal's last position is
+    /// that goal (see [`crate::targets`]): the generator moves a frontier's viewpoint and renews
+    /// its id as the map grows.
+    pub goal_match_m: f64,
     /// How travel costs are computed from the map (used by the planner process to build its
     /// [`crate::GridCost`]).
     pub paths: PathCostConfig,
@@ -223,6 +228,7 @@ impl Default for PlannerConfig {
             reached_radius_m: 1.0,
             phase_settle_s: 5.0,
             exploration_delay_weight: 2.0,
+            goal_match_m: 1.0,
             paths: PathCostConfig::default(),
         }
     }
@@ -248,6 +254,7 @@ impl PlannerConfig {
         non_negative("reached_radius_m", self.reached_radius_m)?;
         non_negative("phase_settle_s", self.phase_settle_s)?;
         non_negative("exploration_delay_weight", self.exploration_delay_weight)?;
+        non_negative("goal_match_m", self.goal_match_m)?;
         positive("paths.robot_radius_m", self.paths.robot_radius_m)?;
         vantage_robot::check::below(
             "paths.free_at",
@@ -310,6 +317,8 @@ pub struct Counters {
     /// Tour re-solves, in total and by [`Trigger::index`].
     pub n_replans: u32,
     pub n_replans_by_trigger: [u32; 4],
+    /// The exploration target's switches, abandonments and re-choices ([`crate::targets`]).
+    pub exploration: SwitchCounts,
 }
 
 /// One tick's output.
@@ -328,6 +337,8 @@ pub struct PlannerOutput {
     /// [`Termination::Running`] until `done`.
     pub termination: Termination,
     pub counters: Counters,
+    /// Set when the exploration target became another goal at this tick.
+    pub switch: Option<Switch>,
 }
 
 /// A spot: a kind and a position.
@@ -365,6 +376,7 @@ pub struct Planner {
     /// Why the mission ended, once it is over.
     finished: Option<Termination>,
     counters: Counters,
+    goals: GoalTracker,
 }
 
 impl Planner {
@@ -385,6 +397,7 @@ impl Planner {
             flag_since_s: [None; 3],
             finished: None,
             counters: Counters::default(),
+            goals: GoalTracker::new(config.goal_match_m),
         }
     }
 
@@ -479,6 +492,9 @@ impl Planner {
         let reached = target.candidate.clone();
         self.target = None;
         self.excluded_ids.insert((reached.kind, reached.id));
+        if reached.kind == ViewpointKind::Exploration {
+            self.goals.settle(&reached);
+        }
         match report.outcome {
             NavOutcome::Arrived => {
                 self.counters.n_reached[reached.kind.index()] += 1;
@@ -514,6 +530,9 @@ impl Planner {
         self.excluded_ids.insert((reached.kind, reached.id));
         self.counters.n_reached[reached.kind.index()] += 1;
         self.record_visit(&reached);
+        if reached.kind == ViewpointKind::Exploration {
+            self.goals.settle(&reached);
+        }
     }
 
     /// The target keeps its `seq` but takes the generator's current headings: a coverage
@@ -595,7 +614,7 @@ impl Planner {
         self.target = Some(Target { seq: self.last_seq, candidate: first.clone() });
     }
 
-    fn output(&self, phase: MissionPhase, replanned: Option<Trigger>) -> PlannerOutput {
+    fn output(&self, phase: MissionPhase, replanned: Option<Trigger>, switch: Option<Switch>) -> PlannerOutput {
         match self.finished {
             Some(reason) => PlannerOutput {
                 phase: MissionPhase::Done,
@@ -607,6 +626,7 @@ impl Planner {
                 completed: reason == Termination::Completed,
                 termination: reason,
                 counters: self.counters,
+                switch,
             },
             None => PlannerOutput {
                 phase,
@@ -618,6 +638,7 @@ impl Planner {
                 completed: false,
                 termination: Termination::Running,
                 counters: self.counters,
+                switch,
             },
         }
     }
@@ -633,7 +654,7 @@ impl Planner {
     /// the tour when the target was reached or dropped or a set changed, and pick the target.
     pub fn update(&mut self, input: &PlannerInput<'_>) -> PlannerOutput {
         if self.finished.is_some() {
-            return self.output(MissionPhase::Done, None);
+            return self.output(MissionPhase::Done, None, None);
         }
         let report_trigger = self.handle_report(input.nav);
         self.note_target_gone(input);
@@ -641,11 +662,11 @@ impl Planner {
         let status = self.phase_status(input.status, input.time_s);
         if self.is_complete(&status) {
             self.finish(Termination::Completed);
-            return self.output(MissionPhase::Done, None);
+            return self.output(MissionPhase::Done, None, None);
         }
         if input.time_s >= self.config.time_limit_s {
             self.finish(Termination::TimeLimit);
-            return self.output(MissionPhase::Done, None);
+            return self.output(MissionPhase::Done, None, None);
         }
         let (phase, kinds) = self.phase_and_kinds(&status);
         let set_changed = self.planned != Some((input.sets_version, status));
@@ -671,6 +692,7 @@ impl Planner {
                     && !input.candidates.iter().any(|c| c.kind == t.candidate.kind && c.id == t.candidate.id)
             })
             .map(|t| (t.seq, t.candidate.kind));
+        let mut switch = None;
         if let Some(t) = trigger {
             let commit = match (t, &self.target) {
                 (Trigger::SetChanged, Some(current)) if self.config.commit_to_target => {
@@ -689,6 +711,9 @@ impl Planner {
             {
                 self.counters.n_left[kind.index()] += 1;
             }
+            let first_frontier = self.tour.iter().find(|c| c.kind == ViewpointKind::Exploration);
+            switch = self.goals.observe(first_frontier);
+            self.counters.exploration = self.goals.counts();
         }
         if self.target.is_some() || !status.generated {
             self.idle_since_s = None;
@@ -696,10 +721,10 @@ impl Planner {
             let since = *self.idle_since_s.get_or_insert(input.time_s);
             if input.time_s - since >= self.config.no_goal_grace_s {
                 self.finish(Termination::NoReachableGoal);
-                return self.output(MissionPhase::Done, trigger);
+                return self.output(MissionPhase::Done, trigger, switch);
             }
         }
-        self.output(phase, trigger)
+        self.output(phase, trigger, switch)
     }
 }
 
@@ -746,6 +771,7 @@ mod tests {
             ("reached_radius_m = -1", |c| c.reached_radius_m = -1.0),
             ("phase_settle_s = -1", |c| c.phase_settle_s = -1.0),
             ("exploration_delay_weight = -1", |c| c.exploration_delay_weight = -1.0),
+            ("goal_match_m = -1", |c| c.goal_match_m = -1.0),
             ("paths.cost_resolution_m = 0", |c| c.paths.cost_resolution_m = 0.0),
             ("paths.snap_radius_m = -1", |c| c.paths.snap_radius_m = -1.0),
             ("paths.occupied_at = 10", |c| c.paths.occupied_at = 10),

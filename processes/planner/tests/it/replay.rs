@@ -29,7 +29,7 @@ fn two_rooms_mission_replays_step_for_step() {
             match event {
                 Event::TargetChosen { kind, .. } => kinds_chosen[kind.index()] = true,
                 Event::MissionOver { termination, completed } => ended.push((*termination, *completed)),
-                Event::NoReachableTarget { .. } => {}
+                Event::NoReachableTarget { .. } | Event::ExplorationTargetSwitched(_) => {}
             }
         }
         if let Some(out) = replayed.planner {
