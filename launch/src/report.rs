@@ -202,7 +202,7 @@ impl OutputFile {
 /// A whole-number figure from the planner's report (`extra`), if it sent one.
 pub fn planner_count(stages: &[StageEntry], name: &str) -> Option<u32> {
     let value = stages.iter().find(|s| s.name == "planner")?.extra.get(name)?;
-    (value.is_finite() && *value >= 0.0).then(|| *value as u32)
+    (value.is_finite() && *value >= 0.0).then_some(*value as u32)
 }
 
 /// Sums the published counts of every stage's outputs by service.
@@ -483,5 +483,26 @@ mod tests {
             serde_json::to_value(Coverage2dSection::from_summary(&empty)).expect("json")["share_covered"],
             json!(null)
         );
+    }
+    #[test]
+    fn a_planner_count_comes_from_the_planner_stage_only_and_must_be_a_count() {
+        let stage = |name: &str, value: f64| StageEntry {
+            name: name.into(),
+            ticks: 1,
+            tick_compute: LatencySummary::default().into(),
+            deadline_misses: 0,
+            ticks_skipped: 0,
+            input_wakes: 0,
+            clock_share: None,
+            compute_per_minute_ms: Vec::new(),
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            extra: [("exploration_target_max_rechosen".to_string(), value)].into_iter().collect(),
+        };
+        let key = "exploration_target_max_rechosen";
+        assert_eq!(planner_count(&[stage("navigator", 9.0), stage("planner", 2.0)], key), Some(2));
+        assert_eq!(planner_count(&[stage("navigator", 9.0)], key), None, "no planner");
+        assert_eq!(planner_count(&[stage("planner", 2.0)], "other"), None, "no such figure");
+        assert_eq!(planner_count(&[stage("planner", f64::NAN)], key), None, "not a count");
     }
 }

@@ -227,6 +227,42 @@ impl CoarseGrid {
 pub trait CostModel {
     /// The cost matrix between `points` (`INFINITY` for pairs with no path).
     fn distance_matrix(&self, points: &[[f64; 2]]) -> DistanceMatrix;
+
+    /// False when the map shows no frontier cell within `radius_m` of `p`: the frontier there
+    /// closed. A model without a map cannot tell and says true.
+    fn frontier_near(&self, _p: [f64; 2], _radius_m: f64) -> bool {
+        true
+    }
+}
+
+/// True when a frontier cell (known free, with an unknown 4-neighbour; cells beyond the grid are
+/// unknown) lies within `radius_m` of `p`. The generator's definition, without its filters
+/// (unknown cells at walls, small enclosed unknown regions), which only make fewer frontiers.
+pub fn frontier_near(grid: &Grid<i8>, free_at: i8, occupied_at: i8, p: [f64; 2], radius_m: f64) -> bool {
+    let g = &grid.geometry;
+    let unknown = |c: i64, r: i64| {
+        !g.contains(c, r)
+            || classify(grid.cells[g.index(c as usize, r as usize)], free_at, occupied_at) == CellState::Unknown
+    };
+    let (pc, pr) = g.world_to_cell_unchecked(p);
+    let n = (radius_m / g.resolution_m).ceil() as i64 + 1;
+    for r in pr - n..=pr + n {
+        for c in pc - n..=pc + n {
+            if !g.contains(c, r) {
+                continue;
+            }
+            let i = g.index(c as usize, r as usize);
+            let centre =
+                [g.origin[0] + (c as f64 + 0.5) * g.resolution_m, g.origin[1] + (r as f64 + 0.5) * g.resolution_m];
+            if (centre[0] - p[0]).hypot(centre[1] - p[1]) <= radius_m
+                && classify(grid.cells[i], free_at, occupied_at) == CellState::Free
+                && (unknown(c - 1, r) || unknown(c + 1, r) || unknown(c, r - 1) || unknown(c, r + 1))
+            {
+                return true;
+            }
+        }
+    }
+    false
 }
 
 /// Straight-line distances: for scripted tests and for when no map is known yet.
@@ -307,12 +343,38 @@ impl CostModel for LazyGridCost {
     fn distance_matrix(&self, points: &[[f64; 2]]) -> DistanceMatrix {
         self.get().distance_matrix(points)
     }
+
+    fn frontier_near(&self, p: [f64; 2], radius_m: f64) -> bool {
+        frontier_near(&self.grid, self.config.free_at, self.config.occupied_at, p, radius_m)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use vantage_grid::occupancy::{FREE, OCCUPIED, UNKNOWN};
+
+    #[test]
+    fn a_frontier_is_near_where_known_free_space_meets_unknown() {
+        // Free on the left half of a 2 m square, unknown on the right, a wall along the bottom.
+        let g = GridGeometry::new(0.05, [0.0, 0.0], 40, 40);
+        let mut grid = Grid::new(g, UNKNOWN);
+        for r in 0..40 {
+            for c in 0..20 {
+                grid.cells[g.index(c, r)] = if r < 2 { OCCUPIED } else { FREE };
+            }
+        }
+        let near = |p: [f64; 2], radius: f64| frontier_near(&grid, 25, 65, p, radius);
+        assert!(near([0.9, 1.0], 0.2), "the edge at x = 1 m");
+        assert!(!near([0.5, 1.0], 0.4), "0.5 m from the edge");
+        assert!(near([0.5, 1.0], 0.5));
+        assert!(!near([0.9, 0.03], 0.06), "the wall is no frontier");
+        // The free cells at the grid's border face unknown space beyond it.
+        assert!(near([0.3, 1.97], 0.1));
+        let cost = LazyGridCost::new(grid.clone(), &PathCostConfig::default());
+        assert_eq!(cost.frontier_near([0.5, 1.0], 0.4), near([0.5, 1.0], 0.4));
+        assert!(EuclideanCost.frontier_near([0.5, 1.0], 0.0), "no map: cannot tell");
+    }
 
     #[test]
     fn occupied_cells_are_inflated_and_unknown_cells_are_not() {

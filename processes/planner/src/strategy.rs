@@ -209,6 +209,13 @@ pub struct PlannerConfig {
     /// that goal (see [`crate::targets`]): the generator moves a frontier's viewpoint and renews
     /// its id as the map grows.
     pub goal_match_m: f64,
+    /// The cost of abandoning the exploration goal, metres (not in the paper: 0 turns it off).
+    /// The generator offers one V_e, the nearest frontier; when it offers another goal while the
+    /// current one is neither reached nor dropped, its frontier still open on the map and its
+    /// path finite, the planner keeps the current goal in the new V_e's place unless the new one
+    /// is nearer by more than this. Without it, a frontier that flickered out for a moment sent
+    /// the robot across a large floor and back (issue 18).
+    pub abandon_cost_m: f64,
     /// How travel costs are computed from the map (used by the planner process to build its
     /// [`crate::GridCost`]).
     pub paths: PathCostConfig,
@@ -229,6 +236,7 @@ impl Default for PlannerConfig {
             phase_settle_s: 5.0,
             exploration_delay_weight: 2.0,
             goal_match_m: 1.0,
+            abandon_cost_m: 10.0,
             paths: PathCostConfig::default(),
         }
     }
@@ -255,6 +263,7 @@ impl PlannerConfig {
         non_negative("phase_settle_s", self.phase_settle_s)?;
         non_negative("exploration_delay_weight", self.exploration_delay_weight)?;
         non_negative("goal_match_m", self.goal_match_m)?;
+        non_negative("abandon_cost_m", self.abandon_cost_m)?;
         positive("paths.robot_radius_m", self.paths.robot_radius_m)?;
         vantage_robot::check::below(
             "paths.free_at",
@@ -377,6 +386,8 @@ pub struct Planner {
     finished: Option<Termination>,
     counters: Counters,
     goals: GoalTracker,
+    /// The current exploration goal's viewpoint as the last tour had it.
+    goal_viewpoint: Option<Candidate>,
 }
 
 impl Planner {
@@ -398,6 +409,7 @@ impl Planner {
             finished: None,
             counters: Counters::default(),
             goals: GoalTracker::new(config.goal_match_m),
+            goal_viewpoint: None,
         }
     }
 
@@ -514,25 +526,29 @@ impl Planner {
     }
 
     /// Counts the target as reached when it left the sets near the robot (see
-    /// [`PlannerConfig::reached_radius_m`]).
-    fn note_target_gone(&mut self, input: &PlannerInput<'_>) {
-        let Some(target) = &self.target else { return };
+    /// [`PlannerConfig::reached_radius_m`]); returns the trigger it causes. Like an arrival, it
+    /// ends the target at once: a target that left the sets before the robot came near, with no
+    /// set change since, would otherwise stay the target with the navigator's arrival ignored.
+    fn note_target_gone(&mut self, input: &PlannerInput<'_>) -> Option<Trigger> {
+        let target = self.target.as_ref()?;
         let c = &target.candidate;
         if target.seq <= self.handled_seq
             || !input.status.generated
             || input.candidates.iter().any(|x| x.kind == c.kind && x.id == c.id)
             || point_distance([input.robot.x, input.robot.y], c.position) > self.config.reached_radius_m
         {
-            return;
+            return None;
         }
         self.handled_seq = target.seq;
         let reached = c.clone();
+        self.target = None;
         self.excluded_ids.insert((reached.kind, reached.id));
         self.counters.n_reached[reached.kind.index()] += 1;
         self.record_visit(&reached);
         if reached.kind == ViewpointKind::Exploration {
             self.goals.settle(&reached);
         }
+        Some(Trigger::TargetReached)
     }
 
     /// The target keeps its `seq` but takes the generator's current headings: a coverage
@@ -545,6 +561,33 @@ impl Planner {
         {
             c.headings_rad.clone_from(&now.headings_rad);
         }
+    }
+
+    /// The exploration goal to keep in place of the V_e the generator offers now, if any: the
+    /// goal is neither reached nor dropped, the generator offers another one (not none), the map
+    /// still shows a frontier at the goal, its path is finite, and the offered V_e is not nearer
+    /// by more than [`PlannerConfig::abandon_cost_m`].
+    fn held_goal(&self, input: &PlannerInput<'_>, kinds: &[ViewpointKind]) -> Option<Candidate> {
+        let held = self.goal_viewpoint.as_ref()?;
+        if self.config.abandon_cost_m <= 0.0
+            || !kinds.contains(&ViewpointKind::Exploration)
+            || !self.goals.is_current(held)
+            || self.blacklisted(held)
+        {
+            return None;
+        }
+        let offered = input.candidates.iter().find(|c| c.kind == ViewpointKind::Exploration && !self.blacklisted(c))?;
+        if offered.id == held.id
+            || self.goals.is_current(offered)
+            || !input.cost.frontier_near(held.position, self.config.goal_match_m)
+        {
+            return None;
+        }
+        let m = input.cost.distance_matrix(&[[input.robot.x, input.robot.y], held.position, offered.position]);
+        let (to_held, to_offered) = (m.get(0, 1), m.get(0, 2));
+        // An offered V_e without a path is no nearer.
+        let nearer = to_offered + self.config.abandon_cost_m < to_held;
+        (to_held.is_finite() && !nearer).then(|| held.clone())
     }
 
     /// Solves the open tour from the robot over the eligible candidates that the cost model can
@@ -656,8 +699,7 @@ impl Planner {
         if self.finished.is_some() {
             return self.output(MissionPhase::Done, None, None);
         }
-        let report_trigger = self.handle_report(input.nav);
-        self.note_target_gone(input);
+        let report_trigger = self.handle_report(input.nav).or_else(|| self.note_target_gone(input));
         self.refresh_target(input);
         let status = self.phase_status(input.status, input.time_s);
         if self.is_complete(&status) {
@@ -700,7 +742,16 @@ impl Planner {
                 }
                 _ => None,
             };
-            self.solve(input, &kinds, commit);
+            match self.held_goal(input, &kinds) {
+                Some(held) => {
+                    // The held goal takes the offered V_e's place.
+                    let mut candidates: Vec<Candidate> =
+                        input.candidates.iter().filter(|c| c.kind != ViewpointKind::Exploration).cloned().collect();
+                    candidates.push(held);
+                    self.solve(&PlannerInput { candidates: &candidates, ..*input }, &kinds, commit);
+                }
+                None => self.solve(input, &kinds, commit),
+            }
             self.retarget(matches!(t, Trigger::SetChanged | Trigger::Retry));
             self.planned = Some((input.sets_version, status));
             self.last_solve_s = input.time_s;
@@ -713,6 +764,9 @@ impl Planner {
             }
             let first_frontier = self.tour.iter().find(|c| c.kind == ViewpointKind::Exploration);
             switch = self.goals.observe(first_frontier);
+            if let Some(c) = first_frontier {
+                self.goal_viewpoint = Some(c.clone());
+            }
             self.counters.exploration = self.goals.counts();
         }
         if self.target.is_some() || !status.generated {
@@ -772,6 +826,7 @@ mod tests {
             ("phase_settle_s = -1", |c| c.phase_settle_s = -1.0),
             ("exploration_delay_weight = -1", |c| c.exploration_delay_weight = -1.0),
             ("goal_match_m = -1", |c| c.goal_match_m = -1.0),
+            ("abandon_cost_m = -1", |c| c.abandon_cost_m = -1.0),
             ("paths.cost_resolution_m = 0", |c| c.paths.cost_resolution_m = 0.0),
             ("paths.snap_radius_m = -1", |c| c.paths.snap_radius_m = -1.0),
             ("paths.occupied_at = 10", |c| c.paths.occupied_at = 10),

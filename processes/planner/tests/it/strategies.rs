@@ -502,7 +502,8 @@ fn with_nothing_reachable_the_nearest_viewpoint_goes_to_the_navigator_which_sett
 
 #[test]
 fn a_target_that_leaves_the_sets_near_the_robot_counts_as_reached() {
-    let mut planner = Planner::new(&config(Strategy::Int));
+    // Without a map the planner cannot tell that a frontier closed: no abandonment cost here.
+    let mut planner = Planner::new(&PlannerConfig { abandon_cost_m: 0.0, ..config(Strategy::Int) });
     let status = SetStatus { generated: true, ..SetStatus::default() };
     let mut step = |c: &[Candidate], version: u64, robot: Pose2| {
         update_at(&mut planner, version as f64, robot, c, version, status)
@@ -553,4 +554,142 @@ fn a_moment_of_exploration_complete_changes_nothing_and_a_reopened_frontier_is_e
     // ...and a frontier that opens again is explored again.
     let out = step(&[frontier, cover], 10, reopened);
     assert_eq!((out.phase, out.target.map(|t| t.candidate.id)), (MissionPhase::Exploring, Some(1)));
+}
+
+/// Two frontiers equally far from a robot in the middle of a corridor; the generator's V_e
+/// (the nearest frontier) flips between them under new ids as frontier cells flicker, while the
+/// robot creeps towards the first. Returns the exploration targets and the counts.
+fn flicker_between_two_frontiers(abandon_cost_m: f64, strategy: Strategy) -> (Vec<f64>, vantage_planner::SwitchCounts) {
+    let mut planner = Planner::new(&PlannerConfig { abandon_cost_m, ..config(strategy) });
+    let status = SetStatus { generated: true, ..SetStatus::default() };
+    let mut chosen = Vec::new();
+    let mut last = None;
+    for k in 0..12u32 {
+        let x = if k % 2 == 0 { -13.5 } else { 13.5 };
+        let offered = [vp(1 + k, ViewpointKind::Exploration, x, 0.0), vp(100, ViewpointKind::Coverage, 0.0, 3.0)];
+        let robot = Pose2::new(-0.2 * f64::from(k), 0.0, 0.0);
+        let out = update_at(&mut planner, f64::from(k), robot, &offered, u64::from(k) + 1, status);
+        let frontier = out.tour.iter().find(|c| c.kind == ViewpointKind::Exploration).expect("a frontier");
+        chosen.push(frontier.position[0]);
+        last = Some(out.counters.exploration);
+    }
+    (chosen, last.expect("ticks"))
+}
+
+#[test]
+fn without_an_abandonment_cost_two_equally_distant_frontiers_pull_the_robot_back_and_forth() {
+    for strategy in [Strategy::Seq, Strategy::Int] {
+        let (chosen, counts) = flicker_between_two_frontiers(0.0, strategy);
+        assert!(chosen.windows(2).all(|w| w[0] != w[1]), "{strategy}: {chosen:?}");
+        assert_eq!((counts.n_switches, counts.n_abandoned, counts.max_rechosen), (11, 11, 5), "{strategy}");
+    }
+}
+
+#[test]
+fn the_abandonment_cost_holds_the_goal_against_an_equally_distant_frontier() {
+    for strategy in [Strategy::Seq, Strategy::Int] {
+        let (chosen, counts) = flicker_between_two_frontiers(10.0, strategy);
+        assert!(chosen.iter().all(|&x| x == -13.5), "{strategy}: {chosen:?}");
+        assert_eq!(counts, vantage_planner::SwitchCounts::default(), "{strategy}");
+    }
+}
+
+#[test]
+fn the_goal_is_abandoned_for_a_much_nearer_frontier_or_once_its_frontier_closed() {
+    let mut planner = Planner::new(&config(Strategy::Seq));
+    let status = SetStatus { generated: true, ..SetStatus::default() };
+    let robot = Pose2::default();
+    let far = vp(1, ViewpointKind::Exploration, 20.0, 0.0);
+    let out = update_at(&mut planner, 0.0, robot, std::slice::from_ref(&far), 1, status);
+    assert_eq!(out.target.expect("a target").candidate.id, 1);
+    // 11 m nearer than the goal (more than abandon_cost_m, 10 m): taken.
+    let near = vp(2, ViewpointKind::Exploration, -9.0, 0.0);
+    let out = update_at(&mut planner, 1.0, robot, std::slice::from_ref(&near), 2, status);
+    let target = out.target.expect("a target");
+    assert_eq!((target.candidate.id, out.counters.exploration.n_abandoned), (2, 1));
+    // A frontier the robot reached is settled: the next V_e is taken whatever its distance; the
+    // first goal, back under a new id, was abandoned before, so it is re-chosen.
+    let report = NavReport { target_seq: target.seq, outcome: NavOutcome::Arrived };
+    let out = planner.update(&PlannerInput {
+        time_s: 2.0,
+        robot,
+        candidates: &[vp(3, ViewpointKind::Exploration, 20.3, 0.0)],
+        sets_version: 3,
+        status,
+        nav: Some(report),
+        cost: &EuclideanCost,
+    });
+    assert_eq!(out.target.expect("a target").candidate.id, 3);
+    assert_eq!((out.counters.exploration.n_abandoned, out.counters.exploration.max_rechosen), (1, 1));
+}
+
+/// Travel costs and frontiers over one occupancy grid.
+struct OnMap(GridCost, Grid<i8>);
+
+impl OnMap {
+    /// An 8 m x 4 m map, known free up to `known_to_m` and unknown beyond.
+    fn new(known_to_m: f64) -> OnMap {
+        let g = GridGeometry::new(0.1, [0.0, 0.0], 80, 40);
+        let mut grid = Grid::new(g, occupancy::UNKNOWN);
+        for r in 0..40 {
+            for c in 0..((known_to_m / 0.1).round() as usize) {
+                grid.cells[g.index(c, r)] = occupancy::FREE;
+            }
+        }
+        OnMap(GridCost::from_occupancy(&grid, &PathCostConfig::default()), grid)
+    }
+}
+
+impl CostModel for OnMap {
+    fn distance_matrix(&self, points: &[[f64; 2]]) -> vantage_planner::DistanceMatrix {
+        self.0.distance_matrix(points)
+    }
+
+    fn frontier_near(&self, p: [f64; 2], radius_m: f64) -> bool {
+        let o = PathCostConfig::default();
+        vantage_planner::paths::frontier_near(&self.1, o.free_at, o.occupied_at, p, radius_m)
+    }
+}
+
+#[test]
+fn a_goal_whose_frontier_closed_is_not_held() {
+    let (half, all) = (OnMap::new(4.0), OnMap::new(8.0));
+    let mut planner = Planner::new(&config(Strategy::Seq));
+    let status = SetStatus { generated: true, ..SetStatus::default() };
+    let mut step = |c: Candidate, version: u64, cost: &OnMap| {
+        let out = planner.update(&PlannerInput {
+            time_s: version as f64,
+            robot: Pose2::new(2.0, 2.0, 0.0),
+            candidates: &[c],
+            sets_version: version,
+            status,
+            nav: None,
+            cost,
+        });
+        out.target.expect("a target").candidate.id
+    };
+    // The goal at the frontier (x = 3.95 m) is held against a V_e about as far away...
+    assert_eq!(step(vp(1, ViewpointKind::Exploration, 3.95, 2.0), 1, &half), 1);
+    assert_eq!(step(vp(2, ViewpointKind::Exploration, 0.5, 2.0), 2, &half), 1);
+    // ...until the map shows no frontier there.
+    assert_eq!(step(vp(3, ViewpointKind::Exploration, 0.5, 2.0), 3, &all), 3);
+}
+
+/// Regression: a target that had left the sets and was then counted as reached near the robot
+/// stayed the target, with no set change to re-solve the tour and the navigator's arrival
+/// ignored as already handled: the robot stood still (1000 s on D, int, seed 1).
+#[test]
+fn a_target_reached_after_it_left_the_sets_is_followed_by_the_next_one_at_once() {
+    let mut planner = Planner::new(&config(Strategy::Seq));
+    let status = SetStatus { generated: true, ..SetStatus::default() };
+    let out = update_at(&mut planner, 0.0, Pose2::default(), &[vp(1, ViewpointKind::Exploration, 5.0, 0.0)], 1, status);
+    assert_eq!(out.target.expect("a target").candidate.id, 1);
+    // The generator offers a frontier about as far the other way: the goal is held...
+    let other = [vp(2, ViewpointKind::Exploration, -6.0, 0.0)];
+    let out = update_at(&mut planner, 1.0, Pose2::default(), &other, 2, status);
+    assert_eq!(out.target.expect("a target").candidate.id, 1);
+    // ...and reached with no set change since: the next target comes in the same tick.
+    let out = update_at(&mut planner, 2.0, Pose2::new(4.5, 0.0, 0.0), &other, 2, status);
+    assert_eq!((out.replanned, out.target.map(|t| t.candidate.id)), (Some(Trigger::TargetReached), Some(2)));
+    assert_eq!(out.counters.n_reached, [1, 0, 0]);
 }
