@@ -209,7 +209,9 @@ pub struct PlannerConfig {
     /// that goal (see [`crate::targets`]): the generator moves a frontier's viewpoint and renews
     /// its id as the map grows.
     pub goal_match_m: f64,
-    /// The cost of abandoning the exploration goal, metres (not in the paper: 0 turns it off).
+    /// The cost of abandoning the exploration goal, metres (not in the paper; 0, the default,
+    /// turns it off: at 10 m it stopped the back and forth on a large floor but made B's int
+    /// mission 24% longer, see the README).
     /// The generator offers one V_e, the nearest frontier; when it offers another goal while the
     /// current one is neither reached nor dropped, its frontier still open on the map and its
     /// path finite, the planner keeps the current goal in the new V_e's place unless the new one
@@ -236,7 +238,7 @@ impl Default for PlannerConfig {
             phase_settle_s: 5.0,
             exploration_delay_weight: 2.0,
             goal_match_m: 1.0,
-            abandon_cost_m: 10.0,
+            abandon_cost_m: 0.0,
             paths: PathCostConfig::default(),
         }
     }

@@ -127,6 +127,11 @@ fn config(strategy: Strategy) -> PlannerConfig {
     PlannerConfig { strategy, ..PlannerConfig::default() }
 }
 
+/// With an abandonment cost of 10 m (off by default).
+fn holding(strategy: Strategy) -> PlannerConfig {
+    PlannerConfig { abandon_cost_m: 10.0, ..config(strategy) }
+}
+
 /// Three frontiers in a row, coverage viewpoints near the start, verification viewpoints in
 /// between.
 fn scenario() -> Script {
@@ -502,8 +507,7 @@ fn with_nothing_reachable_the_nearest_viewpoint_goes_to_the_navigator_which_sett
 
 #[test]
 fn a_target_that_leaves_the_sets_near_the_robot_counts_as_reached() {
-    // Without a map the planner cannot tell that a frontier closed: no abandonment cost here.
-    let mut planner = Planner::new(&PlannerConfig { abandon_cost_m: 0.0, ..config(Strategy::Int) });
+    let mut planner = Planner::new(&config(Strategy::Int));
     let status = SetStatus { generated: true, ..SetStatus::default() };
     let mut step = |c: &[Candidate], version: u64, robot: Pose2| {
         update_at(&mut planner, version as f64, robot, c, version, status)
@@ -596,7 +600,7 @@ fn the_abandonment_cost_holds_the_goal_against_an_equally_distant_frontier() {
 
 #[test]
 fn the_goal_is_abandoned_for_a_much_nearer_frontier_or_once_its_frontier_closed() {
-    let mut planner = Planner::new(&config(Strategy::Seq));
+    let mut planner = Planner::new(&holding(Strategy::Seq));
     let status = SetStatus { generated: true, ..SetStatus::default() };
     let robot = Pose2::default();
     let far = vp(1, ViewpointKind::Exploration, 20.0, 0.0);
@@ -654,7 +658,7 @@ impl CostModel for OnMap {
 #[test]
 fn a_goal_whose_frontier_closed_is_not_held() {
     let (half, all) = (OnMap::new(4.0), OnMap::new(8.0));
-    let mut planner = Planner::new(&config(Strategy::Seq));
+    let mut planner = Planner::new(&holding(Strategy::Seq));
     let status = SetStatus { generated: true, ..SetStatus::default() };
     let mut step = |c: Candidate, version: u64, cost: &OnMap| {
         let out = planner.update(&PlannerInput {
@@ -680,7 +684,7 @@ fn a_goal_whose_frontier_closed_is_not_held() {
 /// ignored as already handled: the robot stood still (1000 s on D, int, seed 1).
 #[test]
 fn a_target_reached_after_it_left_the_sets_is_followed_by_the_next_one_at_once() {
-    let mut planner = Planner::new(&config(Strategy::Seq));
+    let mut planner = Planner::new(&holding(Strategy::Seq));
     let status = SetStatus { generated: true, ..SetStatus::default() };
     let out = update_at(&mut planner, 0.0, Pose2::default(), &[vp(1, ViewpointKind::Exploration, 5.0, 0.0)], 1, status);
     assert_eq!(out.target.expect("a target").candidate.id, 1);
