@@ -154,6 +154,10 @@ pub struct RunReport {
     pub ticks: u64,
     pub distance_m: f64,
     pub collisions: u32,
+    /// The largest number of times the planner chose one exploration goal again after it had
+    /// abandoned it (the planner's `exploration_target_max_rechosen`; see its `targets` module);
+    /// `None` without a planner report.
+    pub exploration_target_max_rechosen: Option<u32>,
     pub processes: Vec<ProcessEntry>,
     /// Messages published per service, summed over the publishers' reports.
     pub messages: BTreeMap<String, u64>,
@@ -193,6 +197,12 @@ impl OutputFile {
     pub fn failed(file: &str, error: String) -> Self {
         OutputFile { file: file.into(), status: "failed".into(), error: Some(error) }
     }
+}
+
+/// A whole-number figure from the planner's report (`extra`), if it sent one.
+pub fn planner_count(stages: &[StageEntry], name: &str) -> Option<u32> {
+    let value = stages.iter().find(|s| s.name == "planner")?.extra.get(name)?;
+    (value.is_finite() && *value >= 0.0).then_some(*value as u32)
 }
 
 /// Sums the published counts of every stage's outputs by service.
@@ -492,5 +502,26 @@ mod tests {
             serde_json::to_value(Coverage2dSection::from_summary(&empty)).expect("json")["share_covered"],
             json!(null)
         );
+    }
+    #[test]
+    fn a_planner_count_comes_from_the_planner_stage_only_and_must_be_a_count() {
+        let stage = |name: &str, value: f64| StageEntry {
+            name: name.into(),
+            ticks: 1,
+            tick_compute: LatencySummary::default().into(),
+            deadline_misses: 0,
+            ticks_skipped: 0,
+            input_wakes: 0,
+            clock_share: None,
+            compute_per_minute_ms: Vec::new(),
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            extra: [("exploration_target_max_rechosen".to_string(), value)].into_iter().collect(),
+        };
+        let key = "exploration_target_max_rechosen";
+        assert_eq!(planner_count(&[stage("navigator", 9.0), stage("planner", 2.0)], key), Some(2));
+        assert_eq!(planner_count(&[stage("navigator", 9.0)], key), None, "no planner");
+        assert_eq!(planner_count(&[stage("planner", 2.0)], "other"), None, "no such figure");
+        assert_eq!(planner_count(&[stage("planner", f64::NAN)], key), None, "not a count");
     }
 }

@@ -6,6 +6,7 @@
 //! the returned phase, tour and target. Nothing here reads a clock: time is `PlannerInput::time_s`.
 
 use crate::paths::{CostModel, PathCostConfig};
+use crate::targets::{GoalTracker, Switch, SwitchCounts};
 use crate::tsp::{DistanceMatrix, place_urgent_early, solve_open};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
@@ -214,6 +215,19 @@ pub struct PlannerConfig {
     /// robot covers all it knows before it explores on, and the coverage viewpoints it visits
     /// meanwhile were chosen on a smaller map than it could have had.
     pub exploration_delay_weight: f64,
+    /// An exploration viewpoint within this distance of an exploration goal's last position is
+    /// that goal (see [`crate::targets`]): the generator moves a frontier's viewpoint and renews
+    /// its id as the map grows.
+    pub goal_match_m: f64,
+    /// The cost of abandoning the exploration goal, metres (not in the paper; 0, the default,
+    /// turns it off: at 10 m it stopped the back and forth on a large floor but made B's int
+    /// mission 24% longer, see the README).
+    /// The generator offers one V_e, the nearest frontier; when it offers another goal while the
+    /// current one is neither reached nor dropped, its frontier still open on the map and its
+    /// path finite, the planner keeps the current goal in the new V_e's place unless the new one
+    /// is nearer by more than this. Without it, a frontier that flickered out for a moment sent
+    /// the robot across a large floor and back (issue 18).
+    pub abandon_cost_m: f64,
     /// How travel costs are computed from the map (used by the planner process to build its
     /// [`crate::GridCost`]).
     pub paths: PathCostConfig,
@@ -233,6 +247,8 @@ impl Default for PlannerConfig {
             reached_radius_m: 1.0,
             phase_settle_s: 5.0,
             exploration_delay_weight: 2.0,
+            goal_match_m: 1.0,
+            abandon_cost_m: 0.0,
             paths: PathCostConfig::default(),
         }
     }
@@ -258,6 +274,8 @@ impl PlannerConfig {
         non_negative("reached_radius_m", self.reached_radius_m)?;
         non_negative("phase_settle_s", self.phase_settle_s)?;
         non_negative("exploration_delay_weight", self.exploration_delay_weight)?;
+        non_negative("goal_match_m", self.goal_match_m)?;
+        non_negative("abandon_cost_m", self.abandon_cost_m)?;
         positive("paths.robot_radius_m", self.paths.robot_radius_m)?;
         vantage_robot::check::below(
             "paths.free_at",
@@ -320,6 +338,8 @@ pub struct Counters {
     /// Tour re-solves, in total and by [`Trigger::index`].
     pub n_replans: u32,
     pub n_replans_by_trigger: [u32; 4],
+    /// The exploration target's switches, abandonments and re-choices ([`crate::targets`]).
+    pub exploration: SwitchCounts,
 }
 
 /// One tick's output.
@@ -338,6 +358,8 @@ pub struct PlannerOutput {
     /// [`Termination::Running`] until `done`.
     pub termination: Termination,
     pub counters: Counters,
+    /// Set when the exploration target became another goal at this tick.
+    pub switch: Option<Switch>,
 }
 
 /// A spot: a kind and a position.
@@ -375,6 +397,9 @@ pub struct Planner {
     /// Why the mission ended, once it is over.
     finished: Option<Termination>,
     counters: Counters,
+    goals: GoalTracker,
+    /// The current exploration goal's viewpoint as the last tour had it.
+    goal_viewpoint: Option<Candidate>,
 }
 
 impl Planner {
@@ -395,6 +420,8 @@ impl Planner {
             flag_since_s: [None; 3],
             finished: None,
             counters: Counters::default(),
+            goals: GoalTracker::new(config.goal_match_m),
+            goal_viewpoint: None,
         }
     }
 
@@ -490,6 +517,9 @@ impl Planner {
         let reached = target.candidate.clone();
         self.target = None;
         self.excluded_ids.insert((reached.kind, reached.id));
+        if reached.kind == ViewpointKind::Exploration {
+            self.goals.settle(&reached);
+        }
         match report.outcome {
             NavOutcome::Arrived => {
                 self.counters.n_reached[reached.kind.index()] += 1;
@@ -509,22 +539,29 @@ impl Planner {
     }
 
     /// Counts the target as reached when it left the sets near the robot (see
-    /// [`PlannerConfig::reached_radius_m`]).
-    fn note_target_gone(&mut self, input: &PlannerInput<'_>) {
-        let Some(target) = &self.target else { return };
+    /// [`PlannerConfig::reached_radius_m`]); returns the trigger it causes. Like an arrival, it
+    /// ends the target at once: a target that left the sets before the robot came near, with no
+    /// set change since, would otherwise stay the target with the navigator's arrival ignored.
+    fn note_target_gone(&mut self, input: &PlannerInput<'_>) -> Option<Trigger> {
+        let target = self.target.as_ref()?;
         let c = &target.candidate;
         if target.seq <= self.handled_seq
             || !input.status.generated
             || input.candidates.iter().any(|x| x.kind == c.kind && x.id == c.id)
             || point_distance([input.robot.x, input.robot.y], c.position) > self.config.reached_radius_m
         {
-            return;
+            return None;
         }
         self.handled_seq = target.seq;
         let reached = c.clone();
+        self.target = None;
         self.excluded_ids.insert((reached.kind, reached.id));
         self.counters.n_reached[reached.kind.index()] += 1;
         self.record_visit(&reached);
+        if reached.kind == ViewpointKind::Exploration {
+            self.goals.settle(&reached);
+        }
+        Some(Trigger::TargetReached)
     }
 
     /// The target keeps its `seq` but takes the generator's current headings: a coverage
@@ -537,6 +574,33 @@ impl Planner {
         {
             c.headings_rad.clone_from(&now.headings_rad);
         }
+    }
+
+    /// The exploration goal to keep in place of the V_e the generator offers now, if any: the
+    /// goal is neither reached nor dropped, the generator offers another one (not none), the map
+    /// still shows a frontier at the goal, its path is finite, and the offered V_e is not nearer
+    /// by more than [`PlannerConfig::abandon_cost_m`].
+    fn held_goal(&self, input: &PlannerInput<'_>, kinds: &[ViewpointKind]) -> Option<Candidate> {
+        let held = self.goal_viewpoint.as_ref()?;
+        if self.config.abandon_cost_m <= 0.0
+            || !kinds.contains(&ViewpointKind::Exploration)
+            || !self.goals.is_current(held)
+            || self.blacklisted(held)
+        {
+            return None;
+        }
+        let offered = input.candidates.iter().find(|c| c.kind == ViewpointKind::Exploration && !self.blacklisted(c))?;
+        if offered.id == held.id
+            || self.goals.is_current(offered)
+            || !input.cost.frontier_near(held.position, self.config.goal_match_m)
+        {
+            return None;
+        }
+        let m = input.cost.distance_matrix(&[[input.robot.x, input.robot.y], held.position, offered.position]);
+        let (to_held, to_offered) = (m.get(0, 1), m.get(0, 2));
+        // An offered V_e without a path is no nearer.
+        let nearer = to_offered + self.config.abandon_cost_m < to_held;
+        (to_held.is_finite() && !nearer).then(|| held.clone())
     }
 
     /// Solves the open tour from the robot over the eligible candidates that the cost model can
@@ -606,7 +670,7 @@ impl Planner {
         self.target = Some(Target { seq: self.last_seq, candidate: first.clone() });
     }
 
-    fn output(&self, phase: MissionPhase, replanned: Option<Trigger>) -> PlannerOutput {
+    fn output(&self, phase: MissionPhase, replanned: Option<Trigger>, switch: Option<Switch>) -> PlannerOutput {
         match self.finished {
             Some(reason) => PlannerOutput {
                 phase: MissionPhase::Done,
@@ -618,6 +682,7 @@ impl Planner {
                 completed: reason == Termination::Completed,
                 termination: reason,
                 counters: self.counters,
+                switch,
             },
             None => PlannerOutput {
                 phase,
@@ -629,6 +694,7 @@ impl Planner {
                 completed: false,
                 termination: Termination::Running,
                 counters: self.counters,
+                switch,
             },
         }
     }
@@ -644,19 +710,18 @@ impl Planner {
     /// the tour when the target was reached or dropped or a set changed, and pick the target.
     pub fn update(&mut self, input: &PlannerInput<'_>) -> PlannerOutput {
         if self.finished.is_some() {
-            return self.output(MissionPhase::Done, None);
+            return self.output(MissionPhase::Done, None, None);
         }
-        let report_trigger = self.handle_report(input.nav);
-        self.note_target_gone(input);
+        let report_trigger = self.handle_report(input.nav).or_else(|| self.note_target_gone(input));
         self.refresh_target(input);
         let status = self.phase_status(input.status, input.time_s);
         if self.is_complete(&status) {
             self.finish(Termination::Completed);
-            return self.output(MissionPhase::Done, None);
+            return self.output(MissionPhase::Done, None, None);
         }
         if input.time_s >= self.config.time_limit_s {
             self.finish(Termination::TimeLimit);
-            return self.output(MissionPhase::Done, None);
+            return self.output(MissionPhase::Done, None, None);
         }
         let (phase, kinds) = self.phase_and_kinds(&status);
         let set_changed = self.planned != Some((input.sets_version, status));
@@ -682,6 +747,7 @@ impl Planner {
                     && !input.candidates.iter().any(|c| c.kind == t.candidate.kind && c.id == t.candidate.id)
             })
             .map(|t| (t.seq, t.candidate.kind));
+        let mut switch = None;
         if let Some(t) = trigger {
             let commit = match (t, &self.target) {
                 (Trigger::SetChanged, Some(current)) if self.config.commit_to_target => {
@@ -689,7 +755,16 @@ impl Planner {
                 }
                 _ => None,
             };
-            self.solve(input, &kinds, commit);
+            match self.held_goal(input, &kinds) {
+                Some(held) => {
+                    // The held goal takes the offered V_e's place.
+                    let mut candidates: Vec<Candidate> =
+                        input.candidates.iter().filter(|c| c.kind != ViewpointKind::Exploration).cloned().collect();
+                    candidates.push(held);
+                    self.solve(&PlannerInput { candidates: &candidates, ..*input }, &kinds, commit);
+                }
+                None => self.solve(input, &kinds, commit),
+            }
             self.retarget(matches!(t, Trigger::SetChanged | Trigger::Retry));
             self.planned = Some((input.sets_version, status));
             self.last_solve_s = input.time_s;
@@ -700,6 +775,12 @@ impl Planner {
             {
                 self.counters.n_left[kind.index()] += 1;
             }
+            let first_frontier = self.tour.iter().find(|c| c.kind == ViewpointKind::Exploration);
+            switch = self.goals.observe(first_frontier);
+            if let Some(c) = first_frontier {
+                self.goal_viewpoint = Some(c.clone());
+            }
+            self.counters.exploration = self.goals.counts();
         }
         if self.target.is_some() || !status.generated {
             self.idle_since_s = None;
@@ -707,10 +788,10 @@ impl Planner {
             let since = *self.idle_since_s.get_or_insert(input.time_s);
             if input.time_s - since >= self.config.no_goal_grace_s {
                 self.finish(Termination::NoReachableGoal);
-                return self.output(MissionPhase::Done, trigger);
+                return self.output(MissionPhase::Done, trigger, switch);
             }
         }
-        self.output(phase, trigger)
+        self.output(phase, trigger, switch)
     }
 }
 
@@ -757,6 +838,8 @@ mod tests {
             ("reached_radius_m = -1", |c| c.reached_radius_m = -1.0),
             ("phase_settle_s = -1", |c| c.phase_settle_s = -1.0),
             ("exploration_delay_weight = -1", |c| c.exploration_delay_weight = -1.0),
+            ("goal_match_m = -1", |c| c.goal_match_m = -1.0),
+            ("abandon_cost_m = -1", |c| c.abandon_cost_m = -1.0),
             ("paths.cost_resolution_m = 0", |c| c.paths.cost_resolution_m = 0.0),
             ("paths.snap_radius_m = -1", |c| c.paths.snap_radius_m = -1.0),
             ("paths.occupied_at = 10", |c| c.paths.occupied_at = 10),
