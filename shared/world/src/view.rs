@@ -207,18 +207,7 @@ fn best_in(world: &World, bin: &[Entry], ray: &Ray, limit: f32) -> Result<Option
 /// Casts a ray from `origin` against the boxes of `bin` and the floor: [`World::cast_ray`]'s
 /// answer without its normal.
 fn cast_in(world: &World, bin: &[Entry], origin: [f64; 3], dir: [f64; 3], max_m: f64) -> Option<ViewHit> {
-    if max_m.is_nan() || max_m <= 0.0 || !origin.iter().chain(dir.iter()).all(|x| x.is_finite()) {
-        return None;
-    }
-    let mut limit = max_m;
-    let mut floor = None;
-    if dir[2] < 0.0 && origin[2] >= 0.0 {
-        let t = -origin[2] / dir[2];
-        if t <= limit {
-            floor = Some(t);
-            limit = t;
-        }
-    }
+    let (floor, limit) = crate::world::floor_and_limit(origin, dir, max_m)?;
     let ray = Ray::new(to_vec(origin), to_vec(dir));
     match best_in(world, bin, &ray, limit as f32) {
         Ok(Some((i, toi))) => world.solids.get(i).map(|s| ViewHit { distance_m: f64::from(toi), part: s.part }),

@@ -120,21 +120,21 @@ pub fn build(env: &Environment) -> World {
     World { env: env.clone(), solids, fast, bvh }
 }
 
+/// The start of every cast: `None` for a ray that can hit nothing (a non-finite origin or
+/// direction, no positive length); else the floor plane's hit, if within `max_m`, and the
+/// distance that bounds the search through the boxes (the floor's, or `max_m`).
+pub(crate) fn floor_and_limit(origin: [f64; 3], dir: [f64; 3], max_m: f64) -> Option<(Option<f64>, f64)> {
+    if max_m.is_nan() || max_m <= 0.0 || !origin.iter().chain(dir.iter()).all(|x| x.is_finite()) {
+        return None;
+    }
+    let floor = (dir[2] < 0.0 && origin[2] >= 0.0).then(|| -origin[2] / dir[2]).filter(|t| *t <= max_m);
+    Some((floor, floor.unwrap_or(max_m)))
+}
+
 impl World {
     pub(crate) fn cast_ray_impl(&self, origin: [f64; 3], dir: [f64; 3], max_m: f64) -> Option<Hit> {
-        if max_m.is_nan() || max_m <= 0.0 || !origin.iter().chain(dir.iter()).all(|x| x.is_finite()) {
-            return None;
-        }
         // The floor plane first: it bounds the search through the boxes.
-        let mut limit = max_m;
-        let mut floor = None;
-        if dir[2] < 0.0 && origin[2] >= 0.0 {
-            let t = -origin[2] / dir[2];
-            if t <= limit {
-                floor = Some(t);
-                limit = t;
-            }
-        }
+        let (floor, limit) = floor_and_limit(origin, dir, max_m)?;
         let ray = Ray::new(to_vec(origin), to_vec(dir));
         let best = self
             .bvh
