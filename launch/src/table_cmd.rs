@@ -20,8 +20,9 @@ fn parse_seeds_arg(text: &str) -> Result<Seeds, String> {
     missions::parse_seeds(text).map(Seeds)
 }
 
+/// The missions of a table or of each setting of a sweep: every environment x strategy x seed.
 #[derive(Debug, Clone, clap::Args)]
-pub struct TableArgs {
+pub struct MissionArgs {
     /// Environments, comma-separated (built-in names or files).
     #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
     pub envs: Vec<String>,
@@ -37,6 +38,12 @@ pub struct TableArgs {
     /// Each mission ends at this simulated time, seconds.
     #[arg(long, default_value_t = 1800.0)]
     pub max_sim_time: f64,
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct TableArgs {
+    #[command(flatten)]
+    pub missions: MissionArgs,
     /// Output folder: one folder per mission (ENV-STRATEGY-sSEED) and the table [default:
     /// runs/table-sSEEDS, or runs/table-collected with --collect].
     #[arg(long)]
@@ -79,12 +86,13 @@ pub fn table_command(args: TableArgs) -> anyhow::Result<i32> {
         let out = args.out.unwrap_or_else(|| PathBuf::from("runs/table-collected"));
         return collect_command(&args.collect, &out);
     }
-    let common = Common::check(args.max_sim_time, args.jobs, args.seeds.as_ref(), args.seed)?;
-    let settings = TableSettings { max_sim_time_s: args.max_sim_time, sets: args.sets.clone() };
-    check_missions(&args.envs, &args.strategies, &settings.sets)?;
+    let common =
+        Common::check(args.missions.max_sim_time, args.jobs, args.missions.seeds.as_ref(), args.missions.seed)?;
+    let settings = TableSettings { max_sim_time_s: args.missions.max_sim_time, sets: args.sets.clone() };
+    check_missions(&args.missions.envs, &args.missions.strategies, &settings.sets)?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/table-s{}", common.seeds_folder())));
     let group = Group {
-        plan: missions::plan(&args.envs, &args.strategies, &common.seeds, &settings),
+        plan: missions::plan(&args.missions.envs, &args.missions.strategies, &common.seeds, &settings),
         out: out.clone(),
         settings,
     };
@@ -304,21 +312,8 @@ pub struct SweepArgs {
     /// keys with several values; a key with one value is set in every setting.
     #[arg(long = "set", value_name = "PROCESS.KEY=V1,V2,...", required = true)]
     pub sets: Vec<String>,
-    /// Environments, comma-separated (built-in names or files).
-    #[arg(long, value_delimiter = ',', default_value = "A,B,C,D")]
-    pub envs: Vec<String>,
-    /// Strategies, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "int,seq,int-geo,seq-geo", value_parser = ALL_STRATEGIES)]
-    pub strategies: Vec<String>,
-    /// Seeds: one (`3`), a range (`1-10`), a list (`1,3,5`) or a mix [default: 1].
-    #[arg(long, value_parser = parse_seeds_arg, conflicts_with = "seed")]
-    pub seeds: Option<Seeds>,
-    /// One seed: the same as `--seeds N`.
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Each mission ends at this simulated time, seconds.
-    #[arg(long, default_value_t = 1800.0)]
-    pub max_sim_time: f64,
+    #[command(flatten)]
+    pub missions: MissionArgs,
     /// Output folder: a table folder per setting, and sweep.md, sweep.json, sweep.svg
     /// [default: runs/sweep-sSEEDS].
     #[arg(long)]
@@ -337,7 +332,8 @@ pub struct SweepArgs {
 
 /// Runs `vantage sweep`: a table per setting, then the summary across them.
 pub fn sweep_command(args: SweepArgs) -> anyhow::Result<i32> {
-    let common = Common::check(args.max_sim_time, args.jobs, args.seeds.as_ref(), args.seed)?;
+    let common =
+        Common::check(args.missions.max_sim_time, args.jobs, args.missions.seeds.as_ref(), args.missions.seed)?;
     let mut axes = Vec::new();
     let mut fixed = Vec::new();
     for set in &args.sets {
@@ -352,11 +348,11 @@ pub fn sweep_command(args: SweepArgs) -> anyhow::Result<i32> {
     let mut groups = Vec::new();
     for setting in &settings {
         let sets: Vec<String> = fixed.iter().chain(&setting.sets).cloned().collect();
-        check_missions(&args.envs, &args.strategies, &sets)
+        check_missions(&args.missions.envs, &args.missions.strategies, &sets)
             .with_context(|| format!("the setting {}", setting.label()))?;
-        let table_settings = TableSettings { max_sim_time_s: args.max_sim_time, sets };
+        let table_settings = TableSettings { max_sim_time_s: args.missions.max_sim_time, sets };
         groups.push(Group {
-            plan: missions::plan(&args.envs, &args.strategies, &common.seeds, &table_settings),
+            plan: missions::plan(&args.missions.envs, &args.missions.strategies, &common.seeds, &table_settings),
             out: out.join(&setting.folder),
             settings: table_settings,
         });
