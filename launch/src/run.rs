@@ -444,10 +444,17 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<RunOutcome> {
             p.status = p.child.wait().ok();
         }
     }
+    // A process killed while it wrote leaves its temporary file (`.NAME.PID.tmp`, see
+    // `write_atomic`): the folder keeps only whole files.
+    for p in &procs {
+        remove_temporaries(&opts.out, p.child.id());
+    }
     let recording = match recorder.join() {
         Ok(Ok(rec)) => Some(rec),
         Ok(Err(e)) => {
-            if failure.is_none() {
+            // Stopped before the clock started, the recorder may fail on services the killed
+            // processes left half made: that is the interrupt's doing, not a failure.
+            if failure.is_none() && !interrupted_before_start {
                 failure = Some(format!("the launcher's recorder failed: {e:#}"));
             }
             None
@@ -766,6 +773,17 @@ fn reap(procs: &mut [Proc], control: &mut RunControl, running: bool) -> Option<S
         }
     }
     failure
+}
+
+/// Removes the temporary files of process `pid` in `dir`.
+fn remove_temporaries(dir: &Path, pid: u32) {
+    let suffix = format!(".{pid}.tmp");
+    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') && name.ends_with(&suffix) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
 }
 
 fn wait_with_timeout(child: &mut Child, timeout: Duration) -> Option<ExitStatus> {

@@ -804,18 +804,19 @@ fn import_writes_an_environment_that_check_env_and_run_accept() {
     assert!(!dir.join("bad.toml").exists());
 }
 
-/// Ctrl-C (SIGINT to `vantage run`) at three moments: while the processes start, early in the
-/// run, and later in it. Each time the launcher exits within the interrupt's grace, leaves no
+/// Ctrl-C (SIGINT to `vantage run`) at three moments of a mission on A: while the processes
+/// start, early in the run, and later in it. Each time the launcher exits within the interrupt's grace, leaves no
 /// process and no shared-memory file of the run, and a folder whose every listed output exists
 /// whole, without a temporary file, with a report that says it was interrupted and figures that
 /// agree with the trajectory.
 #[test]
 fn an_interrupt_at_any_moment_leaves_a_complete_consistent_folder() {
-    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("envs/two_rooms.toml");
+    // Environment A: its mission lasts far longer than the latest interrupt (the two-room one
+    // can end within 3 s on an idle machine).
     for (moment, after_start_ms) in [("starting", None), ("early", Some(300)), ("later", Some(3000))] {
         let out = out_dir(&format!("interrupt-{moment}"));
         let mut launcher = Command::new(bin_dir().join("vantage"))
-            .args(["run", "--env", env.to_str().unwrap(), "--strategy", "int", "--progress", "0", "--out"])
+            .args(["run", "--env", "A", "--strategy", "int", "--progress", "0", "--out"])
             .arg(&out)
             .stderr(std::process::Stdio::piped())
             .spawn()
