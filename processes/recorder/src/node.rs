@@ -10,7 +10,7 @@ use vantage_msg::{MAX_VIEWPOINT_HEADINGS, MAX_VIEWPOINTS, StageAck, Viewpoint, a
 use vantage_recorder::{
     CAMERA_FRAME, DepthRecord, FILE_NAME, GridRecord, LASER_FRAME, LiveView, McapRecorder, MissionRecord, Mount,
     ObjectMark, ObjectsRecord, PoseKind, Record, RecorderConfig, ScanRecord, Schedule, TourRecord, ViewpointMark,
-    ViewpointsRecord, compute_records,
+    ViewpointsRecord,
 };
 use vantage_runtime::convert::{camera_pose, pinhole_from_msg, pose_from_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
@@ -226,7 +226,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 done.push((a.header.tick, a.header.stage_id, stage_name(a), a.compute_ns));
             }
         }
-        let computes = compute_records(tick.tick, tick.sim_time_ns, tick.period_ns, done);
+        let computes = schedule.computes_due(tick.tick, tick.sim_time_ns, tick.period_ns, done);
         if !computes.is_empty() {
             rec.send(Record::Compute(computes))?;
         }

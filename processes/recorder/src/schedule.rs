@@ -56,7 +56,13 @@ pub struct Schedule {
     last_tour: Option<TourRecord>,
     last_objects: Option<ObjectsRecord>,
     mounts_written: Vec<&'static str>,
+    /// Acknowledgements `(tick, stage_id, stage, compute_ns)` of the current tick, held back
+    /// until the tick is complete.
+    pending_acks: Vec<Ack>,
 }
+
+/// One acknowledgement's compute time: `(tick, stage_id, stage, compute_ns)`.
+type Ack = (u64, u32, String, u64);
 
 /// The viewpoint sets' part of the mission record: version, last triggers, completion flags.
 type SetsState = (u64, Option<ViewpointTriggers>, [bool; 3]);
@@ -89,7 +95,26 @@ impl Schedule {
             last_tour: None,
             last_objects: None,
             mounts_written: Vec::new(),
+            pending_acks: Vec::new(),
         }
+    }
+
+    /// The compute times of every tick before `now_tick`, from the acknowledgements taken so
+    /// far. A stage may acknowledge the current tick before or after the recorder takes its
+    /// inputs, so those are held back until the next call: in lockstep every earlier tick is
+    /// complete (the recorder got this tick only after all of them were acknowledged), which
+    /// makes each batch, and the file, the same from run to run. The last tick's are dropped.
+    pub fn computes_due(
+        &mut self,
+        now_tick: u64,
+        now_sim_time_ns: u64,
+        period_ns: u64,
+        acks: impl IntoIterator<Item = Ack>,
+    ) -> Vec<ComputeRecord> {
+        self.pending_acks.extend(acks);
+        let (due, held): (Vec<Ack>, Vec<Ack>) = self.pending_acks.drain(..).partition(|a| a.0 < now_tick);
+        self.pending_acks = held;
+        compute_records(now_tick, now_sim_time_ns, period_ns, due)
     }
 
     /// A grid of a version not yet written, at most every `grid_every_s`. The node keeps the
@@ -203,7 +228,7 @@ pub fn compute_records(
     now_tick: u64,
     now_sim_time_ns: u64,
     period_ns: u64,
-    acks: impl IntoIterator<Item = (u64, u32, String, u64)>,
+    acks: impl IntoIterator<Item = Ack>,
 ) -> Vec<ComputeRecord> {
     let mut computes: Vec<ComputeRecord> = acks
         .into_iter()

@@ -109,6 +109,20 @@ fn compute_times_are_stamped_at_their_tick_and_sorted_in_stage_order() {
     assert_eq!(order, vec![(8, 7, 400_000_000), (9, 1, 450_000_000), (9, 4, 450_000_000)]);
 }
 
+/// Regression: a fast stage's acknowledgement of the current tick was written in this tick's
+/// batch or the next one depending on whether it beat the recorder, so two lockstep
+/// recordings ordered the compute series of one stamp differently.
+#[test]
+fn compute_times_of_the_current_tick_wait_for_the_next_one() {
+    let mut s = Schedule::new(&RecorderConfig::default());
+    let ack = |tick, id, name: &str| (tick, id, name.to_string(), 1);
+    let first = s.computes_due(10, 500_000_000, 50_000_000, vec![ack(9, 4, "slam"), ack(10, 2, "rgbd")]);
+    assert_eq!(first.iter().map(|c| (c.tick, c.stage_id)).collect::<Vec<_>>(), vec![(9, 4)]);
+    let second = s.computes_due(11, 550_000_000, 50_000_000, vec![ack(10, 4, "slam")]);
+    let order: Vec<(u64, u32, u64)> = second.iter().map(|c| (c.tick, c.stage_id, c.stamp_ns)).collect();
+    assert_eq!(order, vec![(10, 2, 500_000_000), (10, 4, 500_000_000)]);
+}
+
 #[test]
 fn viewpoints_and_mission_are_written_on_change_and_mounts_once() {
     let mut s = Schedule::new(&RecorderConfig::default());
