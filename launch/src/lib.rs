@@ -388,9 +388,9 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         args.pipeline.clone().unwrap_or_else(|| if args.strategy.is_some() { "mission" } else { "drive" }.into());
     let pipeline_name = match &args.strategy {
         Some(strategy) => strategy.clone(),
-        None => name_of(&pipeline),
+        None => missions::env_name(&pipeline),
     };
-    let env_name = name_of(&args.env);
+    let env_name = missions::env_name(&args.env);
     let mut sets = args.sets;
     if let Some(port) = args.foxglove {
         // The recorder serves the stream; it says so in logs/recorder.log once it listens.
@@ -449,15 +449,6 @@ fn run_command(args: RunArgs) -> anyhow::Result<i32> {
         (true, _) => 0,
         (false, _) => 1,
     })
-}
-
-/// The short name of a built-in name or a file (`A` -> `A`, `envs/two_rooms.toml` ->
-/// `two_rooms`), for output folders.
-fn name_of(name_or_path: &str) -> String {
-    std::path::Path::new(name_or_path)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| name_or_path.to_string())
 }
 
 fn summary_line(env: &Environment) -> String {

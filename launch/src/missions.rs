@@ -66,7 +66,7 @@ pub struct Outcome {
 }
 
 /// The short name of a built-in name or a file (`A` -> `A`, `envs/two_rooms.toml` ->
-/// `two_rooms`), for folders and tables.
+/// `two_rooms`), for folders and tables (a pipeline's file too).
 pub fn env_name(name_or_path: &str) -> String {
     Path::new(name_or_path)
         .file_stem()

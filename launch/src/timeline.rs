@@ -58,6 +58,8 @@ pub struct Timeline {
     /// The newest tick published, and its last acknowledgement (the simulator's own time starts
     /// there).
     last_closed_ack_ns: Option<u64>,
+    /// The simulated time of the newest clock tick.
+    now_ns: u64,
 }
 
 impl Timeline {
@@ -73,6 +75,7 @@ impl Timeline {
             held_ns: BTreeMap::new(),
             per_minute: BTreeMap::new(),
             last_closed_ack_ns: None,
+            now_ns: 0,
         }
     }
 
@@ -89,6 +92,7 @@ impl Timeline {
         if let Some(ack) = self.last_closed_ack_ns {
             *self.held_ns.entry(SIM_STAGE_ID).or_default() += publish_ns.saturating_sub(ack);
         }
+        self.now_ns = self.now_ns.max(sim_time_ns);
         self.open.insert(tick, OpenTick { publish_ns, last_ack: None });
         self.push_slice(sim_time_ns, Slice { stage_id: SIM_STAGE_ID, tick, start_ns, end_ns: publish_ns });
         self.trim(sim_time_ns);
@@ -140,11 +144,15 @@ impl Timeline {
         &self.held_ns
     }
 
-    /// Each stage's (by id) mean tick compute per simulated minute, milliseconds (0 for a
-    /// minute without an acknowledgement).
+    /// Each stage's (by id) mean tick compute per complete simulated minute, milliseconds (0
+    /// for a minute without an acknowledgement). The minute the run ended in is left out: its
+    /// few ticks begin with a checkpoint (every minute does), whose cost a full minute spreads
+    /// over all of its ticks, so its mean would look like a drift.
     pub fn compute_per_minute_ms(&self) -> BTreeMap<u32, Vec<f64>> {
+        let complete = (self.now_ns / 60_000_000_000) as usize;
         let mean = |(sum, n): &(u64, u32)| if *n == 0 { 0.0 } else { *sum as f64 / f64::from(*n) * 1e-6 };
-        self.per_minute.iter().map(|(id, m)| (*id, m.iter().map(mean).collect())).collect()
+        let series = |m: &Vec<(u64, u32)>| m.iter().take(complete).map(mean).collect();
+        self.per_minute.iter().map(|(id, m)| (*id, series(m))).collect()
     }
 
     /// The window as trace events: a process per stage (named by `names`), a slice per tick, a
@@ -248,5 +256,19 @@ mod tests {
         }
         // 100 ns of simulated time back from 450 ns: the ticks at 350, 400 and 450 ns.
         assert_eq!(t.slices.len(), 3);
+    }
+
+    /// Regression: a two-hour soak's last "minute" held only the checkpoint tick at 7200 s, so
+    /// its mean (58 ms against 1 ms) read as a drift. Only complete minutes are kept.
+    #[test]
+    fn compute_per_minute_keeps_complete_minutes_only() {
+        let mut t = Timeline::new(1.0, BTreeMap::new());
+        let minute = 60_000_000_000u64;
+        for (tick, at, compute) in [(0, 0, 2_000_000), (1, minute / 2, 4_000_000), (2, minute, 90_000_000)] {
+            t.clock(tick, at, 0, 0);
+            t.ack(1, tick, at, 0, compute);
+        }
+        t.clock(3, minute + 50_000_000, 0, 0);
+        assert_eq!(t.compute_per_minute_ms()[&1], vec![3.0]);
     }
 }

@@ -276,43 +276,66 @@ impl VoxelMap {
         n
     }
 
-    /// The centres of the voxels with at least `min_points` points, sorted by key so that the
-    /// output does not depend on the hash map's order.
+    /// The centres of the voxels with at least `min_points` points, in the order of
+    /// [`VoxelMap::for_each_centre`] (not the hash map's).
     pub fn centres(&self, min_points: u32) -> Vec<[f32; 3]> {
-        let mut keys: Vec<u64> = Vec::new();
-        for (brick, index) in &self.bricks {
-            for (slot, n) in self.counts[*index as usize].iter().enumerate() {
-                if *n > 0 && *n >= min_points {
-                    keys.push(join(*brick, slot));
+        let mut out = Vec::with_capacity(self.n_voxels);
+        let pushed: std::io::Result<()> = self.for_each_centre(min_points, |p| {
+            out.push(p);
+            Ok(())
+        });
+        pushed.expect("collecting centres does no I/O");
+        out
+    }
+
+    /// Calls `f` with the centre of every voxel with at least `min_points` points, brick by
+    /// brick in key order (a brick's voxels in key order too), so that the order does not
+    /// depend on the hash map's. Holds only the sorted brick list, not the centres.
+    fn for_each_centre(
+        &self,
+        min_points: u32,
+        mut f: impl FnMut([f32; 3]) -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
+        let mut bricks: Vec<(u64, u32)> = self.bricks.iter().map(|(k, i)| (*k, *i)).collect();
+        bricks.sort_unstable();
+        // The slots of a brick in the order of their voxel keys (the same for every brick).
+        let mut slots: Vec<usize> = (0..BRICK_VOXELS).collect();
+        slots.sort_unstable_by_key(|slot| join(0, *slot));
+        let s = self.config.size_m;
+        for (brick, index) in bricks {
+            let counts = &self.counts[index as usize];
+            for slot in &slots {
+                let n = counts[*slot];
+                if n > 0 && n >= min_points {
+                    f(unpack(join(brick, *slot)).map(|i| ((i as f64 + 0.5) * s) as f32))?;
                 }
             }
         }
-        keys.sort_unstable();
-        let s = self.config.size_m;
-        keys.into_iter().map(|k| unpack(k).map(|i| ((i as f64 + 0.5) * s) as f32)).collect()
+        Ok(())
     }
 
     /// Writes the exported voxel centres (`min_points_export`) as a binary little-endian PLY
-    /// with `float x y z`, atomically (a temporary file renamed into place). Returns the number
-    /// of vertices written.
+    /// with `float x y z`, atomically (a temporary file renamed into place), streamed: a
+    /// checkpoint of a large map allocates nothing in proportion to it. Returns the number of
+    /// vertices written.
     pub fn write_ply(&self, path: &Path) -> Result<usize, WriteError> {
-        let points = self.centres(self.config.min_points_export);
+        let min_points = self.config.min_points_export;
+        let n = self.counts.iter().flatten().filter(|c| **c > 0 && **c >= min_points).count();
         write_atomic(path, |w| {
             write!(
                 w,
                 "ply\nformat binary_little_endian 1.0\ncomment vantage 3D map: voxel centres, voxel size {} m\n\
                  element vertex {}\nproperty float x\nproperty float y\nproperty float z\nend_header\n",
-                self.config.size_m,
-                points.len()
+                self.config.size_m, n
             )?;
-            for p in &points {
+            self.for_each_centre(min_points, |p| {
                 for v in p {
                     w.write_all(&v.to_le_bytes())?;
                 }
-            }
-            Ok(())
+                Ok(())
+            })
         })?;
-        Ok(points.len())
+        Ok(n)
     }
 }
 
