@@ -144,7 +144,7 @@ fn write(imported: &Imported, out: &Path) -> anyhow::Result<i32> {
     let s = &imported.stats;
     let share = if s.floor_m2 > 0.0 { 100.0 * s.reachable_m2 / s.floor_m2 } else { 0.0 };
     eprintln!(
-        "[vantage] {}: {} ({:.1} m x {:.1} m): {} walls; {} regions where the robot fits with its clearance of {} m ({} \
+        "[vantage] {}: {} ({:.1} m x {:.1} m): {} walls; {} regions where the robot fits with its clearance of {:.3} m ({} \
          with its bare radius), the start's floor {:.1} of {:.1} m² ({share:.0}%); {} furniture ({} tall), {} objects \
          ({} on furniture, {} on tall)",
         out.display(),

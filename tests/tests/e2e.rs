@@ -625,6 +625,28 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
 
+/// Issue 18: real doors. Three rooms behind doors 0.70, 0.72 and 0.75 m clear, their edges off
+/// the grid: with the robot description's clearance the rooms are reachable (with the former
+/// 0.37 m they were not), and the mission drives through all three doors without a collision,
+/// explores them and verifies every object in them.
+#[test]
+fn a_mission_passes_doors_0_70_m_clear_without_collisions() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("envs/narrow_doors.toml");
+    let env = vantage_world::Environment::load(&path).unwrap();
+    let truth = vantage_world::GroundTruthGrid::rasterize(&env, 0.05, 0.3);
+    let robot = vantage_robot::RobotDescription::DEFAULT;
+    let reachable = vantage_launch::observable::Reach::new(&truth, &env, robot.clearance_m()).floor_m2();
+    let former = vantage_launch::observable::Reach::new(&truth, &env, 0.37).floor_m2();
+    // The corridor is 11.8 m x 2.1 m; the rooms 3.85 m x 4.6 m each.
+    assert!(former < 30.0 && reachable > 65.0, "reachable {reachable} m², with 0.37 m {former} m²");
+    let (_, r) = run_pipeline("narrow_doors", "mission", path.to_str().unwrap(), 900.0);
+    assert_eq!((&r["completed"], &r["collisions"]), (&json!(true), &json!(0)), "{}", r["mission"]);
+    assert_eq!(r["objects"]["verified_true_positives"], 4, "{}", r["objects"]);
+    let s = &r["slam"];
+    let explored = s["explored_share_reachable"].as_f64().unwrap();
+    assert!(explored >= 0.95 && s["reachable_floor_m2"].as_f64().unwrap() > 65.0, "{s}");
+}
+
 /// One message of `run.mcap`: its topic, schema name, log time, publish time and data.
 type McapMessage = (String, String, u64, u64, Vec<u8>);
 

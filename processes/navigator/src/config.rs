@@ -46,7 +46,9 @@ pub struct NavigatorConfig {
     pub latency_s: f64,
 
     /// Pure pursuit: the lookahead distance is `lookahead_time_s * speed`, within
-    /// `[lookahead_min_m, lookahead_max_m]`.
+    /// `[lookahead_min_m, lookahead_max_m]`. The robot slows down near obstacles, so in a
+    /// narrow door the lookahead is short and the robot keeps to the path's few passable cells
+    /// instead of cutting the corner into the door's jamb.
     pub lookahead_min_m: f64,
     pub lookahead_max_m: f64,
     pub lookahead_time_s: f64,
@@ -66,7 +68,8 @@ pub struct NavigatorConfig {
 
     /// The safety check refuses forward motion whose braking arc comes closer than
     /// `robot_radius_m + guard_margin_m` to an occupied cell, unless it does not come closer than
-    /// the robot already is.
+    /// the robot already is. Below the clearance margin, so that the robot drives through the
+    /// narrowest doorway it plans through, slowly (see `slow_zone_m`).
     pub guard_margin_m: f64,
 
     /// The goal is reached within this distance.
@@ -118,7 +121,7 @@ impl Default for NavigatorConfig {
             max_angular_acc_radps2: 2.0,
             control_period_s: 0.05,
             latency_s: 0.15,
-            lookahead_min_m: 0.3,
+            lookahead_min_m: 0.15,
             lookahead_max_m: 0.6,
             lookahead_time_s: 1.2,
             turn_in_place_deg: 40.0,
@@ -127,7 +130,7 @@ impl Default for NavigatorConfig {
             comfort_decel_fraction: 0.5,
             slow_zone_m: 0.35,
             min_speed_fraction: 0.2,
-            guard_margin_m: 0.08,
+            guard_margin_m: 0.02,
             goal_tolerance_m: 0.15,
             goal_search_radius_m: 0.5,
             heading_tolerance_deg: 5.0,
@@ -135,7 +138,7 @@ impl Default for NavigatorConfig {
             heading_timeout_s: 10.0,
             densify_step_m: 0.1,
             escape_radius_m: 0.6,
-            escape_clearance_m: 0.05,
+            escape_clearance_m: 0.01,
             max_path_deviation_m: 0.6,
             blocked_wait_s: 3.0,
             stuck_window_s: 8.0,

@@ -78,11 +78,11 @@ mod tests {
         let cfg = NavigatorConfig::default();
         let cm = CostMap::build(&grid, 3, &cfg);
         assert_eq!(cm.version, 3);
-        // 0.35 m = 7 cells from the obstacle is inside the 0.37 m inflation, 8 cells is out.
-        assert!(!cm.passable[g.index(12, 10)]);
-        assert!(cm.passable[g.index(13, 10)]);
+        // 0.25 m = 5 cells from the obstacle is inside the 0.275 m inflation, 6 cells is out.
+        assert!(!cm.passable[g.index(10, 10)]);
+        assert!(cm.passable[g.index(11, 10)]);
         assert!(!cm.passable[g.index(30, 10)] && cm.passable[g.index(31, 10)]);
-        assert!(cm.penalty[g.index(13, 10)] > cm.penalty[g.index(20, 10)]);
+        assert!(cm.penalty[g.index(11, 10)] > cm.penalty[g.index(20, 10)]);
         assert_eq!(cm.penalty[g.index(39, 0)], 0.0);
         assert!(cm.dist_at([-1.0, 0.0]).is_infinite());
     }

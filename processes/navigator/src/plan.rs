@@ -387,8 +387,8 @@ mod tests {
     fn a_robot_that_drifted_into_the_inflation_zone_can_still_plan() {
         let cfg = NavigatorConfig::default();
         let cm = CostMap::build(&room_with_block(), 1, &cfg);
-        // 0.3 m from the south wall (whose cells end at y = 0.05).
-        let robot = [1.0, 0.33];
+        // 0.23 m from the south wall (whose cells end at y = 0.05), inside the 0.275 m inflation.
+        let robot = [1.0, 0.28];
         assert!(!cm.passable[cm.geometry.world_to_index(robot).expect("inside")]);
         let path = plan_path(&cm, &cfg, robot, [5.0, 3.0], false).expect("escape").0;
         assert!(!path_blocked(&cm, &cfg, robot, &path, 0));

@@ -284,8 +284,8 @@ mod tests {
         let field = view.distance_field(robot);
         let seed = field.seed.expect("seeded");
         assert!(view.passable[seed]);
-        // Column 8 is the first 0.40 m from the wall, beyond the 0.37 m path clearance.
-        assert_eq!(g.cell(seed), (8, 20));
+        // Column 6 is the first 0.30 m from the wall, beyond the 0.275 m path clearance.
+        assert_eq!(g.cell(seed), (6, 20));
         assert!(field.is_reachable(g.index(30, 30)));
     }
 

@@ -38,9 +38,14 @@ pub struct RobotDescription {
 pub struct Body {
     /// The body's radius: the simulator's collider, the planner's inflation.
     pub radius_m: f64,
-    /// The clearance paths keep beyond the radius: the navigator inflates obstacles by
-    /// `radius_m + clearance_margin_m`, and the viewpoint generator plans and checks reachability
-    /// with the same clearance, so that it offers nothing the navigator will not drive to.
+    /// The least clearance paths keep beyond the radius, the one rule of what the robot passes:
+    /// the navigator inflates obstacles by `radius_m + clearance_margin_m` (and slows down and
+    /// keeps farther where there is room), and the viewpoint generator plans and checks
+    /// reachability with the same clearance, so that it offers nothing the navigator will not
+    /// drive to. Distances run between cell centres, so a doorway passes when it is at least
+    /// [`RobotDescription::narrowest_passage_m`] wide in the map: 0.60 m with 0.05 m cells by
+    /// default. A real building's 0.70 m door passes even when SLAM's map narrows it by a cell
+    /// on each side (laser returns grazing a door's jamb scatter into the opening).
     pub clearance_margin_m: f64,
 }
 
@@ -132,7 +137,7 @@ pub struct CameraDescription {
 impl RobotDescription {
     /// The robot of DESIGN.md section 6.
     pub const DEFAULT: RobotDescription = RobotDescription {
-        body: Body { radius_m: 0.25, clearance_margin_m: 0.12 },
+        body: Body { radius_m: 0.25, clearance_margin_m: 0.025 },
         occupancy: Occupancy { free_at: 25, occupied_at: 65 },
         lrf: LrfDescription {
             n_beams: 720,
@@ -172,6 +177,13 @@ impl RobotDescription {
     /// The clearance paths keep from obstacles: the radius plus the clearance margin.
     pub fn clearance_m(&self) -> f64 {
         self.body.radius_m + self.body.clearance_margin_m
+    }
+
+    /// The narrowest doorway paths pass on a grid of `resolution_m` cells: twice the clearance
+    /// plus a cell (the free cells between a door's two occupied edge cells must hold one whose
+    /// centre is farther than the clearance from both).
+    pub fn narrowest_passage_m(&self, resolution_m: f64) -> f64 {
+        2.0 * self.clearance_m() + resolution_m
     }
 }
 
@@ -377,6 +389,14 @@ mod tests {
             let e = d.validate().expect_err(expected).to_string();
             assert!(e.starts_with(expected), "{e} (expected {expected})");
         }
+    }
+
+    /// Issue 18: real buildings' doors are 0.70-0.75 m clear; the default robot must pass them,
+    /// also when the map shows them a cell narrower on each side.
+    #[test]
+    fn the_default_robot_passes_a_doorway_of_0_70_m_mapped_narrower() {
+        let narrowest = RobotDescription::DEFAULT.narrowest_passage_m(0.05);
+        assert!((narrowest - 0.60).abs() < 1e-12 && narrowest <= 0.70 - 2.0 * 0.05, "{narrowest}");
     }
 
     #[test]

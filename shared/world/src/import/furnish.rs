@@ -293,12 +293,12 @@ impl Floor {
                 "nowhere does the robot fit with its clearance of {} m (radius {} m, margin {} m, and {} m for the \
                  map's cells): every passage of the plan at scale {} is narrower than {} m; import it at a larger \
                  --scale",
-                radii[1],
+                super::write::num(radii[1]),
                 cfg.robot.body.radius_m,
                 cfg.robot.body.clearance_margin_m,
                 cfg.reach_margin_m,
                 cfg.scale,
-                2.0 * radii[1]
+                super::write::num(2.0 * radii[1])
             )));
         };
         // The farthest from the walls, the first in scan order among equals.

@@ -121,9 +121,9 @@ fn some_objects_stand_on_tall_furniture() {
 
 #[test]
 fn behind_a_door_too_narrow_for_the_clearance_nothing_is_placed() {
-    // A real door, 0.7 m: the body (0.5 m, 0.6 m with the margin) passes, the clearance
-    // (0.74 m, 0.84 m with the margin) does not.
-    let imported = import_rooms(0.7, &furnished(1, 0.1));
+    // A door 0.58 m wide: the body (0.5 m, 0.55 m with the margin for the map's cells) passes,
+    // the clearance (0.55 m, 0.6 m with the margin) does not.
+    let imported = import_rooms(0.58, &furnished(1, 0.1));
     let s = &imported.stats;
     assert_eq!(s.regions_m2.len(), 2, "{s:?}");
     assert_eq!(s.regions_at_radius_m2.len(), 1, "{s:?}");
@@ -170,7 +170,7 @@ fn a_plan_beyond_a_capacity_or_without_room_is_a_clear_error() {
     assert!(e.contains("74.4 m x 26.4 m at scale 6") && e.contains("slam.max_size_m"), "{e}");
     let cfg = ImportConfig { scale: 0.1, ..ImportConfig::default() };
     let e = import(rosmap_plan(&two_rooms(1.2), "rooms.yaml", &cfg).unwrap(), &cfg).unwrap_err().to_string();
-    assert!(e.contains("nowhere does the robot fit with its clearance of 0.395 m"), "{e}");
+    assert!(e.contains("nowhere does the robot fit with its clearance of 0.3 m"), "{e}");
 }
 
 #[test]
