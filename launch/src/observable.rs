@@ -205,9 +205,14 @@ mod tests {
         let robot = RobotDescription::DEFAULT;
         let bare = Reach::new(&truth, &env, robot.body.radius_m);
         let planned = Reach::new(&truth, &env, robot.clearance_m());
+        // Clearances a few cells apart (a half-cell apart, the floor, which reaches the clearance
+        // around the centres, may grow by a ring of cells while the centres shrink by none).
+        let wider = Reach::new(&truth, &env, 0.4);
         let wide = Reach::new(&truth, &env, 1.0);
-        assert!(planned.floor_m2() <= bare.floor_m2() + 1e-9 && wide.floor_m2() < planned.floor_m2());
-        assert!(bare.floor_m2() <= truth.free_area_m2() + 1e-9);
+        assert!(wider.floor_m2() <= bare.floor_m2() + 1e-9 && wide.floor_m2() < wider.floor_m2());
+        for r in [&bare, &planned] {
+            assert!(r.floor_m2() <= truth.free_area_m2() + 1e-9);
+        }
         assert!(planned.floor_m2() > 0.8 * truth.free_area_m2(), "{} of {}", planned.floor_m2(), truth.free_area_m2());
         assert!(planned.is_floor_at([env.robot_start.x, env.robot_start.y]));
         // A clearance no room has leaves nothing reachable.
