@@ -627,7 +627,7 @@ fn a_mission_on_a_small_environment_is_deterministic_collision_free_and_verifies
 
 /// Issue 18: real doors. Three rooms behind doors 0.70, 0.72 and 0.75 m clear, their edges off
 /// the grid: with the robot description's clearance the rooms are reachable (with the former
-/// 0.37 m they were not), and the mission drives through all three doors without a collision,
+/// 0.37 m two of them were not), and the mission drives through all three doors without a collision,
 /// explores them and verifies every object in them.
 #[test]
 fn a_mission_passes_doors_0_70_m_clear_without_collisions() {
@@ -637,8 +637,9 @@ fn a_mission_passes_doors_0_70_m_clear_without_collisions() {
     let robot = vantage_robot::RobotDescription::DEFAULT;
     let reachable = vantage_launch::observable::Reach::new(&truth, &env, robot.clearance_m()).floor_m2();
     let former = vantage_launch::observable::Reach::new(&truth, &env, 0.37).floor_m2();
-    // The corridor is 11.8 m x 2.1 m; the rooms 3.85 m x 4.6 m each.
-    assert!(former < 30.0 && reachable > 65.0, "reachable {reachable} m², with 0.37 m {former} m²");
+    // The corridor is 11.8 m x 2.1 m, the rooms 3.85 m x 4.6 m each (17.7 m²): with 0.37 m
+    // only the 0.75 m door passed.
+    assert!(reachable > 70.0 && reachable - former > 15.0, "reachable {reachable} m², with 0.37 m {former} m²");
     let (_, r) = run_pipeline("narrow_doors", "mission", path.to_str().unwrap(), 900.0);
     assert_eq!((&r["completed"], &r["collisions"]), (&json!(true), &json!(0)), "{}", r["mission"]);
     assert_eq!(r["objects"]["verified_true_positives"], 4, "{}", r["objects"]);
