@@ -5,6 +5,7 @@
 //! environment and the simulator's ground-truth pose) to score a run, but it never feeds
 //! anything back into the pipeline except the clock's start and stop commands.
 
+pub mod checkpoint;
 pub mod contract;
 pub mod eval;
 pub mod import;

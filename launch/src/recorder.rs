@@ -4,10 +4,10 @@
 //! run (at a deterministic tick) when the simulated-time limit is reached or the mission says it
 //! is done.
 
+use crate::checkpoint::{Checkpoint, CheckpointWriter};
 use crate::surfaces::{FrameGeometry, SurfaceCoverage};
 use crate::timeline::Timeline;
 use std::collections::BTreeMap;
-use std::io::Write as _;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use vantage_msg::services::{
@@ -208,7 +208,12 @@ pub fn run(
     let mut targets_by_seq: BTreeMap<u64, (Option<ViewpointKind>, [f64; 2])> = BTreeMap::new();
     let keep_waiting = || !abort.load(Ordering::Relaxed);
     let mut next_checkpoint_s = CHECKPOINT_EVERY_S;
-    let mut settled_csv = SettledCsv::new();
+    // The rows of `trajectory.csv` handed to the checkpoint writer as settled.
+    let mut settled_rows = 0usize;
+    let mut checkpoints = match &config.checkpoint_dir {
+        Some(dir) => Some(CheckpointWriter::spawn(dir.clone(), CSV_HEADER, config.map_thresholds)?),
+        None => None,
+    };
     while let Some(tick) = stage.next_tick_while(&keep_waiting)? {
         // The acknowledgements of the last tick first: they close it.
         control.poll()?;
@@ -373,52 +378,45 @@ pub fn run(
                 rec.stop_reason = Some(reason);
             }
         }
-        if let Some(dir) = &config.checkpoint_dir
+        if checkpoints.is_some()
             && tick.time_s() >= next_checkpoint_s
             && !tick.shutdown
         {
             next_checkpoint_s += CHECKPOINT_EVERY_S;
             // The rows old enough to have their odometry and estimate are formatted once and
-            // kept; only the newest are formatted again, so a checkpoint costs the rows since the
-            // last one, not the whole run (the final trajectory is made afresh from every row).
-            let settled = rec.rows.len().saturating_sub(SETTLE_ROWS);
-            for row in &rec.rows[settled_csv.rows.min(settled)..settled] {
-                settled_csv.push(&filled(row, &odom_by_tick, &est_by_stamp));
-            }
-            settled_csv.rows = settled_csv.rows.max(settled);
-            let mut tail = String::new();
-            for row in &rec.rows[settled_csv.rows..] {
-                push_csv_row(&mut tail, &filled(row, &odom_by_tick, &est_by_stamp));
-            }
-            let written = vantage_runtime::write_atomic(&dir.join("trajectory.csv"), |w| {
-                w.write_all(settled_csv.text.as_bytes())?;
-                w.write_all(tail.as_bytes())
-            });
-            if let Err(e) = written {
-                eprintln!("[vantage] checkpoint: {e}");
-            }
-            if let Some(g) = &rec.grid
-                && let Err(e) = vantage_slam::write_map_yaml_pgm(&g.to_grid(), &dir.join("map"), &config.map_thresholds)
-            {
-                eprintln!("[vantage] checkpoint: cannot write the map: {e}");
-            }
-            if let Some(objects) = &rec.objects {
-                let semantic = crate::eval::semantic_objects(objects);
-                let written = serde_json::to_string_pretty(&vantage_detector::semantic_map_json(&semantic))
-                    .map_err(anyhow::Error::from)
-                    .and_then(|json| {
-                        let path = dir.join("semantic_map.json");
-                        Ok(vantage_runtime::write_atomic(&path, |w| w.write_all((json + "\n").as_bytes()))?)
-                    });
-                if let Err(e) = written {
-                    eprintln!("[vantage] checkpoint: cannot write semantic_map.json: {e:#}");
+            // handed over; only the newest are formatted again, so a checkpoint costs the rows
+            // since the last one, not the whole run (the final trajectory is made afresh from
+            // every row).
+            let settled = rec.rows.len().saturating_sub(SETTLE_ROWS).max(settled_rows);
+            let csv = |rows: &[TrajectoryRow]| {
+                let mut text = String::new();
+                for row in rows {
+                    push_csv_row(&mut text, &filled(row, &odom_by_tick, &est_by_stamp));
                 }
+                text
+            };
+            let semantic_json = rec.objects.as_ref().and_then(|objects| {
+                let semantic = crate::eval::semantic_objects(objects);
+                serde_json::to_string_pretty(&vantage_detector::semantic_map_json(&semantic)).ok().map(|j| j + "\n")
+            });
+            if let Some(writer) = &checkpoints {
+                writer.send(Checkpoint {
+                    settled_rows: csv(&rec.rows[settled_rows..settled]),
+                    tail: csv(&rec.rows[settled..]),
+                    grid: rec.grid.as_ref().map(GridSnapshot::to_grid),
+                    semantic_json,
+                });
             }
+            settled_rows = settled;
         }
         stage.tick_done(&tick)?;
         if tick.shutdown {
             break;
         }
+    }
+    // The last checkpoint is written before the run's final outputs, which replace it.
+    if let Some(mut writer) = checkpoints.take() {
+        writer.finish();
     }
     fill_rows(&mut rec.rows, &odom_by_tick, &est_by_stamp);
     rec.surfaces = Some(surfaces);
@@ -450,23 +448,6 @@ fn filled(
 /// A checkpoint's rows older than this many ticks have their odometry (one tick late) and their
 /// estimate (a scan or two late) and are not formatted again.
 const SETTLE_ROWS: usize = 100;
-
-/// The checkpoints' `trajectory.csv` text of the settled rows.
-struct SettledCsv {
-    text: String,
-    rows: usize,
-}
-
-impl SettledCsv {
-    fn new() -> SettledCsv {
-        SettledCsv { text: CSV_HEADER.to_string(), rows: 0 }
-    }
-
-    fn push(&mut self, row: &TrajectoryRow) {
-        push_csv_row(&mut self.text, row);
-        self.rows += 1;
-    }
-}
 
 const CSV_HEADER: &str =
     "tick,time_s,gt_x_m,gt_y_m,gt_yaw_rad,odom_x_m,odom_y_m,odom_yaw_rad,est_x_m,est_y_m,est_yaw_rad\n";
@@ -500,7 +481,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_checkpoint_s_settled_rows_and_fresh_tail_give_the_whole_trajectory_s_bytes() {
+    fn rows_filled_one_by_one_as_checkpoints_do_give_the_whole_trajectory_s_bytes() {
         let p = |x: f64| Pose2Msg { x_m: x, y_m: -x, yaw_rad: 0.1 * x };
         let rows: Vec<TrajectoryRow> = (0..250u64)
             .map(|t| TrajectoryRow {
@@ -517,16 +498,12 @@ mod tests {
             (0..250u64).step_by(2).map(|t| (t * 50_000_000, p(t as f64 + 0.25))).collect();
         let mut whole = rows.clone();
         fill_rows(&mut whole, &odometry, &estimates);
-        let mut settled = SettledCsv::new();
-        for row in &rows[..150] {
-            settled.push(&filled(row, &odometry, &estimates));
-        }
-        let mut text = settled.text.clone();
-        for row in &rows[150..] {
+        // A checkpoint's header, settled rows and fresh tail, as the writer joins them.
+        let mut text = CSV_HEADER.to_string();
+        for row in &rows {
             push_csv_row(&mut text, &filled(row, &odometry, &estimates));
         }
         assert_eq!(text, trajectory_csv(&whole));
-        assert_eq!(settled.rows, 150);
         assert!(
             text.lines()
                 .nth(2)
