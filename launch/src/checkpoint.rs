@@ -101,8 +101,8 @@ mod tests {
     #[test]
     fn checkpoints_accumulate_the_settled_rows_and_replace_the_tail() {
         let dir = std::env::temp_dir().join(format!("vantage_checkpoint_{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let mut writer = CheckpointWriter::spawn(dir.clone(), "h\n", MapThresholds::default()).unwrap();
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let mut writer = CheckpointWriter::spawn(dir.clone(), "h\n", MapThresholds::default()).expect("spawn");
         let rows = |settled: &str, tail: &str| Checkpoint {
             settled_rows: settled.into(),
             tail: tail.into(),
@@ -112,10 +112,13 @@ mod tests {
         writer.send(rows("1\n", "2?\n"));
         writer.send(rows("2\n3\n", "4?\n"));
         writer.finish();
-        assert_eq!(std::fs::read_to_string(dir.join("trajectory.csv")).unwrap(), "h\n1\n2\n3\n4?\n");
-        assert_eq!(std::fs::read_to_string(dir.join("semantic_map.json")).unwrap(), "{}\n");
-        let names: Vec<String> =
-            std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+        assert_eq!(std::fs::read_to_string(dir.join("trajectory.csv")).expect("trajectory"), "h\n1\n2\n3\n4?\n");
+        assert_eq!(std::fs::read_to_string(dir.join("semantic_map.json")).expect("semantic map"), "{}\n");
+        let names: Vec<String> = std::fs::read_dir(&dir)
+            .expect("list")
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
         assert!(!names.iter().any(|n| n.ends_with(".tmp")), "{names:?}");
         std::fs::remove_dir_all(&dir).ok();
     }

@@ -378,10 +378,7 @@ pub fn run(
                 rec.stop_reason = Some(reason);
             }
         }
-        if checkpoints.is_some()
-            && tick.time_s() >= next_checkpoint_s
-            && !tick.shutdown
-        {
+        if checkpoints.is_some() && tick.time_s() >= next_checkpoint_s && !tick.shutdown {
             next_checkpoint_s += CHECKPOINT_EVERY_S;
             // The rows old enough to have their odometry and estimate are formatted once and
             // handed over; only the newest are formatted again, so a checkpoint costs the rows
