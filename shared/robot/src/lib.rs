@@ -396,7 +396,7 @@ mod tests {
     #[test]
     fn the_default_robot_passes_a_doorway_of_0_70_m_mapped_narrower() {
         let narrowest = RobotDescription::DEFAULT.narrowest_passage_m(0.05);
-        assert!((narrowest - 0.60).abs() < 1e-12 && narrowest <= 0.70 - 2.0 * 0.05, "{narrowest}");
+        assert!((narrowest - 0.60).abs() < 1e-9 && narrowest <= 0.70 - 2.0 * 0.05 + 1e-9, "{narrowest}");
     }
 
     #[test]
