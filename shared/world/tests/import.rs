@@ -41,10 +41,10 @@ fn kth_floors_become_a_few_hundred_rectangles_and_pass_the_check() {
         let s = &imported.stats;
         assert!(s.n_furniture >= 4 && s.n_objects >= 8, "{id}: {s:?}");
         assert!(s.n_objects_on_tall_furniture >= 1 && s.n_objects > s.n_objects_on_furniture, "{id}: {s:?}");
-        // The office floor is about 400 m²; at true size its doors are too narrow for the
-        // clearance, so the start's region is a large room.
+        // The office floor is about 400 m²; at true size its 0.70-0.75 m doors pass the
+        // clearance, so the start's region holds most of it.
         assert!((350.0..450.0).contains(&s.floor_m2), "{id}: {s:?}");
-        assert!(s.reachable_m2 > 40.0 && s.regions_m2.len() >= 10, "{id}: {s:?}");
+        assert!(s.reachable_m2 > 0.5 * s.floor_m2, "{id}: {s:?}");
     }
 }
 
@@ -54,8 +54,11 @@ fn the_houseexpo_flat_keeps_its_floor_area() {
     let imported = import_houseexpo_file(&file, &furnished("flat", 1, 1.0)).unwrap();
     let env = &imported.env;
     // The data's README: free area about 57.3 m². Flood-filled from the start without any
-    // clearance, the rasterised flat should hold about that.
-    let free = GroundTruthGrid::rasterize(env, 0.05, 0.01).free_area_m2();
+    // clearance, the rasterised flat without its furniture should hold about that.
+    let mut bare = env.clone();
+    bare.furniture.clear();
+    bare.objects.clear();
+    let free = GroundTruthGrid::rasterize(&bare, 0.05, 0.01).free_area_m2();
     assert!((free - 57.3).abs() < 0.03 * 57.3, "{free} m²");
     assert!(env.walls.iter().all(|w| w.points.len() == 2), "one wall per edge");
     assert!(!env.objects.is_empty(), "{:?}", imported.stats);
@@ -73,15 +76,17 @@ fn the_same_input_and_seed_give_the_same_bytes() {
     assert_eq!(b, import_houseexpo_file(&house, &furnished("h", 5, 1.2)).unwrap().text);
 }
 
+/// At true size the doors (0.70-0.75 m) pass the robot's clearance; shrunk to 0.8 (0.56-0.60 m)
+/// they do not, and the start's region is one room.
 #[test]
-fn a_larger_scale_opens_the_doors() {
+fn a_smaller_scale_closes_the_doors() {
     let Some(file) = vantage_tests::reference_data("rosmaps/kth-50052753.yaml") else { return };
     let share = |scale: f64| {
         let s = import_rosmap_file(&file, &furnished("k", 1, scale)).unwrap().stats;
         s.reachable_m2 / s.floor_m2
     };
-    let (true_size, larger) = (share(1.0), share(1.2));
-    assert!(true_size < 0.3 && larger > 0.7, "reachable share {true_size:.2} at scale 1, {larger:.2} at 1.2");
+    let (true_size, smaller) = (share(1.0), share(0.8));
+    assert!(true_size > 0.7 && smaller < 0.3, "reachable share {true_size:.2} at scale 1, {smaller:.2} at 0.8");
 }
 
 /// The named environments are what the importer makes of the reference data today: after a
