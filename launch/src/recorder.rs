@@ -378,7 +378,10 @@ pub fn run(
                 rec.stop_reason = Some(reason);
             }
         }
-        if checkpoints.is_some() && tick.time_s() >= next_checkpoint_s && !tick.shutdown {
+        if let Some(writer) = &checkpoints
+            && tick.time_s() >= next_checkpoint_s
+            && !tick.shutdown
+        {
             next_checkpoint_s += CHECKPOINT_EVERY_S;
             // The rows old enough to have their odometry and estimate are formatted once and
             // handed over; only the newest are formatted again, so a checkpoint costs the rows
@@ -396,14 +399,12 @@ pub fn run(
                 let semantic = crate::eval::semantic_objects(objects);
                 serde_json::to_string_pretty(&vantage_detector::semantic_map_json(&semantic)).ok().map(|j| j + "\n")
             });
-            if let Some(writer) = &checkpoints {
-                writer.send(Checkpoint {
-                    settled_rows: csv(&rec.rows[settled_rows..settled]),
-                    tail: csv(&rec.rows[settled..]),
-                    grid: rec.grid.as_ref().map(GridSnapshot::to_grid),
-                    semantic_json,
-                });
-            }
+            writer.send(Checkpoint {
+                settled_rows: csv(&rec.rows[settled_rows..settled]),
+                tail: csv(&rec.rows[settled..]),
+                grid: rec.grid.as_ref().map(GridSnapshot::to_grid),
+                semantic_json,
+            });
             settled_rows = settled;
         }
         stage.tick_done(&tick)?;

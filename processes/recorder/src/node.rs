@@ -187,8 +187,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     .iter()
                     .map(|m| ObjectMark {
                         id: m.id,
-                        class_name: vantage_world::coco::class_name(m.class_id)
-                            .map_or_else(|| format!("class {}", m.class_id), str::to_string),
+                        class_name: ObjectMark::class_label(m.class_id),
                         position_m: m.position_m,
                         confidence: m.best_confidence,
                         flags: m.flags().ok(),
@@ -222,7 +221,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         let mut done = Vec::new();
         for a in acks.take(tick)? {
             let a = a.payload();
-            if a.kind == ack_kind::TICK_DONE && config.compute_times {
+            if a.kind == ack_kind::TICK_DONE {
                 done.push((a.header.tick, a.header.stage_id, stage_name(a), a.compute_ns));
             }
         }

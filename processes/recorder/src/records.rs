@@ -119,6 +119,13 @@ pub struct ObjectMark {
     pub flags: Option<ObjectFlags>,
 }
 
+impl ObjectMark {
+    /// The label of a COCO class id: its name, or "class N" for an id outside the 80.
+    pub fn class_label(class_id: u16) -> String {
+        vantage_world::coco::class_name(class_id).map_or_else(|| format!("class {class_id}"), str::to_string)
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObjectsRecord {
     pub stamp_ns: u64,

@@ -59,6 +59,8 @@ pub struct Schedule {
     /// Acknowledgements `(tick, stage_id, stage, compute_ns)` of the current tick, held back
     /// until the tick is complete.
     pending_acks: Vec<Ack>,
+    /// [`RecorderConfig::compute_times`].
+    compute_times: bool,
 }
 
 /// One acknowledgement's compute time: `(tick, stage_id, stage, compute_ns)`.
@@ -96,6 +98,7 @@ impl Schedule {
             last_objects: None,
             mounts_written: Vec::new(),
             pending_acks: Vec::new(),
+            compute_times: config.compute_times,
         }
     }
 
@@ -104,6 +107,7 @@ impl Schedule {
     /// inputs, so those are held back until the next call: in lockstep every earlier tick is
     /// complete (the recorder got this tick only after all of them were acknowledged), which
     /// makes each batch, and the file, the same from run to run. The last tick's are dropped.
+    /// None without [`RecorderConfig::compute_times`].
     pub fn computes_due(
         &mut self,
         now_tick: u64,
@@ -111,6 +115,9 @@ impl Schedule {
         period_ns: u64,
         acks: impl IntoIterator<Item = Ack>,
     ) -> Vec<ComputeRecord> {
+        if !self.compute_times {
+            return Vec::new();
+        }
         self.pending_acks.extend(acks);
         let (due, held): (Vec<Ack>, Vec<Ack>) = self.pending_acks.drain(..).partition(|a| a.0 < now_tick);
         self.pending_acks = held;

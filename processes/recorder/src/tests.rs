@@ -499,3 +499,12 @@ fn the_recorder_thread_finishes_the_file_under_its_final_name_only() {
     assert_eq!(names, [FILE_NAME], "no temporary file left");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn compute_times_are_none_when_turned_off_and_objects_are_labelled_by_class() {
+    let mut s = Schedule::new(&RecorderConfig { compute_times: false, ..RecorderConfig::default() });
+    assert!(s.computes_due(10, 500_000_000, 50_000_000, vec![(9, 4, "slam".to_string(), 1)]).is_empty());
+    let chair = vantage_world::coco::class_id("chair").expect("a COCO class");
+    assert_eq!(ObjectMark::class_label(chair), "chair");
+    assert_eq!(ObjectMark::class_label(200), "class 200");
+}
