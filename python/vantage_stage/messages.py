@@ -18,7 +18,8 @@ MAX_BEAMS = 2048
 MAX_PIXELS = 76800
 MAX_INSTANCES = 1024
 NO_CLASS = 65535
-MAX_GRID_CELLS = 1440000
+MAX_GRID_CELLS = 4000000
+MAX_GRID_SIDE_CELLS = 2000
 CELL_UNKNOWN = -1
 MAX_OBJECTS = 256
 MAX_VIEWPOINT_HEADINGS = 8
@@ -377,7 +378,7 @@ class PoseEstimate(ctypes.Structure):
 
 
 class OccupancyGrid(ctypes.Structure):
-    """`vantage::msg::OccupancyGrid/v1`: 1440104 bytes, alignment 8."""
+    """`vantage::msg::OccupancyGrid/v1`: 4000104 bytes, alignment 8."""
 
     _fields_ = [
         ("header", Header),  # offset 0
@@ -388,7 +389,7 @@ class OccupancyGrid(ctypes.Structure):
         ("height", ctypes.c_uint32),  # offset 84
         ("version", ctypes.c_uint64),  # offset 88
         ("free_area_m2", ctypes.c_double),  # offset 96; m^2
-        ("cells", ctypes.c_int8 * 1440000),  # offset 104; occupancy percent, -1 unknown; valid: width * height
+        ("cells", ctypes.c_int8 * 4000000),  # offset 104; occupancy percent, -1 unknown; valid: width * height
     ]
 
     @staticmethod
@@ -588,7 +589,7 @@ _LAYOUTS = {
     LaserScan: (8280, 8, [("header", 0), ("angle_min_rad", 56), ("angle_increment_rad", 60), ("range_min_m", 64), ("range_max_m", 68), ("mount_x_m", 72), ("mount_z_m", 76), ("n_beams", 80), ("reserved", 84), ("ranges_m", 88)]),
     DepthFrame: (462952, 8, [("header", 0), ("width", 56), ("height", 60), ("fx", 64), ("fy", 68), ("cx", 72), ("cy", 76), ("range_min_m", 80), ("range_max_m", 84), ("mount_x_m", 88), ("mount_z_m", 92), ("tilt_down_rad", 96), ("reserved", 100), ("depth_m", 104), ("instance", 307304), ("instance_class", 460904)]),
     PoseEstimate: (160, 8, [("header", 0), ("pose", 56), ("covariance", 80), ("source", 152), ("reserved", 153)]),
-    OccupancyGrid: (1440104, 8, [("header", 0), ("resolution_m", 56), ("origin_x_m", 64), ("origin_y_m", 72), ("width", 80), ("height", 84), ("version", 88), ("free_area_m2", 96), ("cells", 104)]),
+    OccupancyGrid: (4000104, 8, [("header", 0), ("resolution_m", 56), ("origin_x_m", 64), ("origin_y_m", 72), ("width", 80), ("height", 84), ("version", 88), ("free_area_m2", 96), ("cells", 104)]),
     ObjectMap: (16456, 8, [("header", 0), ("n_objects", 56), ("reserved", 60), ("version", 64), ("objects", 72)]),
     ViewpointSets: (49248, 8, [("header", 0), ("triggers", 56), ("n_viewpoints", 60), ("version", 64), ("exploration_complete", 72), ("coverage_complete", 73), ("verification_complete", 74), ("reserved", 75), ("n_targets_covered", 80), ("n_targets_coverable", 84), ("n_targets_uncoverable", 88), ("n_objects_unverifiable", 92), ("viewpoints", 96)]),
     Tour: (49328, 8, [("header", 0), ("n_stops", 56), ("has_target", 60), ("reserved", 61), ("target_seq", 64), ("target", 72), ("length_m", 168), ("stops", 176)]),

@@ -13,7 +13,7 @@
 //! free-space ray tracing (Bresenham, [`vantage_grid::trace_line`]); one scan updates a cell at
 //! most once, hits before misses, so grazing beams do not erode walls. The grid starts as a
 //! 20 m square centred on the first pose and grows in 6.4 m chunks when a scan reaches beyond
-//! it, up to 60 m x 60 m (1200 x 1200 cells, the `OccupancyGrid` message's capacity); beams
+//! it, up to 100 m x 100 m (2000 x 2000 cells, the `OccupancyGrid` message's capacity); beams
 //! beyond that are clipped at the edge. Next to it, the same scans update a 0.10 m and a 0.20 m
 //! grid: the pyramid the matcher descends (the `map` module).
 //!
@@ -86,6 +86,7 @@ mod tests;
 
 use vantage_geometry::{Pose2, Pose3, normalize_angle};
 use vantage_grid::{Grid, GridGeometry};
+use vantage_msg::MAX_GRID_SIDE_CELLS;
 
 pub use map::LOG_ODDS_QUANTUM;
 pub use mapfile::{MapError, MapFiles, MapThresholds, read_map_yaml, write_map_yaml_pgm};
@@ -126,7 +127,7 @@ pub struct SlamConfig {
     pub initial_size_m: f64,
     /// ...and grows by chunks of this size when a scan reaches beyond it...
     pub growth_chunk_m: f64,
-    /// ...up to this size per axis (1200 cells at 0.05 m: the `OccupancyGrid` message's limit).
+    /// ...up to this size per axis (2000 cells at 0.05 m: the `OccupancyGrid` message's limit).
     /// Beams beyond it are clipped at the edge.
     pub max_size_m: f64,
     /// Log-odds added to a cell a beam ends in.
@@ -175,7 +176,7 @@ impl Default for SlamConfig {
             resolution_m: 0.05,
             initial_size_m: 20.0,
             growth_chunk_m: 6.4,
-            max_size_m: 60.0,
+            max_size_m: 100.0,
             log_odds_hit: 0.85,
             log_odds_miss: -0.4,
             log_odds_min: -2.0,
@@ -267,10 +268,10 @@ impl SlamConfig {
         if m.search_window_rad > 0.0 && m.search_step_rad <= 0.0 {
             return fail("matcher.search_step_rad", "must be positive when the rotation window is");
         }
-        if self.max_size_m / self.resolution_m > 4096.0 {
+        if self.max_size_m / self.resolution_m > MAX_GRID_SIDE_CELLS as f64 + 1e-6 {
             // Both keys are named: either may be the one to change.
             let message = format!(
-                "{} m at resolution_m {:?} m is more than 4096 cells per axis",
+                "{} m at resolution_m {:?} m is more than {MAX_GRID_SIDE_CELLS} cells per axis (the grid message's capacity)",
                 self.max_size_m, self.resolution_m
             );
             return fail("max_size_m", &message);

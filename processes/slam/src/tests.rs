@@ -128,7 +128,10 @@ fn a_scan_with_nothing_but_no_returns_leaves_the_map_unknown() {
     // Found by the fuzz tests (`tests/tests/fuzz.rs`): a tiny resolution was blamed on
     // max_size_m alone, so `--set slam.resolution_m=1e-320` named a key the user had not set.
     let e = SlamConfig { resolution_m: 1e-320, ..SlamConfig::default() }.validate().expect_err("tiny resolution");
-    assert!(e.to_string().starts_with("slam.max_size_m: 60 m at resolution_m 1e-320 m is more than"), "{e}");
+    assert!(e.to_string().starts_with("slam.max_size_m: 100 m at resolution_m 1e-320 m is more than"), "{e}");
+    // The default fits the grid message exactly; a finer resolution over the same size does not.
+    let e = SlamConfig { resolution_m: 0.025, ..SlamConfig::default() }.validate().expect_err("4000 cells a side");
+    assert!(e.to_string().contains("more than 2000 cells per axis (the grid message's capacity)"), "{e}");
 }
 
 /// The ground truth's free space against the map's, over the cells the map knows.

@@ -682,6 +682,7 @@ pub fn constants() -> Vec<Constant> {
         n("MAX_INSTANCES", MAX_INSTANCES),
         Constant { name: "NO_CLASS", value: NO_CLASS.into() },
         n("MAX_GRID_CELLS", MAX_GRID_CELLS),
+        n("MAX_GRID_SIDE_CELLS", MAX_GRID_SIDE_CELLS),
         Constant { name: "CELL_UNKNOWN", value: CELL_UNKNOWN.into() },
         n("MAX_OBJECTS", MAX_OBJECTS),
         n("MAX_VIEWPOINT_HEADINGS", MAX_VIEWPOINT_HEADINGS),

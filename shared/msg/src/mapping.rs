@@ -24,8 +24,12 @@ impl PoseEstimate {
     }
 }
 
-/// The most cells a grid can carry: 1200 x 1200, a 60 m x 60 m building at 0.05 m.
-pub const MAX_GRID_CELLS: usize = 1200 * 1200;
+/// The most cells a grid can carry: 2000 x 2000, a 100 m x 100 m building at 0.05 m (4 MB; a
+/// publisher writes and a subscriber reads only the `width x height` cells in use).
+pub const MAX_GRID_CELLS: usize = 2000 * 2000;
+
+/// The most cells a grid can have on its longer side: the side of [`MAX_GRID_CELLS`]' square.
+pub const MAX_GRID_SIDE_CELLS: usize = 2000;
 
 /// Cell values of an [`OccupancyGrid`], as in ROS: -1 unknown, 0 free ... 100 occupied.
 pub const CELL_UNKNOWN: i8 = -1;

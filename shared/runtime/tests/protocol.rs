@@ -186,8 +186,9 @@ fn round_trip_all() {
     });
     round_trip(&mut stage, &POSE_ESTIMATE, |m| m.covariance[8] = 0.01);
     round_trip(&mut stage, &GRID, |m| {
-        m.width = 1200;
-        m.height = 1200;
+        // A 100 m x 100 m building at 0.05 m: the message's whole capacity.
+        m.width = MAX_GRID_SIDE_CELLS as u32;
+        m.height = MAX_GRID_SIDE_CELLS as u32;
         m.cells[MAX_GRID_CELLS - 1] = 100;
         m.cells[0] = CELL_UNKNOWN;
     });
