@@ -13,8 +13,9 @@
 //! free-space ray tracing (Bresenham, [`vantage_grid::trace_line`]); one scan updates a cell at
 //! most once, hits before misses, so grazing beams do not erode walls. The grid starts as a
 //! 20 m square centred on the first pose and grows in 6.4 m chunks when a scan reaches beyond
-//! it, up to 100 m x 100 m (2000 x 2000 cells, the `OccupancyGrid` message's capacity); beams
-//! beyond that are clipped at the edge. Next to it, the same scans update a 0.10 m and a 0.20 m
+//! it, up to 100 m x 100 m (2000 x 2000 cells, the `OccupancyGrid` message's capacity). At that
+//! size the never observed cells on the far side make room (the first square's half behind the
+//! start of a 100 m corridor); beams beyond an observed 100 m are clipped at the edge. Next to it, the same scans update a 0.10 m and a 0.20 m
 //! grid: the pyramid the matcher descends (the `map` module).
 //!
 //! # The matcher, and why
@@ -128,7 +129,7 @@ pub struct SlamConfig {
     /// ...and grows by chunks of this size when a scan reaches beyond it...
     pub growth_chunk_m: f64,
     /// ...up to this size per axis (2000 cells at 0.05 m: the `OccupancyGrid` message's limit).
-    /// Beams beyond it are clipped at the edge.
+    /// Beyond it, never observed cells on the far side make room; then beams are clipped at the edge.
     pub max_size_m: f64,
     /// Log-odds added to a cell a beam ends in.
     pub log_odds_hit: f64,

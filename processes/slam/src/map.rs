@@ -152,6 +152,21 @@ fn round_up(n: usize, multiple: usize) -> usize {
     n.div_ceil(multiple) * multiple
 }
 
+/// The first and last column (`columns`) or row of `level` holding an observed cell.
+fn observed_span(level: &Level, columns: bool) -> Option<(usize, usize)> {
+    let g = level.geometry;
+    let (mut first, mut last) = (usize::MAX, 0);
+    for (i, q) in level.cells.iter().enumerate() {
+        if *q != UNOBSERVED {
+            let (c, r) = (i % g.width, i / g.width);
+            let k = if columns { c } else { r };
+            first = first.min(k);
+            last = last.max(k);
+        }
+    }
+    (first != usize::MAX).then_some((first, last))
+}
+
 impl OccupancyMap {
     /// A map of `initial_size_m` square centred on `center`, its origin on a multiple of the
     /// coarsest resolution.
@@ -233,42 +248,62 @@ impl OccupancyMap {
     }
 
     /// Grows the map (in chunks, up to the maximum size) so that it contains `[min, max]`.
-    /// Returns true when it grew.
+    /// At the maximum size on an axis, the never observed cells at the far side are given up
+    /// (in whole coarse cells) to make room: the map starts as a square centred on the first
+    /// pose, and a building as long as the cap, entered at one end, must not lose its far end
+    /// to the empty half square behind the start. Returns true when the map changed.
     pub fn ensure_contains(&mut self, min: [f64; 2], max: [f64; 2]) -> bool {
         let g = self.levels[0].geometry;
         let (c0, r0) = g.world_to_cell_unchecked(min);
         let (c1, r1) = g.world_to_cell_unchecked(max);
-        let need = |below: i64, above: i64, size: usize| -> (usize, usize) {
-            let lo = if below < 0 { round_up((-below) as usize, self.chunk_cells) } else { 0 };
-            let hi =
-                if above >= size as i64 { round_up((above - size as i64 + 1) as usize, self.chunk_cells) } else { 0 };
+        let (chunk, align, max_cells) = (self.chunk_cells, self.align, self.max_cells);
+        // The new extent on one axis, in the old cells: `[start, end)`.
+        let span = |below: i64, above: i64, size: usize, observed: &dyn Fn() -> Option<(usize, usize)>| {
+            let lo_need = if below < 0 { round_up((-below) as usize, chunk) } else { 0 };
+            let hi_need = if above >= size as i64 { round_up((above - size as i64 + 1) as usize, chunk) } else { 0 };
             // Within the cap: as much as fits, in whole coarse cells, the low side first.
-            let room = self.max_cells.saturating_sub(size);
-            let lo = lo.min(room) / self.align * self.align;
-            let hi = hi.min(room - lo) / self.align * self.align;
-            (lo, hi)
+            let room = max_cells.saturating_sub(size);
+            let lo = lo_need.min(room) / align * align;
+            let hi = hi_need.min(room - lo) / align * align;
+            let (mut start, mut end) = (-(lo as i64), (size + hi) as i64);
+            let clipped = (hi < hi_need && lo_need == 0) || (lo < lo_need && hi_need == 0);
+            if clipped && let Some((first, last)) = observed() {
+                if hi < hi_need {
+                    let shed = (first / align * align).min(round_up(hi_need - hi, align)) as i64;
+                    (start, end) = (start + shed, end + shed);
+                } else {
+                    let shed = ((size - 1 - last) / align * align).min(round_up(lo_need - lo, align)) as i64;
+                    (start, end) = (start - shed, end - shed);
+                }
+            }
+            (start, end)
         };
-        let (left, right) = need(c0, c1, g.width);
-        let (down, up) = need(r0, r1, g.height);
-        if left + right + down + up == 0 {
+        let fine = &self.levels[0];
+        let (col0, col1) = span(c0, c1, g.width, &|| observed_span(fine, true));
+        let (row0, row1) = span(r0, r1, g.height, &|| observed_span(fine, false));
+        if (col0, col1, row0, row1) == (0, g.width as i64, 0, g.height as i64) {
             return false;
         }
         let res = self.params.resolution_m;
-        let origin = [g.origin[0] - left as f64 * res, g.origin[1] - down as f64 * res];
-        let (width, height) = (g.width + left + right, g.height + down + up);
+        let origin = [g.origin[0] + col0 as f64 * res, g.origin[1] + row0 as f64 * res];
+        let (width, height) = ((col1 - col0) as usize, (row1 - row0) as usize);
         for l in 0..self.levels.len() {
-            let f = 1usize << l;
+            let f = 1i64 << l;
             let new_geometry = self.level_geometry(origin, width, height, l);
             let old = &self.levels[l];
-            let mut grown = Level::new(new_geometry);
-            let (dc, dr) = (left / f, down / f);
-            let w = old.geometry.width;
-            for row in 0..old.geometry.height {
-                let src = row * w;
-                let dst = (row + dr) * new_geometry.width + dc;
-                grown.cells[dst..dst + w].copy_from_slice(&old.cells[src..src + w]);
+            let mut moved = Level::new(new_geometry);
+            // Old cell (c, r) is new cell (c - dc, r - dr); the overlap is copied row by row.
+            let (dc, dr) = (col0 / f, row0 / f);
+            let (ow, oh) = (old.geometry.width as i64, old.geometry.height as i64);
+            let (nw, nh) = (new_geometry.width as i64, new_geometry.height as i64);
+            let (c_lo, c_hi) = (dc.max(0), (dc + nw).min(ow));
+            for row in dr.max(0)..(dr + nh).min(oh) {
+                let src = (row * ow + c_lo) as usize;
+                let dst = ((row - dr) * nw + c_lo - dc) as usize;
+                let n = (c_hi - c_lo).max(0) as usize;
+                moved.cells[dst..dst + n].copy_from_slice(&old.cells[src..src + n]);
             }
-            self.levels[l] = grown;
+            self.levels[l] = moved;
         }
         true
     }
@@ -429,5 +464,28 @@ mod tests {
         let g2 = map.geometry();
         assert_eq!((g2.width, g2.height), (160, 160));
         assert!(!map.ensure_contains([-100.0, -100.0], [100.0, 100.0]));
+    }
+
+    #[test]
+    fn at_the_cap_the_never_observed_far_side_makes_room() {
+        // 4 m centred on the start, at most 8 m: a corridor entered at its west end.
+        let mut map = OccupancyMap::new(&params(), [0.0, 0.0]);
+        map.integrate(&ScanRays { origin: [0.0, 0.0], hits: &[[-1.0, 0.0]], clears: &[] });
+        let hit = map.occupancy().at_world([-1.0, 0.0]).copied();
+        assert!(map.ensure_contains([0.0, -1.0], [5.9, 1.0]));
+        let g = map.geometry();
+        // Grown to the cap eastwards: -2 .. 6 m, nothing given up yet.
+        assert_eq!((g.origin[0] + 0.025, g.width), (-2.0, 160));
+        // Further east: the unobserved cells west of -1 m go, the observed ones stay in place.
+        assert!(map.ensure_contains([0.0, -1.0], [6.9, 1.0]));
+        let g = map.geometry();
+        assert_eq!(g.width, 160, "still at the cap");
+        assert!(g.origin[0] <= -1.0 && g.origin[0] + 160.0 * 0.05 >= 6.9, "{g:?}");
+        assert_eq!(map.occupancy().at_world([-1.0, 0.0]).copied(), hit);
+        assert_eq!(map.levels()[2].geometry.width * 4, g.width);
+        assert!(((g.origin[0] + 0.025) / 0.2 - ((g.origin[0] + 0.025) / 0.2).round()).abs() < 1e-9, "coarse-aligned");
+        // Nothing more to give up: the map stays where it is.
+        assert!(!map.ensure_contains([-1.0, -1.0], [50.0, 1.0]));
+        assert_eq!(map.geometry(), g);
     }
 }

@@ -162,7 +162,11 @@ struct Drive {
 /// Drives an environment's default route for `seconds` at 20 Hz with the default (seeded)
 /// odometry noise, feeding a 720-beam scan every second tick (10 Hz) to SLAM.
 fn drive(env_name: &str, seed: u64, seconds: f64, config: &SlamConfig) -> Drive {
-    let env = Environment::builtin(env_name).expect("a built-in environment");
+    drive_through(Environment::builtin(env_name).expect("a built-in environment"), seed, seconds, config)
+}
+
+/// [`drive`] through any environment.
+fn drive_through(env: Environment, seed: u64, seconds: f64, config: &SlamConfig) -> Drive {
     let world = World::build(&env);
     let mut sim = Sim::new(&env, &SimConfig { seed, ..SimConfig::default() });
     let mut lrf = Lrf::new(&LrfConfig { seed, ..LrfConfig::default() });
@@ -218,6 +222,57 @@ fn slam_beats_odometry_on_a_simulated_drive_through_environment_a() {
         );
         assert!(iou >= 0.9, "seed {seed}: IoU {iou}");
     }
+}
+
+/// A 96 m x 4 m corridor with cabinets along both walls every 3-4 m (so that no stretch looks
+/// like the next), driven end to end.
+fn long_corridor() -> Environment {
+    let wall = |points: Vec<[f64; 2]>| Wall { points, thickness_m: 0.1, height_m: DEFAULT_WALL_HEIGHT_M };
+    let furniture = (0..27)
+        .map(|k| Furniture {
+            kind: FurnitureKind::Cabinet,
+            center: [4.0 + 3.4 * k as f64, if k % 2 == 0 { 0.45 } else { 3.55 }],
+            size: [0.6 + 0.1 * (k % 4) as f64, 0.6],
+            height_m: 1.0,
+            yaw_rad: 0.0,
+        })
+        .collect();
+    Environment {
+        name: "long corridor".into(),
+        width_m: 96.0,
+        height_m: 4.0,
+        robot_start: Pose2::new(1.5, 2.0, 0.0),
+        walls: vec![wall(vec![[0.0, 0.0], [96.0, 0.0], [96.0, 4.0], [0.0, 4.0], [0.0, 0.0]])],
+        furniture,
+        objects: vec![],
+        route: vec![[1.5, 2.0], [94.5, 2.0]],
+    }
+}
+
+/// SLAM's map reaches 100 m a side (the grid message's capacity): a drive down a 96 m corridor
+/// maps both ends, and the grid fits the message. With the former 60 m limit the map stops at
+/// 60 m.
+#[test]
+fn the_map_grows_to_a_building_of_96_m_and_fits_the_grid_message() {
+    let seconds = if cfg!(debug_assertions) { 60.0 } else { 230.0 };
+    let d = drive_through(long_corridor(), 1, seconds, &SlamConfig::default());
+    let g = d.slam.geometry();
+    let end = d.truth.last().expect("poses");
+    eprintln!("{} x {} cells, robot at {:.1} m, SLAM {:?}", g.width, g.height, end.x, d.slam.pose());
+    assert!(g.n_cells() <= vantage_msg::MAX_GRID_CELLS && g.width <= vantage_msg::MAX_GRID_SIDE_CELLS);
+    if cfg!(debug_assertions) {
+        return;
+    }
+    assert!(end.x > 93.0, "the drive ended at {end:?}");
+    let grid = d.slam.occupancy();
+    let known_free_at = |x: f64| {
+        let (c, r) = g.world_to_cell([x, 2.0]).expect("inside the map");
+        classify(grid.cells[g.index(c, r)], 25, 65) == CellState::Free
+    };
+    assert!(known_free_at(1.0) && known_free_at(95.0), "both ends mapped");
+    assert!(d.slam.pose().translation_distance(end) < 0.3, "{:?} against {end:?}", d.slam.pose());
+    let capped = drive_through(long_corridor(), 1, seconds, &SlamConfig { max_size_m: 60.0, ..SlamConfig::default() });
+    assert!(capped.slam.geometry().width as f64 * 0.05 <= 60.0 + 1e-9, "the 60 m limit holds");
 }
 
 /// The other built-in environments, with the same bars, in release builds (each drive takes
