@@ -84,8 +84,9 @@ impl Mission {
         format!("{}-{}-s{}", self.env_name(), self.strategy, self.seed)
     }
 
-    /// The arguments of `vantage run` for this mission, writing to `out`.
-    pub fn run_args(&self, out: &Path) -> Vec<String> {
+    /// The arguments of `vantage run` for this mission, writing to `out` (without `run.mcap`
+    /// unless `record`).
+    pub fn run_args(&self, out: &Path, record: bool) -> Vec<String> {
         let mut args: Vec<String> = ["run", "--env", &self.env, "--pipeline", "mission", "--strategy", &self.strategy]
             .iter()
             .map(|s| s.to_string())
@@ -95,6 +96,9 @@ impl Mission {
         for set in &self.settings.sets {
             args.extend(["--set".into(), set.clone()]);
         }
+        if !record {
+            args.push("--no-record".into());
+        }
         args.extend(["--progress".into(), "0".into(), "--out".into(), out.display().to_string()]);
         args
     }
@@ -102,7 +106,7 @@ impl Mission {
     /// The arguments of the `vantage table` that runs this mission alone into its folder of
     /// `table_out` (and skips it when that folder already holds it, finished): the line
     /// `--emit-jobs` writes.
-    pub fn job_args(&self, table_out: &Path) -> Vec<String> {
+    pub fn job_args(&self, table_out: &Path, record: bool) -> Vec<String> {
         let mut args: Vec<String> = vec![
             "table".into(),
             "--envs".into(),
@@ -116,6 +120,9 @@ impl Mission {
         ];
         for set in &self.settings.sets {
             args.extend(["--set".into(), set.clone()]);
+        }
+        if !record {
+            args.push("--no-record".into());
         }
         args.extend(["--out".into(), table_out.display().to_string(), "--missions-only".into()]);
         args
@@ -418,7 +425,7 @@ mod tests {
     }
 
     fn write_mission(dir: &Path, m: &Mission) {
-        let file = MissionFile { mission: m.clone(), command: m.run_args(dir) };
+        let file = MissionFile { mission: m.clone(), command: m.run_args(dir, true) };
         write(&dir.join(MISSION_FILE), &serde_json::to_string_pretty(&file).expect("json"));
     }
 
@@ -471,15 +478,20 @@ mod tests {
             seed: 3,
             settings: TableSettings { max_sim_time_s: 1800.0, sets: vec!["planner.x=\"a b\"".into()] },
         };
-        let line = shell_line("vantage", &m.job_args(Path::new("runs/table")));
+        let line = shell_line("vantage", &m.job_args(Path::new("runs/table"), true));
         assert_eq!(
             line,
             "vantage table --envs 'my envs/it'\\''s.toml' --strategies int --seeds 3 --max-sim-time 1800 \
              --set 'planner.x=\"a b\"' --out runs/table --missions-only"
         );
-        let run = m.run_args(Path::new("runs/table/it's-int-s3"));
+        let run = m.run_args(Path::new("runs/table/it's-int-s3"), true);
         assert_eq!(run[..3], ["run", "--env", "my envs/it's.toml"]);
         assert!(run.ends_with(&["--progress".into(), "0".into(), "--out".into(), "runs/table/it's-int-s3".into()]));
+        assert!(!run.contains(&"--no-record".to_string()));
+        // Without the recording: the run and the job line both say so.
+        assert!(m.run_args(Path::new("runs/x"), false).contains(&"--no-record".to_string()));
+        let line = shell_line("vantage", &m.job_args(Path::new("runs/table"), false));
+        assert!(line.ends_with("--no-record --out runs/table --missions-only"), "{line}");
     }
 
     #[test]

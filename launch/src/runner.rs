@@ -38,6 +38,8 @@ pub struct RunnerConfig {
     pub program: PathBuf,
     /// Run again a mission whose folder holds a failed run.
     pub retry_failed: bool,
+    /// The missions write `run.mcap` (else they run with `--no-record`).
+    pub record: bool,
 }
 
 /// What a call of [`run_missions`] did.
@@ -83,12 +85,12 @@ fn write_json(path: &Path, value: &impl serde::Serialize) -> anyhow::Result<()> 
 }
 
 /// Empties (or makes) the mission's folder, writes `mission.json` and starts its run.
-fn start(mission: &Mission, dir: &Path, program: &Path) -> anyhow::Result<Child> {
+fn start(mission: &Mission, dir: &Path, program: &Path, record: bool) -> anyhow::Result<Child> {
     if dir.exists() {
         std::fs::remove_dir_all(dir).with_context(|| format!("cannot empty {}", dir.display()))?;
     }
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let args = mission.run_args(dir);
+    let args = mission.run_args(dir, record);
     let command = std::iter::once("vantage".to_string()).chain(args.iter().cloned()).collect();
     write_json(&dir.join(MISSION_FILE), &MissionFile { mission: mission.clone(), command })?;
     let log_path = dir.join(LAUNCHER_LOG);
@@ -227,7 +229,7 @@ pub fn run_missions(
         while interrupted_at.is_none() && running.len() < config.jobs.max(1) {
             let Some(MissionJob { mission: m, dir }) = queue.pop_front() else { break };
             let dir = dir.clone();
-            match start(m, &dir, &config.program) {
+            match start(m, &dir, &config.program, config.record) {
                 Ok(child) => {
                     running.push(Running { mission: m, dir, child, started: Instant::now(), asked_to_stop: false })
                 }

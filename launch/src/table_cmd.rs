@@ -38,6 +38,10 @@ pub struct MissionArgs {
     /// Each mission ends at this simulated time, seconds.
     #[arg(long, default_value_t = 1800.0)]
     pub max_sim_time: f64,
+    /// The missions write no run.mcap (their recorder stage is left out, about 17 MB a mission
+    /// less). Lockstep results do not depend on it, so a resumed table keeps missions either way.
+    #[arg(long)]
+    pub no_record: bool,
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -99,7 +103,7 @@ pub fn table_command(args: TableArgs) -> anyhow::Result<i32> {
     let groups = [group];
     if let Some(file) = &args.emit_jobs {
         let then = format!("vantage table --collect {0} --out {0}", out.display());
-        return emit_jobs(&groups, file, &then);
+        return emit_jobs(&groups, file, &then, !args.missions.no_record);
     }
     let write = |quiet: bool| -> anyhow::Result<()> {
         if args.missions_only {
@@ -113,7 +117,7 @@ pub fn table_command(args: TableArgs) -> anyhow::Result<i32> {
         }
         Ok(())
     };
-    execute(&out, &groups, args.jobs, args.retry_failed, write)
+    execute(&out, &groups, args.jobs, args.retry_failed, !args.missions.no_record, write)
 }
 
 /// The arguments every table and sweep checks.
@@ -164,6 +168,7 @@ fn execute(
     groups: &[Group],
     jobs: usize,
     retry_failed: bool,
+    record: bool,
     write: impl Fn(bool) -> anyhow::Result<()>,
 ) -> anyhow::Result<i32> {
     for g in groups {
@@ -173,6 +178,7 @@ fn execute(
         jobs,
         program: std::env::current_exe().context("cannot find the vantage executable")?,
         retry_failed,
+        record,
     };
     let all: Vec<MissionJob> = groups
         .iter()
@@ -261,10 +267,10 @@ pub fn write_table(out: &Path, doc: &TableDoc) -> anyhow::Result<()> {
 }
 
 /// `--emit-jobs FILE`: one line per mission.
-fn emit_jobs(groups: &[Group], file: &Path, then: &str) -> anyhow::Result<i32> {
+fn emit_jobs(groups: &[Group], file: &Path, then: &str, record: bool) -> anyhow::Result<i32> {
     let lines: Vec<String> = groups
         .iter()
-        .flat_map(|g| g.plan.iter().map(|m| missions::shell_line("vantage", &m.job_args(&g.out))))
+        .flat_map(|g| g.plan.iter().map(|m| missions::shell_line("vantage", &m.job_args(&g.out, record))))
         .collect();
     let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
     write_atomic(file, |w| w.write_all(text.as_bytes()))?;
@@ -368,6 +374,7 @@ pub fn sweep_command(args: SweepArgs) -> anyhow::Result<i32> {
             &groups,
             file,
             "run this sweep again (it runs only what is not finished) to write its tables",
+            !args.missions.no_record,
         );
     }
     let write = |quiet: bool| -> anyhow::Result<()> {
@@ -390,5 +397,5 @@ pub fn sweep_command(args: SweepArgs) -> anyhow::Result<i32> {
         }
         Ok(())
     };
-    execute(&out, &groups, args.jobs, args.retry_failed, write)
+    execute(&out, &groups, args.jobs, args.retry_failed, !args.missions.no_record, write)
 }
