@@ -6,8 +6,9 @@
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use vantage_grid::occupancy::{FREE, OCCUPIED, UNKNOWN};
+use vantage_grid::occupancy::UNKNOWN;
 use vantage_grid::{Grid, GridGeometry};
+use vantage_perf::{along, scan_into};
 use vantage_viewpoints::{
     CoverageState, CoverageTargets, LowConfidenceObject, MapView, ViewpointConfig, coverage_viewpoints, frontiers,
     occupancy_from_reachable, verification_viewpoints,
@@ -22,38 +23,14 @@ fn known(name: &str) -> (Grid<i8>, [f64; 2], Environment) {
     (occupancy_from_reachable(geometry, &gt.reachable), [env.robot_start.x, env.robot_start.y], env)
 }
 
-/// A partly explored map as a laser would leave it: 720 beams of 8 m from each of `n_poses`
-/// poses spread along the environment's route, free along each beam up to the first obstacle
-/// cell, which is marked occupied; everything else unknown.
+/// A partly explored map as a laser would leave it: a scan ([`scan_into`]) from each of
+/// `n_poses` poses spread along the environment's route; everything else unknown.
 fn scanned(name: &str, n_poses: usize) -> Grid<i8> {
     let (full, _, env) = known(name);
-    let g = full.geometry;
-    let mut grid = Grid::new(g, UNKNOWN);
-    let route = &env.route;
-    let range = 8.0 / g.resolution_m;
-    for k in 0..n_poses {
-        // Evenly along the route's waypoints (by index, interpolated).
-        let t = k as f64 * (route.len() - 1) as f64 / n_poses.max(2) as f64;
-        let (i, f) = (t.floor() as usize, t.fract());
-        let (a, b) = (route[i], route[(i + 1).min(route.len() - 1)]);
-        let p = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
-        let Some((pc, pr)) = g.world_to_cell(p) else { continue };
-        for beam in 0..720 {
-            let angle = beam as f64 * std::f64::consts::TAU / 720.0;
-            let end = (pc as i64 + (range * angle.cos()) as i64, pr as i64 + (range * angle.sin()) as i64);
-            vantage_grid::trace_line((pc as i64, pr as i64), end, |c, r| {
-                if !g.contains(c, r) {
-                    return false;
-                }
-                let idx = g.index(c as usize, r as usize);
-                if full.cells[idx] == OCCUPIED {
-                    grid.cells[idx] = OCCUPIED;
-                    return false;
-                }
-                grid.cells[idx] = FREE;
-                true
-            });
-        }
+    let mut grid = Grid::new(full.geometry, UNKNOWN);
+    // Evenly along the route, its end left out.
+    for p in along(&env.route, n_poses.max(2) + 1).into_iter().take(n_poses) {
+        scan_into(&mut grid, &full, p);
     }
     grid
 }
