@@ -5,9 +5,9 @@ Rust. A stage joins the run with the prefix, id and name the launcher passes, op
 outputs, says READY, then handles one tick after another until the shutdown tick, after which it
 publishes its report (JSON on vantage/stats) and says EXITING.
 
-Every output notifies its topic's wake-up event after each message. In real time `Stage.run` also
+In real time every output notifies its topic's wake-up event after each message, and `Stage.run` also
 wakes when an input's event fires and calls the step again for the current tick (`Tick.by_clock`
-False), as the Rust stage does; in lockstep the inputs' events are drained and ignored.
+False), as the Rust stage does; in lockstep outputs do not notify and only the clock is waited on.
 """
 
 import argparse
@@ -263,7 +263,8 @@ class Output:
         h.publish_ns = monotonic_ns()
         self.compute.record(h.publish_ns - h.compute_start_ns)
         sample.assume_init().send()
-        if self._notifier is not None:
+        # In lockstep stages wake only on the clock: nobody waits on the event.
+        if self._notifier is not None and not tick.lockstep:
             self._notifier.notify()
         self.sequence += 1
 
@@ -423,7 +424,8 @@ class Stage:
         while True:
             newest = self._newest_clock_tick()
             if newest is not None:
-                self._drain_inputs()
+                if not newest.lockstep:
+                    self._drain_inputs()
                 newest.woke_ns = monotonic_ns()
                 return newest
             self._clock_listener.timed_wait(iox2.Duration.from_millis(100))
@@ -440,7 +442,8 @@ class Stage:
             current = self._current
             reason = wake_reason(newest is not None, input_fired, current)
             if reason == "clock" and newest is not None:
-                self._drain_inputs()
+                if not newest.lockstep:
+                    self._drain_inputs()
                 newest.woke_ns = monotonic_ns()
                 return newest
             if reason == "input" and current is not None:
@@ -449,7 +452,6 @@ class Stage:
                 input_fired = self._wait_for_events()
             else:
                 self._clock_listener.timed_wait(iox2.Duration.from_millis(100))
-                self._drain_inputs()
             self._wait_checks(deadline)
 
     def _wait_for_events(self) -> bool:

@@ -430,10 +430,11 @@ pub const PROTOCOL: &[&str] = &[
      header.tick < n, or header.tick = n and header.stage_id = SIM_STAGE_ID. Every other message \
      stamped n is kept, not dropped, and handed over at tick n + 1. In real time (mode = REALTIME) \
      every message is ready when it arrives.",
-    "Wake-ups: after each message on a topic its publisher notifies the topic's wake-up event \
-     (`<service>/wake`, listed with the events; the protocol's own services have none), and a \
-     stage listens on the wake-up events of the topics it subscribes. In lockstep a stage waits \
-     only on vantage/clock/wake and drains the others. In real time it waits on both: when an \
+    "Wake-ups: in real time, after each message on a topic its publisher notifies the topic's \
+     wake-up event (`<service>/wake`, listed with the events; the protocol's own services have \
+     none), and a stage listens on the wake-up events of the topics it subscribes. In lockstep \
+     publishers do not notify them and a stage waits only on vantage/clock/wake (the system calls \
+     would cost every tick and wake nobody). In real time it waits on both: when an \
      input's event fires during tick n, it handles tick n again at once (takes its inputs, \
      publishes outputs stamped n), so that a hop costs the transport, not a tick. Work due once \
      per tick, such as a sensor's reading, belongs to the ClockTick's wake-up.",

@@ -1,6 +1,7 @@
 //! Typed input and output ports over iceoryx2 publish-subscribe services, with the lockstep
-//! filtering and per-port statistics. Every output notifies its topic's wake-up event after each
-//! message; the stage listens on the events of its inputs (see [`crate::Stage::run_loop`]).
+//! filtering and per-port statistics. In real time every output notifies its topic's wake-up event
+//! after each message, and the stage listens on the events of its inputs (see
+//! [`crate::Stage::run_loop`]); in lockstep stages wake only on the clock, so nothing is notified.
 
 use crate::iox::monotonic_ns;
 use crate::stage::{StageError, Tick};
@@ -148,8 +149,8 @@ fn is_ready(header: &Header, tick: &Tick) -> bool {
     !tick.lockstep || header.tick < tick.tick || (header.tick == tick.tick && header.stage_id == SIM_STAGE_ID)
 }
 
-/// A publisher on one service, which stamps the header of every message it sends and then
-/// notifies the topic's wake-up event.
+/// A publisher on one service, which stamps the header of every message it sends and then, in
+/// real time, notifies the topic's wake-up event.
 #[derive(Debug)]
 pub struct Output<T: Debug + ZeroCopySend + 'static> {
     name: &'static str,
@@ -204,7 +205,9 @@ impl<T: Debug + ZeroCopySend + PlacementDefault + Message + 'static> Output<T> {
             reserved: 0,
         };
         sample.send().map_err(|e| StageError::Transport(format!("send on {} failed: {e:?}", self.name)))?;
-        if let Some(notifier) = &self.notifier {
+        // In lockstep nobody waits on the event: a notification would only cost a system call here
+        // and one in every subscriber to drain it.
+        if let Some(notifier) = self.notifier.as_ref().filter(|_| !tick.lockstep) {
             notifier.notify().map_err(|e| StageError::Transport(format!("notify on {} failed: {e:?}", self.name)))?;
         }
         self.sequence += 1;

@@ -2,7 +2,7 @@
 //!
 //! A follower wakes for each clock tick; in real time also when one of its inputs' wake-up events
 //! fires, and then runs its step again for the current tick (see [`Tick::by_clock`]). In lockstep
-//! the inputs' events are drained and ignored, so a run stays one tick per hop.
+//! no output notifies its event and only the clock's is waited on, so a run stays one tick per hop.
 
 use crate::config::StageArgs;
 use crate::iox::{iox_config, monotonic_ns};
@@ -482,7 +482,9 @@ impl Stage {
         let deadline = Instant::now() + self.timeout;
         loop {
             if let Some(t) = self.newest_clock_tick()? {
-                self.wake.drain_inputs()?;
+                if t.mode != clock_mode::LOCKSTEP {
+                    self.wake.drain_inputs()?;
+                }
                 return Ok(Some(tick_of(&t, monotonic_ns(), true)));
             }
             let clock =
@@ -531,7 +533,7 @@ impl Stage {
 
     /// The next wake-up of [`Stage::run_loop`]: a clock tick, or in real time an input's arrival
     /// during the current tick. In lockstep (and before the first tick) only the clock's event
-    /// is waited on and the inputs' are drained.
+    /// is waited on; in real time the inputs' events are drained at each tick.
     fn next_wake(&mut self, waiter: &Waiter<'_, '_>) -> Result<Tick, StageError> {
         let deadline = Instant::now() + self.timeout;
         let mut input_fired = false;
@@ -539,8 +541,11 @@ impl Stage {
             let newest = self.newest_clock_tick()?;
             match wake_reason(newest.is_some(), input_fired, self.current_tick()) {
                 Some(WakeReason::Clock) => {
-                    waiter.wake.drain_inputs()?;
                     let t = newest.ok_or(StageError::Interrupted)?;
+                    // In lockstep no output notifies (see `Output::publish_stamped`).
+                    if t.mode != clock_mode::LOCKSTEP {
+                        waiter.wake.drain_inputs()?;
+                    }
                     return Ok(tick_of(&t, monotonic_ns(), true));
                 }
                 Some(WakeReason::Input) => {
@@ -555,7 +560,6 @@ impl Stage {
             } else {
                 let clock = waiter.wake.clock.as_ref().ok_or(StageError::Interrupted)?;
                 clock.timed_wait(|_| {}, Duration::from_millis(100)).map_err(|e| transport(CLOCK_EVENT)(&e))?;
-                waiter.wake.drain_inputs()?;
             }
             self.wait_checks(&|| true, deadline)?;
         }
@@ -803,8 +807,7 @@ impl Stage {
                 }
             }
         }
-        // Lockstep: the inputs' events are not waited on.
-        self.wake.drain_inputs()?;
+        // Lockstep: the inputs' events are not waited on (and not notified).
         let mut missing = start.participants_mask;
         let mut last_progress = Instant::now();
         loop {
