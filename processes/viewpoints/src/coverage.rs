@@ -31,7 +31,7 @@ pub struct CoverageTarget {
 }
 
 /// The targets of one map, with a tile index for range queries.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct CoverageTargets {
     pub geometry: GridGeometry,
     /// Ascending by cell index.
@@ -41,7 +41,7 @@ pub struct CoverageTargets {
 
 const TILE: usize = 16;
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 struct Tiles {
     n_x: usize,
     n_y: usize,
@@ -96,50 +96,58 @@ impl CoverageTargets {
     /// The targets of a map: free cells with an occupied edge neighbour, with their normals.
     pub fn extract(view: &MapView) -> CoverageTargets {
         let g = view.geometry;
-        let (w, h) = (g.width as i64, g.height as i64);
-        // The unit vectors towards the cells within sqrt(5) cells, in the order the normal sums
-        // them (rows, then columns).
-        let mut offsets = Vec::with_capacity(20);
-        for dr in -2i64..=2 {
-            for dc in -2i64..=2 {
-                if (dc == 0 && dr == 0) || dc * dc + dr * dr > 5 {
-                    continue;
-                }
-                let len = (dc as f64).hypot(dr as f64);
-                offsets.push((dc, dr, dc as f64 / len, dr as f64 / len));
-            }
-        }
-        let mut targets = Vec::new();
-        for i in 0..g.n_cells() {
-            if !view.free[i] {
-                continue;
-            }
-            let (c, r) = g.cell(i);
-            let (ci, ri) = (c as i64, r as i64);
-            let next_to_occupied = (c > 0 && view.occupied[i - 1])
-                || (ci + 1 < w && view.occupied[i + 1])
-                || (r > 0 && view.occupied[i - g.width])
-                || (ri + 1 < h && view.occupied[i + g.width]);
-            if !next_to_occupied {
-                continue;
-            }
-            let (mut nx, mut ny) = (0.0f64, 0.0f64);
-            for &(dc, dr, ux, uy) in &offsets {
-                let (oc, or) = (ci + dc, ri + dr);
-                if oc < 0 || or < 0 || oc >= w || or >= h {
-                    continue;
-                }
-                if view.occupied[(or * w + oc) as usize] {
-                    nx -= ux;
-                    ny -= uy;
-                }
-            }
-            let len = nx.hypot(ny);
-            let normal = if len > 1e-6 { [(nx / len) as f32, (ny / len) as f32] } else { [0.0, 0.0] };
-            targets.push(CoverageTarget { cell: i, pos: g.index_center(i), normal });
-        }
+        let offsets = normal_offsets();
+        let targets = (0..g.n_cells()).filter_map(|i| target_at(view, &offsets, i)).collect::<Vec<_>>();
         let tiles = Tiles::build(&g, &targets);
         CoverageTargets { geometry: g, targets, tiles }
+    }
+
+    /// Follows `view` after [`MapView::update`] changed the state of the cells `changed`: a
+    /// target depends only on the cells within two of it, so only those around a change are
+    /// looked at again. The result equals `CoverageTargets::extract(view)`.
+    pub fn update(&mut self, view: &MapView, changed: &[usize]) -> Result<(), ViewpointError> {
+        let g = view.geometry;
+        if g != self.geometry {
+            return Err(ViewpointError::Mismatch("the targets follow only a view of their own geometry"));
+        }
+        if changed.is_empty() {
+            return Ok(());
+        }
+        let (w, h) = (g.width as i64, g.height as i64);
+        let mut around: Vec<usize> = Vec::with_capacity(changed.len() * 25);
+        for &i in changed {
+            let (c, r) = ((i % g.width) as i64, (i / g.width) as i64);
+            for rr in (r - 2).max(0)..=(r + 2).min(h - 1) {
+                for cc in (c - 2).max(0)..=(c + 2).min(w - 1) {
+                    around.push((rr * w + cc) as usize);
+                }
+            }
+        }
+        around.sort_unstable();
+        around.dedup();
+        let offsets = normal_offsets();
+        let fresh: Vec<CoverageTarget> = around.iter().filter_map(|&i| target_at(view, &offsets, i)).collect();
+        // Both lists ascend by cell: keep the old targets away from the changes, merge in the
+        // fresh ones.
+        let mut merged = Vec::with_capacity(self.targets.len() + fresh.len());
+        let (mut a, mut f) = (0usize, 0usize);
+        for t in &self.targets {
+            while a < around.len() && around[a] < t.cell {
+                a += 1;
+            }
+            if around.get(a) == Some(&t.cell) {
+                continue;
+            }
+            while f < fresh.len() && fresh[f].cell < t.cell {
+                merged.push(fresh[f]);
+                f += 1;
+            }
+            merged.push(*t);
+        }
+        merged.extend_from_slice(&fresh[f..]);
+        self.tiles = Tiles::build(&g, &merged);
+        self.targets = merged;
+        Ok(())
     }
 
     pub fn len(&self) -> usize {
@@ -149,6 +157,55 @@ impl CoverageTargets {
     pub fn is_empty(&self) -> bool {
         self.targets.is_empty()
     }
+}
+
+/// The unit vectors towards the cells within sqrt(5) cells, in the order a target's normal sums
+/// them (rows, then columns).
+fn normal_offsets() -> Vec<(i64, i64, f64, f64)> {
+    let mut offsets = Vec::with_capacity(20);
+    for dr in -2i64..=2 {
+        for dc in -2i64..=2 {
+            if (dc == 0 && dr == 0) || dc * dc + dr * dr > 5 {
+                continue;
+            }
+            let len = (dc as f64).hypot(dr as f64);
+            offsets.push((dc, dr, dc as f64 / len, dr as f64 / len));
+        }
+    }
+    offsets
+}
+
+/// The target at cell `i`: a free cell with an occupied edge neighbour, its normal from the
+/// occupied cells at `offsets` ([`normal_offsets`]).
+fn target_at(view: &MapView, offsets: &[(i64, i64, f64, f64)], i: usize) -> Option<CoverageTarget> {
+    let g = &view.geometry;
+    if !view.free[i] {
+        return None;
+    }
+    let (w, h) = (g.width as i64, g.height as i64);
+    let (c, r) = g.cell(i);
+    let (ci, ri) = (c as i64, r as i64);
+    let next_to_occupied = (c > 0 && view.occupied[i - 1])
+        || (ci + 1 < w && view.occupied[i + 1])
+        || (r > 0 && view.occupied[i - g.width])
+        || (ri + 1 < h && view.occupied[i + g.width]);
+    if !next_to_occupied {
+        return None;
+    }
+    let (mut nx, mut ny) = (0.0f64, 0.0f64);
+    for &(dc, dr, ux, uy) in offsets {
+        let (oc, or) = (ci + dc, ri + dr);
+        if oc < 0 || or < 0 || oc >= w || or >= h {
+            continue;
+        }
+        if view.occupied[(or * w + oc) as usize] {
+            nx -= ux;
+            ny -= uy;
+        }
+    }
+    let len = nx.hypot(ny);
+    let normal = if len > 1e-6 { [(nx / len) as f32, (ny / len) as f32] } else { [0.0, 0.0] };
+    Some(CoverageTarget { cell: i, pos: g.index_center(i), normal })
 }
 
 /// The visibility rules in cell units.
@@ -257,7 +314,7 @@ pub fn visibility(
 /// Informative regions: known free cells within `informative_band_m` of an occupied cell.
 pub fn informative_band(view: &MapView, cfg: &ViewpointConfig) -> Vec<bool> {
     let band = cfg.informative_band_m as f32 + 1e-6;
-    view.free.iter().zip(&view.clearance_m).map(|(f, d)| *f && *d <= band).collect()
+    view.free.iter().zip(view.clearance_m()).map(|(f, d)| *f && *d <= band).collect()
 }
 
 /// Where a coverage candidate came from.

@@ -443,9 +443,17 @@ impl Generator {
         Ok(GeneratorOutput { sets, events })
     }
 
-    /// A new grid: cropped to its known part, classified, its coverage targets extracted.
+    /// A new grid: cropped to its known part, classified, its coverage targets extracted. When
+    /// the known part kept its window (between two grids most cells keep their state), the view
+    /// and the targets follow the changed cells instead of being made anew.
     fn take_grid(&mut self, grid: &Grid<i8>) -> Result<(), ViewpointError> {
         let cropped = crop_to_known(grid, CROP_MARGIN_CELLS);
+        if let Some(map) = self.map.as_mut().filter(|m| m.grid.geometry == cropped.geometry) {
+            let changed = map.view.update(&map.grid, &cropped, &self.cfg)?;
+            map.targets.update(&map.view, &changed)?;
+            map.grid = cropped;
+            return Ok(());
+        }
         let view = MapView::new(&cropped, &self.cfg)?;
         match &mut self.coverage {
             Some(s) => s.rebase(cropped.geometry),

@@ -3,24 +3,31 @@
 
 use crate::{ViewpointConfig, ViewpointError};
 use vantage_grid::occupancy::{self, CellState};
-use vantage_grid::{Grid, GridGeometry, dijkstra, distance_transform};
+use vantage_grid::{Clearance, Grid, GridGeometry, dijkstra};
 
 /// One occupancy grid classified once for all generators.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct MapView {
     pub geometry: GridGeometry,
     /// Known free cells.
     pub free: Vec<bool>,
     /// Known occupied cells.
     pub occupied: Vec<bool>,
-    /// Distance in metres from each cell centre to the nearest occupied cell centre.
-    pub clearance_m: Vec<f32>,
+    /// Distance to the nearest occupied cell centre, exact up to the largest distance a rule
+    /// compares it with (see [`clearance_cap_m`]).
+    clearance: Clearance,
     /// Free cells the robot's centre may pass: clearance above the path clearance (the robot
     /// radius and the navigator's margin). Paths, the skeleton and reachability use these.
     pub passable: Vec<bool>,
     /// Passable cells that also keep the viewpoint margin: where coverage and verification
     /// viewpoints may be placed.
     pub placeable: Vec<bool>,
+}
+
+/// The largest clearance any rule of the view compares with: the path clearance, the viewpoint
+/// clearance and the informative band. Beyond it the view keeps no exact distance.
+pub fn clearance_cap_m(cfg: &ViewpointConfig) -> f64 {
+    cfg.path_clearance_m().max(cfg.viewpoint_clearance_m()).max(cfg.informative_band_m)
 }
 
 impl MapView {
@@ -45,13 +52,76 @@ impl MapView {
                 CellState::Unknown => {}
             }
         }
-        let clearance_m = distance_transform(&geometry, &occupied);
-        // The same tolerance as `vantage_grid::inflate`: a cell at exactly the radius is blocked.
-        let radius = cfg.path_clearance_m() + 1e-6;
-        let margin = cfg.viewpoint_clearance_m() + 1e-6;
-        let passable: Vec<bool> = (0..n).map(|i| free[i] && f64::from(clearance_m[i]) > radius).collect();
-        let placeable: Vec<bool> = (0..n).map(|i| passable[i] && f64::from(clearance_m[i]) > margin).collect();
-        Ok(MapView { geometry, free, occupied, clearance_m, passable, placeable })
+        let clearance = Clearance::new(&geometry, &occupied, Clearance::cells_for(&geometry, clearance_cap_m(cfg)));
+        let mut view =
+            MapView { geometry, free, occupied, clearance, passable: vec![false; n], placeable: vec![false; n] };
+        let (radius, margin) = thresholds(cfg);
+        for i in 0..n {
+            view.classify_reach(i, radius, margin);
+        }
+        Ok(view)
+    }
+
+    /// Follows the grid from `previous`, the grid this view was made from (with `cfg`), to
+    /// `grid` of the same geometry: only the cells whose state changed, and the clearance around
+    /// the occupied ones, are recomputed. The result equals `MapView::new(grid, cfg)`. Returns the
+    /// cells whose state (free, occupied, unknown) changed, in ascending order.
+    pub fn update(
+        &mut self,
+        previous: &Grid<i8>,
+        grid: &Grid<i8>,
+        cfg: &ViewpointConfig,
+    ) -> Result<Vec<usize>, ViewpointError> {
+        let n = self.geometry.n_cells();
+        if previous.geometry != self.geometry || grid.geometry != self.geometry {
+            return Err(ViewpointError::Mismatch("a view follows only a grid of its own geometry"));
+        }
+        if grid.cells.len() != n || previous.cells.len() != n {
+            return Err(ViewpointError::GridSize { expected: n, got: grid.cells.len().min(previous.cells.len()) });
+        }
+        let mut changed = Vec::new();
+        let mut sites_changed = Vec::new();
+        for (i, (new, old)) in grid.cells.iter().zip(&previous.cells).enumerate() {
+            if new == old {
+                continue;
+            }
+            let state = occupancy::classify(*new, cfg.free_at, cfg.occupied_at);
+            let (free, occupied) = (state == CellState::Free, state == CellState::Occupied);
+            if free == self.free[i] && occupied == self.occupied[i] {
+                continue;
+            }
+            if occupied != self.occupied[i] {
+                sites_changed.push(i);
+            }
+            self.free[i] = free;
+            self.occupied[i] = occupied;
+            changed.push(i);
+        }
+        let spans = self.clearance.update(&self.occupied, &sites_changed);
+        let (radius, margin) = thresholds(cfg);
+        for &i in &changed {
+            self.classify_reach(i, radius, margin);
+        }
+        let w = self.geometry.width;
+        for (r, lo, hi) in spans {
+            for i in r * w + lo..r * w + hi {
+                self.classify_reach(i, radius, margin);
+            }
+        }
+        Ok(changed)
+    }
+
+    /// Metres from each cell centre to the nearest occupied cell centre, exact up to
+    /// [`clearance_cap_m`] (and a cell more) and `f32::INFINITY` beyond it.
+    pub fn clearance_m(&self) -> &[f32] {
+        self.clearance.dist_m()
+    }
+
+    /// Passable and placeable for cell `i`, from its state and clearance.
+    fn classify_reach(&mut self, i: usize, radius: f64, margin: f64) {
+        let d = f64::from(self.clearance.dist_m()[i]);
+        self.passable[i] = self.free[i] && d > radius;
+        self.placeable[i] = self.passable[i] && d > margin;
     }
 
     /// The known free area in square metres (the quantity th_f is compared against).
@@ -117,6 +187,12 @@ impl MapView {
         }
         best.map(|(_, i)| i)
     }
+}
+
+/// The clearances a cell must exceed to be passable and placeable. The same tolerance as
+/// `vantage_grid::inflate`: a cell at exactly the radius is blocked.
+fn thresholds(cfg: &ViewpointConfig) -> (f64, f64) {
+    (cfg.path_clearance_m() + 1e-6, cfg.viewpoint_clearance_m() + 1e-6)
 }
 
 /// Path distances from the robot over the passable cells of a [`MapView`].
@@ -287,6 +363,69 @@ mod tests {
         // Column 6 is the first 0.30 m from the wall, beyond the 0.275 m path clearance.
         assert_eq!(g.cell(seed), (6, 20));
         assert!(field.is_reachable(g.index(30, 30)));
+    }
+
+    /// A grid of rooms: blocks of 4 x 4 cells of one state each (free most, then occupied, then
+    /// unknown), with single cells of every value sprinkled in.
+    fn blocky(g: &GridGeometry, seed: u64) -> Grid<i8> {
+        let hash =
+            |k: u64| (seed ^ k).wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        let values = [0i8, 0, 0, 0, 0, 100, 100, -1, 60, 30];
+        let mut grid = Grid::new(*g, 0i8);
+        for i in 0..g.n_cells() {
+            let (c, r) = g.cell(i);
+            let block = hash(((r / 4) * 1000 + c / 4) as u64);
+            let cell = hash(1 << 40 | i as u64);
+            let v = if cell % 13 == 0 { cell >> 8 } else { block >> 8 };
+            grid.cells[i] = values[(v % values.len() as u64) as usize];
+        }
+        grid
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        #[test]
+        fn a_view_and_its_targets_follow_a_changed_grid_as_if_made_anew(
+            w in 1usize..70, h in 1usize..70, seed in proptest::prelude::any::<u64>(),
+            edits in proptest::collection::vec((0usize..4900, 0usize..4, 0usize..12, 0usize..12), 0..12),
+        ) {
+            let cfg = ViewpointConfig::default();
+            let g = GridGeometry::new(0.05, [1.0, -2.0], w, h);
+            let before = blocky(&g, seed);
+            let mut view = MapView::new(&before, &cfg).expect("view");
+            let mut targets = crate::CoverageTargets::extract(&view);
+            // Rectangles and single cells set to one state: walls appear, rooms open, cells flicker.
+            let mut after = before.clone();
+            for (at, value, dw, dh) in edits {
+                let (c0, r0) = ((at % 70) % w, (at / 70) % h);
+                for r in r0..(r0 + dh).min(h) {
+                    for c in c0..(c0 + dw).min(w) {
+                        after.cells[g.index(c, r)] = [0i8, 100, -1, 60][value];
+                    }
+                }
+            }
+            let changed = view.update(&before, &after, &cfg).expect("same geometry");
+            targets.update(&view, &changed).expect("same geometry");
+            let fresh = MapView::new(&after, &cfg).expect("view");
+            proptest::prop_assert_eq!(&view, &fresh);
+            proptest::prop_assert_eq!(&targets, &crate::CoverageTargets::extract(&fresh));
+            for (i, (a, b)) in before.cells.iter().zip(&after.cells).enumerate() {
+                let state = |v: i8| vantage_grid::occupancy::classify(v, cfg.free_at, cfg.occupied_at);
+                proptest::prop_assert_eq!(changed.contains(&i), state(*a) != state(*b));
+            }
+        }
+    }
+
+    #[test]
+    fn a_view_follows_only_a_grid_of_its_own_geometry() {
+        let cfg = ViewpointConfig::default();
+        let g = GridGeometry::new(0.05, [0.0, 0.0], 8, 8);
+        let grid = blocky(&g, 3);
+        let mut view = MapView::new(&grid, &cfg).expect("view");
+        let other = blocky(&GridGeometry::new(0.05, [0.05, 0.0], 8, 8), 3);
+        assert!(matches!(view.update(&grid, &other, &cfg), Err(ViewpointError::Mismatch(_))));
+        let mut targets = crate::CoverageTargets::extract(&MapView::new(&other, &cfg).expect("view"));
+        assert!(matches!(targets.update(&view, &[0]), Err(ViewpointError::Mismatch(_))));
     }
 
     #[test]

@@ -12,7 +12,7 @@ use crate::GridGeometry;
 /// same envelope as floating-point division gives (distinct fractions with denominators up to
 /// twice the row length lie far further apart than the rounding), without a division's latency
 /// in the loop.
-fn edt_1d(f: &[i64], sites: &[usize], out: &mut [i64], v: &mut [usize], z: &mut [(i64, i64)]) {
+pub(crate) fn edt_1d(f: &[i64], sites: &[usize], out: &mut [i64], v: &mut [usize], z: &mut [(i64, i64)]) {
     let Some(&first) = sites.first() else {
         out.fill(i64::MAX);
         return;

@@ -1,6 +1,7 @@
 //! Grids in the plane: geometry (cell <-> world), occupancy values, line tracing, the Euclidean
-//! distance transform, obstacle inflation and shortest paths (Dijkstra, A*) over 8-connected
-//! cells, and the ROS `map_server` map format ([`mapfile`], parsed from text and bytes).
+//! distance transform (whole, or capped and kept up to date as cells change), obstacle inflation
+//! and shortest paths (Dijkstra, A*) over 8-connected cells, and the ROS `map_server` map format
+//! ([`mapfile`], parsed from text and bytes).
 //!
 //! Architecture invariant: plain data and algorithms, no IPC and no I/O; SLAM, the viewpoint
 //! generator and the navigator share these so that "free", "distance" and "reachable" mean the
@@ -8,10 +9,12 @@
 
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
+mod clearance;
 mod distance;
 pub mod mapfile;
 mod search;
 
+pub use clearance::{Clearance, MAX_CLEARANCE_CELLS, RowSpan};
 pub use distance::{distance_transform, inflate};
 pub use search::{astar, dijkstra, path_length_m};
 
