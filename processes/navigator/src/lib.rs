@@ -158,15 +158,16 @@ impl Navigator {
     }
 
     /// Takes a new map. The costs are recomputed only when `version` (or the grid's geometry)
-    /// changed.
+    /// changed, and for a grid of the same geometry only around its changed cells.
     pub fn set_map(&mut self, grid: &Grid<i8>, version: u64) {
-        if let Some(cm) = &self.costmap
-            && cm.version == version
-            && cm.geometry == grid.geometry
-        {
+        let same_geometry = self.costmap.as_ref().is_some_and(|cm| cm.geometry == grid.geometry);
+        if same_geometry && self.costmap.as_ref().is_some_and(|cm| cm.version == version) {
             return;
         }
-        self.costmap = Some(CostMap::build(grid, version, &self.config));
+        let updated = same_geometry && self.costmap.as_mut().is_some_and(|cm| cm.update(grid, version, &self.config));
+        if !updated {
+            self.costmap = Some(CostMap::build(grid, version, &self.config));
+        }
         self.map_dirty = true;
     }
 

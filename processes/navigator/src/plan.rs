@@ -51,8 +51,8 @@ fn escape_cell_ok(cm: &CostMap, config: &NavigatorConfig, robot: [f64; 2], robot
     if (c[0] - robot[0]).hypot(c[1] - robot[1]) > config.escape_radius_m || !cm.known_free[i] {
         return false;
     }
-    let needed = (config.robot_radius_m + config.escape_clearance_m).min(f64::from(cm.dist_m[robot_cell]));
-    f64::from(cm.dist_m[i]) >= needed
+    let needed = (config.robot_radius_m + config.escape_clearance_m).min(f64::from(cm.dist_m()[robot_cell]));
+    f64::from(cm.dist_m()[i]) >= needed
 }
 
 /// A path from `robot` to `goal` (or to the nearest passable cell within the search radius):
@@ -225,15 +225,16 @@ fn string_pull(
     let g = &cm.geometry;
     let far = config.penalty_distance_m as f32;
     let slack = g.resolution_m as f32;
+    let dist = cm.dist_m();
     let mut corners = vec![points[0]];
     let mut anchor = 0;
     while anchor + 1 < cells.len() {
         let mut best = anchor + 1;
-        let mut min_dist = cm.dist_m[cells[anchor]].min(cm.dist_m[cells[anchor + 1]]).min(far);
+        let mut min_dist = dist[cells[anchor]].min(dist[cells[anchor + 1]]).min(far);
         for (j, &cell) in cells.iter().enumerate().skip(anchor + 2) {
-            min_dist = min_dist.min(cm.dist_m[cell]);
+            min_dist = min_dist.min(dist[cell]);
             let limit = min_dist - slack;
-            let clear = segment_cells(g, points[anchor], points[j], |i| passable[i] && cm.dist_m[i] >= limit);
+            let clear = segment_cells(g, points[anchor], points[j], |i| passable[i] && dist[i] >= limit);
             if !clear {
                 break;
             }
