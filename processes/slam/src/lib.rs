@@ -65,7 +65,8 @@
 //! Depth images are back-projected at the camera pose the caller computes from the estimate
 //! (mount frame x forward, y left, z up; optical frame x right, y down, z forward) into a hash
 //! map of 0.05 m voxels with point counts, bounded in size, written as a binary PLY
-//! ([`voxels`]).
+//! ([`voxels`]). Nothing published depends on it, so the stage fills it on a thread of its own
+//! ([`DepthWorker`]), off the tick.
 //!
 //! # Files and evaluation
 //!
@@ -76,6 +77,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
 pub mod carmen;
+pub mod depth_worker;
 pub mod eval;
 mod map;
 pub mod mapfile;
@@ -89,6 +91,7 @@ use vantage_geometry::{Pose2, Pose3, normalize_angle};
 use vantage_grid::{Grid, GridGeometry};
 use vantage_msg::MAX_GRID_SIDE_CELLS;
 
+pub use depth_worker::{DepthWorker, DepthWorkerError};
 pub use map::LOG_ODDS_QUANTUM;
 pub use mapfile::{MapError, MapFiles, MapThresholds, read_map_yaml, write_map_yaml_pgm};
 pub use matcher::MatcherConfig;

@@ -1,14 +1,14 @@
 //! SLAM's loop: each scan is matched at its stamp's odometry and the pose estimate published;
 //! the grid is published when it changed, at most every [`GRID_MIN_PERIOD_NS`]; each depth frame
-//! is integrated into the voxel map at the estimated pose of its stamp; at the end `cloud.ply` is
-//! written to the run's output folder.
+//! is queued for the voxel map (a [`DepthWorker`]) at the estimated pose of its stamp; at each
+//! checkpoint and at the end `cloud.ply` is written to the run's output folder.
 
 use std::collections::BTreeMap;
 use vantage_geometry::Pose2;
 use vantage_msg::services::{DEPTH, GRID, GROUND_TRUTH, ODOMETRY, POSE_ESTIMATE, SCAN};
 use vantage_runtime::convert::{camera_pose, pinhole_from_msg, pose_from_msg, pose_to_msg};
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
-use vantage_slam::{DepthView, ScanView, Slam, SlamConfig};
+use vantage_slam::{DepthView, DepthWorker, ScanView, Slam, SlamConfig, VoxelMap};
 
 /// The grid is published at most this often (simulated time): twice a second.
 pub const GRID_MIN_PERIOD_NS: u64 = 500_000_000;
@@ -38,6 +38,7 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
         }
         None => Slam::new(&config)?,
     };
+    let mut depth = DepthWorker::new(VoxelMap::new(&config.voxels))?;
     let mut tracker = PoseTracker::new(400);
     let mut truth: BTreeMap<u64, Pose2> = BTreeMap::new();
 
@@ -57,7 +58,6 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
     let mut last_grid_ns: Option<u64> = None;
     // The source stamp of the oldest scan integrated since the last grid went out.
     let mut grid_source_ns: Option<u64> = None;
-    let mut n_depth_points = 0usize;
     let mut next_cloud_s = vantage_runtime::CHECKPOINT_EVERY_S;
     stage.run_loop(|stage, tick| {
         for o in odometry.take(tick)? {
@@ -107,7 +107,7 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
             let Some(robot) = tracker.pose_at(f.header.stamp_ns) else { continue };
             let camera = camera_pose(f, &robot);
             let view = DepthView { pinhole: pinhole_from_msg(f), depth_m: f.depths() };
-            n_depth_points += slam.integrate_depth(&view, &camera);
+            depth.integrate(&view, &camera)?;
         }
         let due = last_grid_ns.is_none_or(|t| tick.sim_time_ns >= t + GRID_MIN_PERIOD_NS);
         if slam.version() != published_version && (due || tick.shutdown) {
@@ -136,18 +136,19 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
             && let Some(dir) = &args.out_dir
         {
             next_cloud_s += vantage_runtime::CHECKPOINT_EVERY_S;
-            if let Err(e) = slam.write_ply(&dir.join("cloud.ply")) {
+            if let Err(e) = depth.write_ply(&dir.join("cloud.ply")) {
                 eprintln!("slam: checkpoint: {e}");
             }
         }
         if tick.shutdown {
             stage.report_extra("scans", slam.n_scans() as f64);
             stage.report_extra("scans_matched", slam.n_matched() as f64);
+            let (voxels, n_depth_points) = depth.finish()?;
             stage.report_extra("depth_points", n_depth_points as f64);
-            stage.report_extra("voxels", slam.voxels().len() as f64);
+            stage.report_extra("voxels", voxels.len() as f64);
             if let Some(dir) = &args.out_dir {
                 let path = dir.join("cloud.ply");
-                let n = slam.write_ply(&path)?;
+                let n = voxels.write_ply(&path)?;
                 stage.report_extra("cloud_points", n as f64);
             }
         }
