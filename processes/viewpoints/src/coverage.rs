@@ -436,6 +436,9 @@ pub fn coverage_candidates(
 pub struct CoverageState {
     geometry: GridGeometry,
     seen: Vec<bool>,
+    /// Cells with a seen cell within `match_cells`: what [`CoverageState::is_covered`] asks,
+    /// kept as cells are seen.
+    near_seen: Vec<bool>,
     match_cells: i64,
 }
 
@@ -458,7 +461,8 @@ impl CoverageState {
 
     /// A state whose targets count as covered when a seen cell lies within `match_cells`.
     pub fn with_match(geometry: GridGeometry, match_cells: usize) -> CoverageState {
-        CoverageState { geometry, seen: vec![false; geometry.n_cells()], match_cells: match_cells as i64 }
+        let n = geometry.n_cells();
+        CoverageState { geometry, seen: vec![false; n], near_seen: vec![false; n], match_cells: match_cells as i64 }
     }
 
     /// Moves the seen cells onto another grid geometry (the map was resized or moved).
@@ -466,19 +470,32 @@ impl CoverageState {
         if geometry == self.geometry {
             return;
         }
-        let mut seen = vec![false; geometry.n_cells()];
-        for (i, s) in self.seen.iter().enumerate() {
-            if *s && let Some(j) = geometry.world_to_index(self.geometry.index_center(i)) {
-                seen[j] = true;
+        let old = std::mem::replace(self, CoverageState::with_match(geometry, self.match_cells.max(0) as usize));
+        for (i, s) in old.seen.iter().enumerate() {
+            if *s && let Some(j) = geometry.world_to_index(old.geometry.index_center(i)) {
+                self.see(j);
             }
         }
-        *self = CoverageState { geometry, seen, match_cells: self.match_cells };
     }
 
     /// Marks the cell containing `p` as seen.
     pub fn mark(&mut self, p: [f64; 2]) {
         if let Some(i) = self.geometry.world_to_index(p) {
-            self.seen[i] = true;
+            self.see(i);
+        }
+    }
+
+    /// Marks cell `i` as seen, and the cells within `match_cells` of it as near a seen one.
+    fn see(&mut self, i: usize) {
+        if self.seen[i] {
+            return;
+        }
+        self.seen[i] = true;
+        let g = &self.geometry;
+        let (c, r) = g.cell(i);
+        let m = self.match_cells.max(0) as usize;
+        for rr in r.saturating_sub(m)..=(r + m).min(g.height - 1) {
+            self.near_seen[rr * g.width + c.saturating_sub(m)..=rr * g.width + (c + m).min(g.width - 1)].fill(true);
         }
     }
 
@@ -487,10 +504,15 @@ impl CoverageState {
         self.seen.iter().filter(|s| **s).count()
     }
 
-    /// Whether the target at world point `p` is covered.
+    /// Whether the target at world point `p` is covered: a seen cell lies within `match_cells`
+    /// of its cell.
     pub fn is_covered(&self, p: [f64; 2]) -> bool {
         let g = &self.geometry;
         let (c, r) = g.world_to_cell_unchecked(p);
+        if g.contains(c, r) {
+            return self.near_seen[g.index(c as usize, r as usize)];
+        }
+        // Outside the grid, the seen cells within reach inside it.
         let m = self.match_cells;
         (-m..=m).any(|dr| {
             (-m..=m).any(|dc| g.contains(c + dc, r + dr) && self.seen[g.index((c + dc) as usize, (r + dr) as usize)])
@@ -542,7 +564,7 @@ impl CoverageState {
             if !self.is_covered(t.pos) {
                 newly += 1;
             }
-            self.seen[t.cell] = true;
+            self.see(t.cell);
         }
         newly
     }
@@ -957,6 +979,33 @@ mod tests {
         assert!(!narrow.is_covered(g.cell_center(22, 20)));
         state.rebase(GridGeometry::new(0.05, [-1.0, -1.0], 80, 80));
         assert!(state.is_covered(g.cell_center(23, 20)));
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn a_target_is_covered_when_a_seen_cell_lies_within_the_match(
+            w in 1usize..20, h in 1usize..20, m in 0usize..4,
+            marks in proptest::collection::vec((-0.3f64..1.3, -0.3f64..1.3), 0..12),
+            queries in proptest::collection::vec((-0.5f64..1.5, -0.5f64..1.5), 1..40),
+        ) {
+            let g = GridGeometry::new(0.05, [0.0, 0.0], w, h);
+            let mut state = CoverageState::with_match(g, m);
+            let mut seen = Vec::new();
+            for (x, y) in marks {
+                let p = [x * w as f64 * 0.05, y * h as f64 * 0.05];
+                state.mark(p);
+                seen.extend(g.world_to_index(p));
+            }
+            for (x, y) in queries {
+                let p = [x * w as f64 * 0.05, y * h as f64 * 0.05];
+                let (c, r) = g.world_to_cell_unchecked(p);
+                let expected = seen.iter().any(|&i| {
+                    let (sc, sr) = g.cell(i);
+                    (sc as i64 - c).abs() <= m as i64 && (sr as i64 - r).abs() <= m as i64
+                });
+                proptest::prop_assert_eq!(state.is_covered(p), expected, "{:?} in {}x{}, match {}", p, w, h, m);
+            }
+        }
     }
 
     #[test]

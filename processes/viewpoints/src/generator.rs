@@ -944,18 +944,25 @@ impl FrontierBook {
 /// tests: the map moves by whole cells as it grows, and its walls' free edge by a cell or so.
 struct CellMarks {
     resolution_m: f64,
-    cells: std::collections::HashSet<(i64, i64)>,
+    /// Ascending, without repeats.
+    cells: Vec<(i64, i64)>,
 }
 
 impl CellMarks {
     fn new<'a>(points: impl IntoIterator<Item = &'a [f64; 2]>, resolution_m: f64) -> CellMarks {
-        CellMarks { resolution_m, cells: points.into_iter().map(|p| cell_of(*p, resolution_m)).collect() }
+        let mut cells: Vec<(i64, i64)> = points.into_iter().map(|p| cell_of(*p, resolution_m)).collect();
+        cells.sort_unstable();
+        cells.dedup();
+        CellMarks { resolution_m, cells }
     }
 
     /// In or 8-adjacent to a marked cell.
     fn near(&self, p: [f64; 2]) -> bool {
+        if self.cells.is_empty() {
+            return false;
+        }
         let (c, r) = cell_of(p, self.resolution_m);
-        (-1..=1).any(|dr| (-1..=1).any(|dc| self.cells.contains(&(c + dc, r + dr))))
+        (-1..=1).any(|dr| (-1..=1).any(|dc| self.cells.binary_search(&(c + dc, r + dr)).is_ok()))
     }
 }
 
