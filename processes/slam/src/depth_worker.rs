@@ -4,7 +4,7 @@
 //! same as integrating them one after another.
 
 use std::path::PathBuf;
-use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::mpsc::{Receiver, Sender, SyncSender, channel, sync_channel};
 use std::thread::JoinHandle;
 
 use vantage_geometry::Pose3;
@@ -22,14 +22,12 @@ pub enum DepthWorkerError {
     Stopped,
     #[error("cannot start the depth integration thread: {0}")]
     Spawn(std::io::Error),
-    #[error(transparent)]
-    Write(#[from] WriteError),
 }
 
 #[derive(Debug)]
 enum Job {
     Frame { pinhole: Pinhole, depth_m: Vec<f32>, camera: Pose3 },
-    WritePly { path: PathBuf, reply: SyncSender<Result<usize, WriteError>> },
+    WritePly { path: PathBuf },
 }
 
 /// What the thread hands back at the end: the map and the depth points integrated.
@@ -39,6 +37,8 @@ type Finished = (VoxelMap, usize);
 #[derive(Debug)]
 pub struct DepthWorker {
     jobs: Option<SyncSender<Job>>,
+    /// The outcomes of the queued writes, in order.
+    written: Receiver<Result<usize, WriteError>>,
     thread: Option<JoinHandle<Finished>>,
 }
 
@@ -46,11 +46,12 @@ impl DepthWorker {
     /// Starts the thread with `map` (usually empty).
     pub fn new(map: VoxelMap) -> Result<DepthWorker, DepthWorkerError> {
         let (jobs, queue) = sync_channel(QUEUE_FRAMES);
+        let (outcomes, written) = channel();
         let thread = std::thread::Builder::new()
             .name("slam-depth".into())
-            .spawn(move || work(map, queue))
+            .spawn(move || work(map, queue, outcomes))
             .map_err(DepthWorkerError::Spawn)?;
-        Ok(DepthWorker { jobs: Some(jobs), thread: Some(thread) })
+        Ok(DepthWorker { jobs: Some(jobs), written, thread: Some(thread) })
     }
 
     /// Queues a frame (the depth image is copied); waits only while the queue is full.
@@ -59,11 +60,17 @@ impl DepthWorker {
         self.send(job)
     }
 
-    /// Writes the map as it is after every frame queued so far (see [`VoxelMap::write_ply`]).
-    pub fn write_ply(&self, path: &std::path::Path) -> Result<usize, DepthWorkerError> {
-        let (reply, answer) = sync_channel(1);
-        self.send(Job::WritePly { path: path.to_path_buf(), reply })?;
-        Ok(answer.recv().map_err(|_| DepthWorkerError::Stopped)??)
+    /// Queues writing the map as it will be after every frame queued so far (see
+    /// [`VoxelMap::write_ply`]); the caller does not wait for the disk. The outcome comes from
+    /// [`DepthWorker::written`].
+    pub fn queue_write_ply(&self, path: &std::path::Path) -> Result<(), DepthWorkerError> {
+        self.send(Job::WritePly { path: path.to_path_buf() })
+    }
+
+    /// The outcomes of the queued writes finished since the last call (the points written, or
+    /// the error), in order.
+    pub fn written(&self) -> Vec<Result<usize, WriteError>> {
+        self.written.try_iter().collect()
     }
 
     /// Waits for every queued frame and returns the map with the number of depth points it took;
@@ -88,15 +95,16 @@ impl Drop for DepthWorker {
     }
 }
 
-fn work(mut map: VoxelMap, queue: Receiver<Job>) -> Finished {
+fn work(mut map: VoxelMap, queue: Receiver<Job>, written: Sender<Result<usize, WriteError>>) -> Finished {
     let mut n_points = 0usize;
     for job in queue {
         match job {
             Job::Frame { pinhole, depth_m, camera } => {
                 n_points += map.integrate_depth(&DepthView { pinhole, depth_m: &depth_m }, &camera);
             }
-            Job::WritePly { path, reply } => {
-                let _ = reply.send(map.write_ply(&path));
+            Job::WritePly { path } => {
+                // Nobody listening any more: the worker is being dropped.
+                let _ = written.send(map.write_ply(&path));
             }
         }
     }
@@ -127,8 +135,11 @@ mod tests {
         }
         let dir = std::env::temp_dir().join(format!("vantage-depth-worker-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("temporary directory");
-        let n_written = worker.write_ply(&dir.join("cloud.ply")).expect("written");
+        worker.queue_write_ply(&dir.join("cloud.ply")).expect("queued");
         let (map, n_points) = worker.finish().expect("finished");
+        let outcomes = worker.written();
+        assert_eq!(outcomes.len(), 1);
+        let n_written = *outcomes[0].as_ref().expect("written");
         assert!(matches!(worker.finish(), Err(DepthWorkerError::Stopped)));
         assert_eq!(n_points, n_direct);
         assert!(n_points > 0 && !map.is_empty());

@@ -1,7 +1,8 @@
 //! SLAM's loop: each scan is matched at its stamp's odometry and the pose estimate published;
 //! the grid is published when it changed, at most every [`GRID_MIN_PERIOD_NS`]; each depth frame
 //! is queued for the voxel map (a [`DepthWorker`]) at the estimated pose of its stamp; at each
-//! checkpoint and at the end `cloud.ply` is written to the run's output folder.
+//! checkpoint (on the worker, off the tick) and at the end `cloud.ply` is written to the run's
+//! output folder.
 
 use std::collections::BTreeMap;
 use vantage_geometry::Pose2;
@@ -136,7 +137,10 @@ pub fn run(args: &StageArgs, source: PoseSource) -> anyhow::Result<()> {
             && let Some(dir) = &args.out_dir
         {
             next_cloud_s += vantage_runtime::CHECKPOINT_EVERY_S;
-            if let Err(e) = depth.write_ply(&dir.join("cloud.ply")) {
+            depth.queue_write_ply(&dir.join("cloud.ply"))?;
+        }
+        for outcome in depth.written() {
+            if let Err(e) = outcome {
                 eprintln!("slam: checkpoint: {e}");
             }
         }
