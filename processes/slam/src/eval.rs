@@ -197,7 +197,7 @@ pub struct SlamEval {
 }
 
 /// A finished log run: the evaluation, the trajectories and SLAM's final state (for the map).
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct LogRun {
     pub eval: SlamEval,
     pub reference: Vec<Pose2>,

@@ -15,8 +15,10 @@
 //! 20 m square centred on the first pose and grows in 6.4 m chunks when a scan reaches beyond
 //! it, up to 100 m x 100 m (2000 x 2000 cells, the `OccupancyGrid` message's capacity). At that
 //! size the never observed cells on the far side make room (the first square's half behind the
-//! start of a 100 m corridor); beams beyond an observed 100 m are clipped at the edge. Next to it, the same scans update a 0.10 m and a 0.20 m
-//! grid: the pyramid the matcher descends (the `map` module).
+//! start of a 100 m corridor); beams beyond an observed 100 m are clipped at the edge. Next to
+//! it, the same scans update a 0.10 m and a 0.20 m grid: the pyramid the matcher descends (the
+//! `map` module). A scan is integrated on a thread of its own while the caller goes on; the next
+//! scan and every reader of the map wait for it, so the results are those of integrating in turn.
 //!
 //! # The matcher, and why
 //!
@@ -320,10 +322,10 @@ pub struct SlamStep {
 }
 
 /// The SLAM state: the occupancy map, the pose estimate and the 3D voxel map.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Slam {
     config: SlamConfig,
-    map: Option<OccupancyMap>,
+    map: std::sync::Mutex<MapSlot>,
     voxels: VoxelMap,
     pose: Pose2,
     last_odometry: Option<Pose2>,
@@ -337,8 +339,25 @@ pub struct Slam {
     // Scratch buffers, kept to avoid allocating per scan.
     points: Vec<[f64; 2]>,
     clears_local: Vec<[f64; 2]>,
-    hits: Vec<[f64; 2]>,
-    clears: Vec<[f64; 2]>,
+}
+
+/// The occupancy map, or the thread integrating the last scan into it: nothing reads the map
+/// before the next scan or the next grid, so the integration need not hold up the caller.
+#[derive(Debug, Default)]
+struct MapSlot {
+    /// `None` while `integrating` holds it (or before the first scan).
+    map: Option<OccupancyMap>,
+    integrating: Option<std::thread::JoinHandle<OccupancyMap>>,
+}
+
+impl MapSlot {
+    /// The map, once any integration has finished.
+    fn ready(&mut self) -> &mut Option<OccupancyMap> {
+        if let Some(thread) = self.integrating.take() {
+            self.map = Some(thread.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)));
+        }
+        &mut self.map
+    }
 }
 
 /// The nominal covariance of an unmatched prediction: 10 cm and 2 degrees.
@@ -349,7 +368,7 @@ impl Slam {
         config.validate()?;
         Ok(Slam {
             config: config.clone(),
-            map: None,
+            map: std::sync::Mutex::new(MapSlot::default()),
             voxels: VoxelMap::new(&config.voxels),
             pose: Pose2::IDENTITY,
             last_odometry: None,
@@ -361,8 +380,6 @@ impl Slam {
             mount_x_m: 0.0,
             points: Vec::new(),
             clears_local: Vec::new(),
-            hits: Vec::new(),
-            clears: Vec::new(),
         })
     }
 
@@ -409,7 +426,7 @@ impl Slam {
             })
             .collect();
         map.set_prior(&classes);
-        slam.map = Some(map);
+        slam.map = std::sync::Mutex::new(MapSlot { map: Some(map), integrating: None });
         slam.version = 1;
         Ok(slam)
     }
@@ -443,7 +460,13 @@ impl Slam {
 
     /// Where the occupancy grid lies (zero cells before the first scan).
     pub fn geometry(&self) -> GridGeometry {
-        self.map.as_ref().map_or(GridGeometry::new(self.config.resolution_m, [0.0, 0.0], 0, 0), |m| m.geometry())
+        self.with_map(|map| map.map_or(GridGeometry::new(self.config.resolution_m, [0.0, 0.0], 0, 0), |m| m.geometry()))
+    }
+
+    /// Calls `f` with the map, once the last scan's integration has finished.
+    fn with_map<R>(&self, f: impl FnOnce(Option<&OccupancyMap>) -> R) -> R {
+        let mut slot = self.map.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        f(slot.ready().as_ref())
     }
 
     /// Splits a scan into robot-frame returns to match and map, and beams that only clear.
@@ -495,11 +518,16 @@ impl Slam {
 
         let (mut covariance, mut score, mut matched) = ([0.0; 9], 0.0, false);
         self.pose = predicted;
-        if let Some(map) = &self.map {
+        let prior = self.prior(predicted, motion.unwrap_or(Pose2::IDENTITY));
+        let found = self.with_map(|map| {
+            map.map(|map| {
+                (self.points.len() >= self.config.min_points)
+                    .then(|| matcher::match_scan(map, &self.points, &prior, &self.config.matcher))
+            })
+        });
+        if let Some(found) = found {
             covariance = UNMATCHED_COVARIANCE;
-            if self.points.len() >= self.config.min_points {
-                let prior = self.prior(predicted, motion.unwrap_or(Pose2::IDENTITY));
-                let m = matcher::match_scan(map, &self.points, &prior, &self.config.matcher);
+            if let Some(m) = found {
                 score = m.score;
                 if m.score >= self.config.matcher.min_score {
                     self.pose = m.pose;
@@ -538,25 +566,28 @@ impl Slam {
         matcher::Prior { pose: predicted, information: [it, it, ir] }
     }
 
-    /// Integrates the last read scan at the current pose.
+    /// Integrates the last read scan at the current pose, on a thread of its own: the map is
+    /// next read by the next scan or grid, which wait for it.
     fn integrate_scan(&mut self) {
         let pose = self.pose;
-        self.hits.clear();
-        self.hits.extend(self.points.iter().map(|p| pose.transform_point(*p)));
-        self.clears.clear();
-        self.clears.extend(self.clears_local.iter().map(|p| pose.transform_point(*p)));
+        let hits: Vec<[f64; 2]> = self.points.iter().map(|p| pose.transform_point(*p)).collect();
+        let clears: Vec<[f64; 2]> = self.clears_local.iter().map(|p| pose.transform_point(*p)).collect();
         let origin = pose.transform_point([self.mount_x_m, 0.0]);
         let params = self.config.map_params();
-        let map = self.map.get_or_insert_with(|| OccupancyMap::new(&params, [pose.x, pose.y]));
-        let (mut lo, mut hi) = ([origin[0], origin[1]], [origin[0], origin[1]]);
-        for p in self.hits.iter().chain(&self.clears) {
-            lo = [lo[0].min(p[0]), lo[1].min(p[1])];
-            hi = [hi[0].max(p[0]), hi[1].max(p[1])];
-        }
         // A margin, so that the matcher's interpolation and search have room at the edge.
         let margin = 4.0 * self.config.resolution_m * f64::from(1u32 << (self.config.matcher.n_levels - 1));
-        map.ensure_contains([lo[0] - margin, lo[1] - margin], [hi[0] + margin, hi[1] + margin]);
-        map.integrate(&ScanRays { origin, hits: &self.hits, clears: &self.clears });
+        let slot = self.map.get_mut().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let mut map = slot.ready().take().unwrap_or_else(|| OccupancyMap::new(&params, [pose.x, pose.y]));
+        slot.integrating = Some(std::thread::spawn(move || {
+            let (mut lo, mut hi) = ([origin[0], origin[1]], [origin[0], origin[1]]);
+            for p in hits.iter().chain(&clears) {
+                lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+                hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+            }
+            map.ensure_contains([lo[0] - margin, lo[1] - margin], [hi[0] + margin, hi[1] + margin]);
+            map.integrate(&ScanRays { origin, hits: &hits, clears: &clears });
+            map
+        }));
         self.last_update_pose = Some(pose);
         self.version += 1;
     }
@@ -579,10 +610,8 @@ impl Slam {
 
     /// The occupancy grid: -1 unknown, 0..100 the occupancy probability in percent.
     pub fn occupancy(&self) -> Grid<i8> {
-        match &self.map {
-            Some(map) => map.occupancy(),
-            None => Grid { geometry: self.geometry(), cells: Vec::new() },
-        }
+        let grid = self.with_map(|map| map.map(|m| m.occupancy()));
+        grid.unwrap_or_else(|| Grid { geometry: self.geometry(), cells: Vec::new() })
     }
 
     /// Writes the occupancy grid (-1 unknown, 0..100) row-major from the bottom row into `out`,
@@ -591,15 +620,13 @@ impl Slam {
     pub fn occupancy_into(&self, out: &mut [i8]) -> Option<GridGeometry> {
         let g = self.geometry();
         let out = out.get_mut(..g.n_cells())?;
-        if let Some(map) = &self.map {
-            map.occupancy_into(out);
-        }
+        self.with_map(|map| map.map(|m| m.occupancy_into(out)));
         Some(g)
     }
 
     /// The known free area (cells at or below [`SlamConfig::free_threshold`]).
     pub fn free_area_m2(&self) -> f64 {
-        let n = self.map.as_ref().map_or(0, |m| m.n_free());
+        let n = self.with_map(|map| map.map_or(0, |m| m.n_free()));
         n as f64 * self.config.resolution_m * self.config.resolution_m
     }
 }
