@@ -120,10 +120,9 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 };
                 rec.send(Record::SensorMount { frame: CAMERA_FRAME, stamp_ns, mount })?;
             }
-            let (image, cloud) = schedule.depth_due(stamp_ns);
             // The point cloud is built at SLAM's estimate, moved along the odometry to the frame.
-            let cloud_camera = if cloud { tracker.pose_at(stamp_ns).map(|p| camera_pose(f, &p)) } else { None };
-            if image || cloud_camera.is_some() {
+            let camera = || tracker.pose_at(stamp_ns).map(|p| camera_pose(f, &p));
+            if let Some((image, cloud_camera)) = schedule.depth_record(stamp_ns, camera) {
                 rec.send(Record::Depth(DepthRecord {
                     stamp_ns,
                     pinhole: pinhole_from_msg(f),

@@ -2,6 +2,7 @@
 
 use crate::RecorderConfig;
 use crate::records::{ComputeRecord, GridRecord, MissionRecord, ObjectsRecord, PoseKind, TourRecord};
+use vantage_geometry::Pose3;
 use vantage_vocab::ViewpointTriggers;
 
 /// A rate in simulated time: due at the first stamp and then once per period, on a fixed grid
@@ -166,9 +167,18 @@ impl Schedule {
         self.scan.due(stamp_ns)
     }
 
-    /// Whether a depth frame goes into the depth image, the point cloud, both or neither.
-    pub fn depth_due(&mut self, stamp_ns: u64) -> (bool, bool) {
-        (self.image.due(stamp_ns), self.cloud_frames.due(stamp_ns))
+    /// What a depth frame stamped `stamp_ns` is recorded for: `None` for nothing; else whether
+    /// it goes into the depth image, and the camera pose the point cloud is built at when the
+    /// cloud is due and `camera` can place the frame (it is asked only then). A cloud frame that
+    /// cannot be placed still counts as taken.
+    pub fn depth_record(
+        &mut self,
+        stamp_ns: u64,
+        camera: impl FnOnce() -> Option<Pose3>,
+    ) -> Option<(bool, Option<Pose3>)> {
+        let image = self.image.due(stamp_ns);
+        let cloud_camera = if self.cloud_frames.due(stamp_ns) { camera() } else { None };
+        (image || cloud_camera.is_some()).then_some((image, cloud_camera))
     }
 
     pub fn pose_due(&mut self, kind: PoseKind, stamp_ns: u64) -> bool {

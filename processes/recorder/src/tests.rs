@@ -102,6 +102,20 @@ fn the_mission_record_carries_the_newest_sets_state_and_is_written_when_either_c
 }
 
 #[test]
+fn a_depth_frame_is_recorded_for_the_image_the_cloud_both_or_neither() {
+    // Images once a second, cloud frames twice a second.
+    let mut s = Schedule::new(&RecorderConfig { depth_image_hz: 1.0, cloud_frames_hz: 2.0, ..Default::default() });
+    let camera = Pose3::sensor_on_robot(&Pose2::new(1.0, 2.0, 0.5), 0.1, 1.2, 0.3);
+    assert_eq!(s.depth_record(0, || Some(camera)), Some((true, Some(camera))));
+    assert_eq!(s.depth_record(100_000_000, || panic!("no cloud due: the camera is not asked")), None);
+    // A cloud frame due but not placeable records nothing, and is still taken.
+    assert_eq!(s.depth_record(500_000_000, || None), None);
+    assert_eq!(s.depth_record(600_000_000, || Some(camera)), None);
+    assert_eq!(s.depth_record(1_000_000_000, || None), Some((true, None)));
+    assert_eq!(s.depth_record(1_500_000_000, || Some(camera)), Some((false, Some(camera))));
+}
+
+#[test]
 fn compute_times_are_stamped_at_their_tick_and_sorted_in_stage_order() {
     let acks = vec![(9, 4, "slam".to_string(), 30), (9, 1, "sim".to_string(), 10), (8, 7, "planner".to_string(), 5)];
     let c = compute_records(10, 500_000_000, 50_000_000, acks);
