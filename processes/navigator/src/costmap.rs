@@ -5,7 +5,7 @@
 
 use crate::NavigatorConfig;
 use vantage_grid::occupancy::{CellState, classify};
-use vantage_grid::{Clearance, Grid, GridGeometry};
+use vantage_grid::{Clearance, Grid, GridGeometry, span_cells};
 
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct CostMap {
@@ -85,14 +85,8 @@ impl CostMap {
             }
         }
         let spans = self.clearance.update(&self.occupied, &sites_changed);
-        for &i in &changed {
+        for i in changed.into_iter().chain(span_cells(self.geometry.width, &spans)) {
             self.derive(i, config);
-        }
-        let w = self.geometry.width;
-        for (r, lo, hi) in spans {
-            for i in r * w + lo..r * w + hi {
-                self.derive(i, config);
-            }
         }
         self.version = version;
         true

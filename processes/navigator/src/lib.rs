@@ -160,12 +160,11 @@ impl Navigator {
     /// Takes a new map. The costs are recomputed only when `version` (or the grid's geometry)
     /// changed, and for a grid of the same geometry only around its changed cells.
     pub fn set_map(&mut self, grid: &Grid<i8>, version: u64) {
-        let same_geometry = self.costmap.as_ref().is_some_and(|cm| cm.geometry == grid.geometry);
-        if same_geometry && self.costmap.as_ref().is_some_and(|cm| cm.version == version) {
+        if self.costmap.as_ref().is_some_and(|cm| cm.geometry == grid.geometry && cm.version == version) {
             return;
         }
-        let updated = same_geometry && self.costmap.as_mut().is_some_and(|cm| cm.update(grid, version, &self.config));
-        if !updated {
+        // `update` refuses a grid of another geometry.
+        if !self.costmap.as_mut().is_some_and(|cm| cm.update(grid, version, &self.config)) {
             self.costmap = Some(CostMap::build(grid, version, &self.config));
         }
         self.map_dirty = true;

@@ -3,7 +3,7 @@
 
 use crate::{ViewpointConfig, ViewpointError};
 use vantage_grid::occupancy::{self, CellState};
-use vantage_grid::{Clearance, Grid, GridGeometry, dijkstra};
+use vantage_grid::{Clearance, Grid, GridGeometry, dijkstra, span_cells};
 
 /// One occupancy grid classified once for all generators.
 #[derive(Debug, Clone, PartialEq)]
@@ -99,14 +99,8 @@ impl MapView {
         }
         let spans = self.clearance.update(&self.occupied, &sites_changed);
         let (radius, margin) = thresholds(cfg);
-        for &i in &changed {
+        for i in changed.iter().copied().chain(span_cells(self.geometry.width, &spans)) {
             self.classify_reach(i, radius, margin);
-        }
-        let w = self.geometry.width;
-        for (r, lo, hi) in spans {
-            for i in r * w + lo..r * w + hi {
-                self.classify_reach(i, radius, margin);
-            }
         }
         Ok(changed)
     }

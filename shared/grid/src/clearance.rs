@@ -31,6 +31,11 @@ pub struct Clearance {
 /// A part of a row whose distances were recomputed: `(row, first column, end column)`.
 pub type RowSpan = (usize, usize, usize);
 
+/// The cells of `spans` on a grid `width` cells wide, as row-major indices.
+pub fn span_cells(width: usize, spans: &[RowSpan]) -> impl Iterator<Item = usize> + '_ {
+    spans.iter().flat_map(move |&(r, lo, hi)| r * width + lo..r * width + hi)
+}
+
 /// The scratch space of the row pass, sized for a whole row.
 struct RowScratch {
     f: Vec<i64>,

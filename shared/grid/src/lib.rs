@@ -14,7 +14,7 @@ mod distance;
 pub mod mapfile;
 mod search;
 
-pub use clearance::{Clearance, MAX_CLEARANCE_CELLS, RowSpan};
+pub use clearance::{Clearance, MAX_CLEARANCE_CELLS, RowSpan, span_cells};
 pub use distance::{distance_transform, inflate};
 pub use search::{astar, dijkstra, path_length_m};
 
