@@ -327,6 +327,7 @@ fn viewpoints_command(
                 .map(|o| vantage_viewpoints::ObjectReport {
                     id: o.id,
                     position: [o.x, o.y],
+                    height_m: o.z,
                     low_confidence: o.low_confidence,
                     verified: o.verified,
                     verify_distance_m: classes.d_verify_m(o.class_id),

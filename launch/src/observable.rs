@@ -7,12 +7,13 @@
 //!   cell within the clearance of such a centre). A closet behind a door narrower than twice the
 //!   clearance is free floor, but not reachable.
 //! - **Observable**: a surface sample or an object is observable when some reachable centre,
-//!   sampled every [`POSE_STEP_M`], puts the camera (its height, mount and tilt; the robot turns
-//!   to face the sample, so the horizontal field of view never excludes it) where the sample lies
-//!   within the vertical field of view, within the depth range, within the incidence limit, and
-//!   with nothing in between (a ray cast against the world). Walls above about 1.4 m and the tops
-//!   of tall furniture are not observable for the default camera: what no pose can see does not
-//!   count against the planner.
+//!   sampled every [`POSE_STEP_M`], puts the camera (its height, mount and one of the tilts its
+//!   head can take; the robot turns to face the sample, so the horizontal field of view never
+//!   excludes it) where the sample lies within the vertical field of view, within the depth
+//!   range, within the incidence limit, and with nothing in between (a ray cast against the
+//!   world). For the paper's fixed camera, walls above about 1.4 m and the tops of tall furniture
+//!   are not observable; the default tilting head sees them: what no pose can see does not count
+//!   against the planner.
 //!
 //! Decides only; the report writer converts.
 
@@ -99,7 +100,8 @@ fn nearest(g: &GridGeometry, passable: &[bool], p: [f64; 2], radius_m: f64) -> O
 struct Camera {
     height_m: f64,
     mount_x_m: f64,
-    tilt_rad: f64,
+    /// The tilts the head can take, radians below the horizontal (one for a fixed camera).
+    tilt_range_rad: [f64; 2],
     half_vfov_rad: f64,
     range_min_m: f64,
     range_max_m: f64,
@@ -120,7 +122,7 @@ impl<'a> Oracle<'a> {
         let camera = Camera {
             height_m: c.height_m,
             mount_x_m: c.mount_x_m,
-            tilt_rad: c.tilt_down_deg.to_radians(),
+            tilt_range_rad: c.tilt_range_rad(),
             half_vfov_rad: 0.5 * c.vfov_deg.to_radians(),
             range_min_m: c.range_min_m,
             range_max_m: c.range_max_m,
@@ -133,7 +135,8 @@ impl<'a> Oracle<'a> {
     pub fn sees(&self, point: [f64; 3], normal: [f64; 3]) -> bool {
         let cam = &self.camera;
         // The camera never sees farther horizontally than its range plus its mount offset.
-        let reach_m = cam.range_max_m / cam.tilt_rad.cos().max(1e-3) + cam.mount_x_m.abs();
+        let steepest = cam.tilt_range_rad[0].abs().max(cam.tilt_range_rad[1].abs());
+        let reach_m = cam.range_max_m / steepest.cos().max(1e-3) + cam.mount_x_m.abs();
         self.poses.iter().any(|c| {
             let (dx, dy) = (point[0] - c[0], point[1] - c[1]);
             let d = dx.hypot(dy);
@@ -144,10 +147,13 @@ impl<'a> Oracle<'a> {
             let eye = [c[0] + cam.mount_x_m * dx / d, c[1] + cam.mount_x_m * dy / d, cam.height_m];
             let v = [point[0] - eye[0], point[1] - eye[1], point[2] - eye[2]];
             let horizontal = v[0].hypot(v[1]);
-            if (v[2].atan2(horizontal) + cam.tilt_rad).abs() > cam.half_vfov_rad {
+            // The head tilts to bring the sample as near the middle of the view as it can.
+            let elevation = v[2].atan2(horizontal);
+            let tilt = (-elevation).clamp(cam.tilt_range_rad[0], cam.tilt_range_rad[1]);
+            if (elevation + tilt).abs() > cam.half_vfov_rad {
                 return false;
             }
-            let z = horizontal * cam.tilt_rad.cos() - v[2] * cam.tilt_rad.sin();
+            let z = horizontal * tilt.cos() - v[2] * tilt.sin();
             if z < cam.range_min_m || z > cam.range_max_m {
                 return false;
             }
@@ -220,9 +226,10 @@ mod tests {
     }
 
     #[test]
-    fn high_wall_samples_are_not_observable_and_low_ones_mostly_are() {
+    fn high_wall_samples_are_observable_only_for_a_camera_that_looks_up() {
         let (env, truth, world) = a();
-        let robot = RobotDescription::DEFAULT;
+        let mut robot = RobotDescription::DEFAULT;
+        robot.camera.head.enabled = false;
         let reach = Reach::new(&truth, &env, robot.clearance_m());
         let oracle = Oracle::new(&world, &reach, &robot);
         let cov = SurfaceCoverage::sample(&env, &truth, ViewLimits::default());
@@ -246,6 +253,17 @@ mod tests {
         up.camera.tilt_down_deg = -10.0;
         let oracle_up = Oracle::new(&world, &reach, &up);
         assert!(cov.points.iter().any(|p| p.position[2] >= 1.5 && oracle_up.sees(p.position, p.normal)));
+        // The default head tilts 30° up and 45° down: most of the walls, high and low.
+        let head = Oracle::new(&world, &reach, &RobotDescription::DEFAULT);
+        let seen = |lo: f64, hi: f64| {
+            let sel: Vec<&SurfacePoint> = cov
+                .points
+                .iter()
+                .filter(|p| p.kind == SurfaceKind::Wall && p.position[2] >= lo && p.position[2] < hi)
+                .collect();
+            sel.iter().filter(|p| head.sees(p.position, p.normal)).count() as f64 / sel.len().max(1) as f64
+        };
+        assert!(seen(1.5, 2.0) > 0.8 && seen(0.1, 1.0) > 0.9, "{} {}", seen(1.5, 2.0), seen(0.1, 1.0));
     }
 
     #[test]
@@ -255,11 +273,17 @@ mod tests {
         let reach = Reach::new(&truth, &env, robot.clearance_m());
         let oracle = Oracle::new(&world, &reach, &robot);
         assert!(oracle.objects(&env).iter().all(|o| *o), "{:?}", oracle.objects(&env));
-        // An object lifted to 2.5 m is out of every view.
+        // An object lifted to 2.5 m is out of every view of the fixed camera, not of the head's;
+        // one lifted to 8 m out of both.
         let mut lifted = env.clone();
         lifted.objects[0].base_z_m = 2.5;
         let world = World::build(&lifted);
-        let oracle = Oracle::new(&world, &reach, &robot);
-        assert!(!oracle.objects(&lifted)[0]);
+        let mut fixed = robot;
+        fixed.camera.head.enabled = false;
+        assert!(!Oracle::new(&world, &reach, &fixed).objects(&lifted)[0]);
+        assert!(Oracle::new(&world, &reach, &robot).objects(&lifted)[0]);
+        lifted.objects[0].base_z_m = 8.0;
+        let world = World::build(&lifted);
+        assert!(!Oracle::new(&world, &reach, &robot).objects(&lifted)[0]);
     }
 }

@@ -589,6 +589,9 @@ fn add_sections(
         }
         Err(e) => eprintln!("[vantage] cannot make the {name} section of report.json: {e}"),
     };
+    // Which camera the run had: the observable denominators below depend on it.
+    let camera = serde_json::json!({ "head": robot.camera.head.enabled, "mount": robot.camera.mount_name() });
+    insert("camera", Ok(camera));
     // The honest denominators: the floor this robot reaches, what its camera could see from it.
     let reach = crate::observable::Reach::new(truth, env, robot.clearance_m());
     let world = vantage_world::World::build(env);

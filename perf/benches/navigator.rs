@@ -53,7 +53,7 @@ fn tick(c: &mut Criterion) {
     let grid = env_a_grid();
     let mut nav = Navigator::new(&NavigatorConfig::default());
     nav.set_map(&grid, 1);
-    nav.set_goal(Goal { seq: 1, position: GOAL, headings: vec![0.0], approach: false });
+    nav.set_goal(Goal { seq: 1, position: GOAL, headings: vec![0.0], tilts: vec![], approach: false });
     let pose = Pose2::new(START[0], START[1], 0.0);
     // The first tick plans; the rest follow the path (time stands still, so nobody is stuck).
     assert!(nav.tick(pose, 0.0).path.is_some());
@@ -71,7 +71,7 @@ fn plan(c: &mut Criterion) {
     group.bench_function("10m_env_a", |b| {
         b.iter(|| {
             seq += 1;
-            nav.set_goal(Goal { seq, position: GOAL, headings: vec![], approach: false });
+            nav.set_goal(Goal { seq, position: GOAL, headings: vec![], tilts: vec![], approach: false });
             black_box(nav.tick(pose, 0.0))
         })
     });

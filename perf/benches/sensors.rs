@@ -114,7 +114,7 @@ fn sim_step(c: &mut Criterion) {
     let env = env_a();
     let mut sim = Sim::new(&env, &SimConfig::default());
     c.bench_function("sim_step", |b| {
-        b.iter(|| black_box(sim.step(VelocityCmd { linear_mps: 0.2, angular_radps: 0.3 })))
+        b.iter(|| black_box(sim.step(VelocityCmd { linear_mps: 0.2, angular_radps: 0.3, head_tilt_down_rad: None })))
     });
 }
 

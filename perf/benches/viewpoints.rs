@@ -91,6 +91,7 @@ fn verification(c: &mut Criterion) {
         .map(|(i, o)| LowConfidenceObject {
             id: i as u32,
             position: o.center,
+            height_m: o.base_z_m + 0.5 * o.size[2],
             verify_distance_m: 4.0,
             seen_from_rad: None,
             avoid: None,

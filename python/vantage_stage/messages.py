@@ -22,7 +22,7 @@ MAX_GRID_CELLS = 4000000
 MAX_GRID_SIDE_CELLS = 2000
 CELL_UNKNOWN = -1
 MAX_OBJECTS = 256
-MAX_VIEWPOINT_HEADINGS = 8
+MAX_VIEWPOINT_HEADINGS = 16
 MAX_VIEWPOINTS = 512
 MAX_PATH_POINTS = 2048
 
@@ -179,7 +179,7 @@ class MapObject(ctypes.Structure):
 
 
 class Viewpoint(ctypes.Structure):
-    """`vantage::msg::Viewpoint/v1`: 96 bytes, alignment 8."""
+    """`vantage::msg::Viewpoint/v2`: 224 bytes, alignment 8."""
 
     _fields_ = [
         ("id", ctypes.c_uint32),  # offset 0
@@ -189,15 +189,16 @@ class Viewpoint(ctypes.Structure):
         ("reserved", ctypes.c_uint8),  # offset 7
         ("x_m", ctypes.c_double),  # offset 8; m
         ("y_m", ctypes.c_double),  # offset 16; m
-        ("headings_rad", ctypes.c_float * 8),  # offset 24; rad; valid: n_headings
-        ("object_ids", ctypes.c_uint32 * 8),  # offset 56; valid: n_objects
-        ("n_targets", ctypes.c_uint32),  # offset 88
-        ("reserved2", ctypes.c_uint32),  # offset 92
+        ("headings_rad", ctypes.c_float * 16),  # offset 24; rad; valid: n_headings
+        ("tilts_down_rad", ctypes.c_float * 16),  # offset 88; rad; valid: n_headings
+        ("object_ids", ctypes.c_uint32 * 16),  # offset 152; valid: n_objects
+        ("n_targets", ctypes.c_uint32),  # offset 216
+        ("reserved2", ctypes.c_uint32),  # offset 220
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "vantage::msg::Viewpoint/v1"
+        return "vantage::msg::Viewpoint/v2"
 
 
 class ClockTick(ctypes.Structure):
@@ -252,50 +253,55 @@ class StageAck(ctypes.Structure):
 
 
 class VelocityCmd(ctypes.Structure):
-    """`vantage::msg::VelocityCmd/v1`: 72 bytes, alignment 8."""
+    """`vantage::msg::VelocityCmd/v2`: 88 bytes, alignment 8."""
 
     _fields_ = [
         ("header", Header),  # offset 0
         ("linear_mps", ctypes.c_double),  # offset 56; m/s
         ("angular_radps", ctypes.c_double),  # offset 64; rad/s
+        ("head_tilt_down_rad", ctypes.c_double),  # offset 72; rad
+        ("head", ctypes.c_uint8),  # offset 80
+        ("reserved", ctypes.c_uint8 * 7),  # offset 81
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "vantage::msg::VelocityCmd/v1"
+        return "vantage::msg::VelocityCmd/v2"
 
 
 class Odometry(ctypes.Structure):
-    """`vantage::msg::Odometry/v1`: 96 bytes, alignment 8."""
+    """`vantage::msg::Odometry/v2`: 104 bytes, alignment 8."""
 
     _fields_ = [
         ("header", Header),  # offset 0
         ("pose", Pose2Msg),  # offset 56
         ("linear_mps", ctypes.c_double),  # offset 80; m/s
         ("angular_radps", ctypes.c_double),  # offset 88; rad/s
+        ("head_tilt_down_rad", ctypes.c_double),  # offset 96; rad
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "vantage::msg::Odometry/v1"
+        return "vantage::msg::Odometry/v2"
 
 
 class GroundTruthPose(ctypes.Structure):
-    """`vantage::msg::GroundTruthPose/v1`: 104 bytes, alignment 8."""
+    """`vantage::msg::GroundTruthPose/v2`: 112 bytes, alignment 8."""
 
     _fields_ = [
         ("header", Header),  # offset 0
         ("pose", Pose2Msg),  # offset 56
         ("linear_mps", ctypes.c_double),  # offset 80; m/s
         ("angular_radps", ctypes.c_double),  # offset 88; rad/s
-        ("collisions_total", ctypes.c_uint32),  # offset 96
-        ("in_contact", ctypes.c_uint8),  # offset 100
-        ("reserved", ctypes.c_uint8 * 3),  # offset 101
+        ("head_tilt_down_rad", ctypes.c_double),  # offset 96; rad
+        ("collisions_total", ctypes.c_uint32),  # offset 104
+        ("in_contact", ctypes.c_uint8),  # offset 108
+        ("reserved", ctypes.c_uint8 * 3),  # offset 109
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "vantage::msg::GroundTruthPose/v1"
+        return "vantage::msg::GroundTruthPose/v2"
 
 
 class ContactEvent(ctypes.Structure):
@@ -414,7 +420,7 @@ class ObjectMap(ctypes.Structure):
 
 
 class ViewpointSets(ctypes.Structure):
-    """`vantage::msg::ViewpointSets/v1`: 49248 bytes, alignment 8."""
+    """`vantage::msg::ViewpointSets/v2`: 114784 bytes, alignment 8."""
 
     _fields_ = [
         ("header", Header),  # offset 0
@@ -434,11 +440,11 @@ class ViewpointSets(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "vantage::msg::ViewpointSets/v1"
+        return "vantage::msg::ViewpointSets/v2"
 
 
 class Tour(ctypes.Structure):
-    """`vantage::msg::Tour/v1`: 49328 bytes, alignment 8."""
+    """`vantage::msg::Tour/v2`: 114992 bytes, alignment 8."""
 
     _fields_ = [
         ("header", Header),  # offset 0
@@ -447,13 +453,13 @@ class Tour(ctypes.Structure):
         ("reserved", ctypes.c_uint8 * 3),  # offset 61
         ("target_seq", ctypes.c_uint64),  # offset 64
         ("target", Viewpoint),  # offset 72
-        ("length_m", ctypes.c_double),  # offset 168; m
-        ("stops", Viewpoint * 512),  # offset 176; valid: n_stops
+        ("length_m", ctypes.c_double),  # offset 296; m
+        ("stops", Viewpoint * 512),  # offset 304; valid: n_stops
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "vantage::msg::Tour/v1"
+        return "vantage::msg::Tour/v2"
 
 
 class MissionState(ctypes.Structure):
@@ -578,21 +584,21 @@ _LAYOUTS = {
     Header: (56, 8, [("tick", 0), ("sequence", 8), ("stamp_ns", 16), ("source_ns", 24), ("compute_start_ns", 32), ("publish_ns", 40), ("stage_id", 48), ("reserved", 52)]),
     Pose2Msg: (24, 8, [("x_m", 0), ("y_m", 8), ("yaw_rad", 16)]),
     MapObject: (64, 8, [("id", 0), ("class_id", 4), ("flags", 6), ("position_m", 8), ("best_confidence", 32), ("first_confidence", 36), ("n_observations", 40), ("seen_from_rad", 44), ("first_seen_ns", 48), ("verified_ns", 56)]),
-    Viewpoint: (96, 8, [("id", 0), ("kind", 4), ("n_headings", 5), ("n_objects", 6), ("reserved", 7), ("x_m", 8), ("y_m", 16), ("headings_rad", 24), ("object_ids", 56), ("n_targets", 88), ("reserved2", 92)]),
+    Viewpoint: (224, 8, [("id", 0), ("kind", 4), ("n_headings", 5), ("n_objects", 6), ("reserved", 7), ("x_m", 8), ("y_m", 16), ("headings_rad", 24), ("tilts_down_rad", 88), ("object_ids", 152), ("n_targets", 216), ("reserved2", 220)]),
     ClockTick: (80, 8, [("header", 0), ("sim_time_ns", 56), ("tick_period_ns", 64), ("mode", 72), ("shutdown", 73), ("reserved", 74)]),
     Control: (88, 8, [("header", 0), ("command", 56), ("reason", 60), ("participants_mask", 64), ("mode", 72), ("reserved", 73), ("real_time_factor", 80)]),
     StageAck: (104, 8, [("header", 0), ("kind", 56), ("pid", 60), ("compute_ns", 64), ("stage_name", 72)]),
-    VelocityCmd: (72, 8, [("header", 0), ("linear_mps", 56), ("angular_radps", 64)]),
-    Odometry: (96, 8, [("header", 0), ("pose", 56), ("linear_mps", 80), ("angular_radps", 88)]),
-    GroundTruthPose: (104, 8, [("header", 0), ("pose", 56), ("linear_mps", 80), ("angular_radps", 88), ("collisions_total", 96), ("in_contact", 100), ("reserved", 101)]),
+    VelocityCmd: (88, 8, [("header", 0), ("linear_mps", 56), ("angular_radps", 64), ("head_tilt_down_rad", 72), ("head", 80), ("reserved", 81)]),
+    Odometry: (104, 8, [("header", 0), ("pose", 56), ("linear_mps", 80), ("angular_radps", 88), ("head_tilt_down_rad", 96)]),
+    GroundTruthPose: (112, 8, [("header", 0), ("pose", 56), ("linear_mps", 80), ("angular_radps", 88), ("head_tilt_down_rad", 96), ("collisions_total", 104), ("in_contact", 108), ("reserved", 109)]),
     ContactEvent: (88, 8, [("header", 0), ("pose", 56), ("collisions_total", 80), ("reserved", 84)]),
     LaserScan: (8280, 8, [("header", 0), ("angle_min_rad", 56), ("angle_increment_rad", 60), ("range_min_m", 64), ("range_max_m", 68), ("mount_x_m", 72), ("mount_z_m", 76), ("n_beams", 80), ("reserved", 84), ("ranges_m", 88)]),
     DepthFrame: (462952, 8, [("header", 0), ("width", 56), ("height", 60), ("fx", 64), ("fy", 68), ("cx", 72), ("cy", 76), ("range_min_m", 80), ("range_max_m", 84), ("mount_x_m", 88), ("mount_z_m", 92), ("tilt_down_rad", 96), ("reserved", 100), ("depth_m", 104), ("instance", 307304), ("instance_class", 460904)]),
     PoseEstimate: (160, 8, [("header", 0), ("pose", 56), ("covariance", 80), ("source", 152), ("reserved", 153)]),
     OccupancyGrid: (4000104, 8, [("header", 0), ("resolution_m", 56), ("origin_x_m", 64), ("origin_y_m", 72), ("width", 80), ("height", 84), ("version", 88), ("free_area_m2", 96), ("cells", 104)]),
     ObjectMap: (16456, 8, [("header", 0), ("n_objects", 56), ("reserved", 60), ("version", 64), ("objects", 72)]),
-    ViewpointSets: (49248, 8, [("header", 0), ("triggers", 56), ("n_viewpoints", 60), ("version", 64), ("exploration_complete", 72), ("coverage_complete", 73), ("verification_complete", 74), ("reserved", 75), ("n_targets_covered", 80), ("n_targets_coverable", 84), ("n_targets_uncoverable", 88), ("n_objects_unverifiable", 92), ("viewpoints", 96)]),
-    Tour: (49328, 8, [("header", 0), ("n_stops", 56), ("has_target", 60), ("reserved", 61), ("target_seq", 64), ("target", 72), ("length_m", 168), ("stops", 176)]),
+    ViewpointSets: (114784, 8, [("header", 0), ("triggers", 56), ("n_viewpoints", 60), ("version", 64), ("exploration_complete", 72), ("coverage_complete", 73), ("verification_complete", 74), ("reserved", 75), ("n_targets_covered", 80), ("n_targets_coverable", 84), ("n_targets_uncoverable", 88), ("n_objects_unverifiable", 92), ("viewpoints", 96)]),
+    Tour: (114992, 8, [("header", 0), ("n_stops", 56), ("has_target", 60), ("reserved", 61), ("target_seq", 64), ("target", 72), ("length_m", 296), ("stops", 304)]),
     MissionState: (120, 8, [("header", 0), ("phase", 56), ("done", 57), ("completed", 58), ("reserved", 59), ("termination", 60), ("n_replans", 64), ("n_reached", 68), ("n_dropped", 84), ("n_replans_by_trigger", 88), ("n_left", 104), ("reserved2", 116)]),
     PlannedPath: (16464, 8, [("header", 0), ("target_seq", 56), ("n_points", 64), ("reserved", 68), ("length_m", 72), ("points", 80)]),
     NavStatus: (104, 8, [("header", 0), ("target_seq", 56), ("state", 64), ("reserved", 65), ("pose", 72), ("n_replans", 96), ("reserved2", 100)]),

@@ -280,8 +280,8 @@ fn an_enclosed_start_and_a_floor_without_walls_in_range_end_clearly_and_say_why(
     let m = mission_on("enclosed", &enclosed);
     assert_eq!(m["termination"], "completed", "{m}");
     assert!(m["why"].as_str().unwrap().contains("enclosed"), "{m}");
-    // A vase on a 2.2 m shelf, above every view of the camera: the mission completes, finds the
-    // chair, and says that one object could not be seen from anywhere.
+    // A vase on a 2.2 m shelf, above every view of the paper's fixed camera: the mission
+    // completes, finds the chair, and says that one object could not be seen from anywhere.
     let shelf = "name = \"shelf\"\nwidth_m = 6.0\nheight_m = 4.0\nroute = [[1.5, 2.0], [4.5, 2.0]]\n\n\
          [robot_start]\nx = 1.5\ny = 2.0\nyaw_deg = 0.0\n\n\
          [[walls]]\npoints = [[0, 0], [6, 0], [6, 4], [0, 4], [0, 0]]\nthickness_m = 0.2\n\n\
@@ -293,13 +293,21 @@ fn an_enclosed_start_and_a_floor_without_walls_in_range_end_clearly_and_say_why(
     std::fs::write(dir.join("env.toml"), shelf).unwrap();
     let env = dir.join("env.toml");
     let args = ["--env", env.to_str().unwrap(), "--strategy", "int", "--max-sim-time", "300", "--no-record"];
-    let (_, r) = run_to_dir(&dir.join("run"), &args);
+    let fixed = [&args[..], &["--set", "robot.camera.head.enabled=false"]].concat();
+    let (_, r) = run_to_dir(&dir.join("run"), &fixed);
     assert_eq!(r["mission"]["termination"], "completed", "{}", r["mission"]);
     let why = r["mission"]["why"].as_str().unwrap();
     assert!(why.contains("1 of the 2 objects no reachable pose of the camera can see"), "{why}");
     let o = &r["objects"];
     assert_eq!((&o["observable_count"], &o["ground_truth_count"]), (&json!(1), &json!(2)), "{o}");
     assert_eq!((&o["recall"], &o["recall_observable"]), (&json!(0.5), &json!(1.0)), "{o}");
+    assert_eq!(r["camera"]["head"], false, "{}", r["camera"]);
+    // The tilting head looks up to 52.5 degrees: some pose sees the vase, and the report counts
+    // it among the observable objects.
+    let (_, r) = run_to_dir(&dir.join("head"), &args);
+    assert_eq!(r["mission"]["termination"], "completed", "{}", r["mission"]);
+    assert_eq!(r["objects"]["observable_count"], 2, "{}", r["objects"]);
+    assert_eq!(r["camera"]["head"], true, "{}", r["camera"]);
 }
 
 #[test]

@@ -83,6 +83,7 @@ fn main() -> anyhow::Result<()> {
         .map(|(i, o)| ObjectReport {
             id: i as u32,
             position: o.center,
+            height_m: o.base_z_m + 0.5 * o.size[2],
             low_confidence: true,
             verified: false,
             verify_distance_m: Some(4.0),

@@ -83,6 +83,12 @@ pub struct NavigatorConfig {
     pub heading_hold_s: f64,
     /// A heading not reached in this time is skipped.
     pub heading_timeout_s: f64,
+    /// The camera head counts as at a view's tilt within this angle (its joint, from odometry).
+    pub tilt_tolerance_deg: f64,
+    /// The head's rest tilt, radians below the horizontal: `robot.camera.tilt_down_deg`, where
+    /// the head points while driving and for a view without a tilt.
+    #[serde(skip)]
+    pub head_rest_rad: f64,
 
     /// The smoothed path is resampled at this spacing (0: only the corners).
     pub densify_step_m: f64,
@@ -136,6 +142,8 @@ impl Default for NavigatorConfig {
             heading_tolerance_deg: 5.0,
             heading_hold_s: 0.4,
             heading_timeout_s: 10.0,
+            tilt_tolerance_deg: 1.0,
+            head_rest_rad: RobotDescription::DEFAULT.camera.tilt_down_rad(),
             densify_step_m: 0.1,
             escape_radius_m: 0.6,
             escape_clearance_m: 0.01,
@@ -165,6 +173,7 @@ impl NavigatorConfig {
         self.occupied_at = robot.occupancy.occupied_at;
         self.robot_radius_m = robot.body.radius_m;
         self.inflation_margin_m = robot.body.clearance_margin_m;
+        self.head_rest_rad = robot.camera.tilt_down_rad();
     }
 
     /// The inflation radius: closer than this to an occupied cell is impassable.
@@ -184,6 +193,7 @@ impl NavigatorConfig {
             ("lookahead_min_m", self.lookahead_min_m),
             ("goal_tolerance_m", self.goal_tolerance_m),
             ("heading_tolerance_deg", self.heading_tolerance_deg),
+            ("tilt_tolerance_deg", self.tilt_tolerance_deg),
             ("heading_gain", self.heading_gain),
             ("comfort_decel_fraction", self.comfort_decel_fraction),
             ("stuck_window_s", self.stuck_window_s),

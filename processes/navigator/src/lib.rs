@@ -28,9 +28,11 @@
 //!   latency, then full deceleration): it must keep `robot_radius + guard_margin` from occupied
 //!   cells or at least not come closer than the robot already is; otherwise the speed is cut
 //!   (as far as the deceleration allows) and the robot turns in place towards its path.
-//! - Arrival: within `goal_tolerance_m` of the path's end the robot stops and turns through the
-//!   requested headings, nearest first, holding each for `heading_hold_s` within
-//!   `heading_tolerance_deg`; then ARRIVED.
+//! - Arrival: within `goal_tolerance_m` of the path's end the robot stops and takes the
+//!   requested views, nearest heading first: it turns to the view's heading and tilts the camera
+//!   head to its tilt, and holds both for `heading_hold_s` within `heading_tolerance_deg` and
+//!   `tilt_tolerance_deg` (the head's joint as odometry reports it); then ARRIVED. Otherwise the
+//!   head is sent to its rest tilt.
 //! - Stuck: the remaining path length did not shrink by `stuck_progress_m` in `stuck_window_s`:
 //!   replan (up to `stuck_replans` times), then STUCK.
 //!
@@ -54,13 +56,17 @@ use costmap::CostMap;
 use follow::{Desired, Track, TurnLatch, pursue, turn_rate};
 use vantage_geometry::{normalize_angle, point_distance};
 
-/// A target: where to go and the headings (radians, map frame) to turn to there.
+/// A target: where to go and the views to take there: the headings (radians, map frame) to turn
+/// to, and for each the camera head's tilt (radians below the horizontal).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Goal {
     /// A new sequence number replaces the current goal; the same one is ignored.
     pub seq: u64,
     pub position: [f64; 2],
     pub headings: Vec<f64>,
+    /// The tilt of each heading's view; a heading without one (a shorter list) or with a
+    /// non-finite one takes the head's rest tilt.
+    pub tilts: Vec<f64>,
     /// An exploration goal: when no path reaches it, the robot drives to the reachable cell
     /// nearest it (if that is more than `goal_search_radius_m` nearer than the robot) and
     /// reports UNREACHABLE there. A frontier
@@ -74,6 +80,8 @@ pub struct Goal {
 pub struct NavOutput {
     /// `(linear_mps, angular_radps)`, within the velocity and acceleration limits.
     pub cmd: (f64, f64),
+    /// Where the camera head is to tilt (radians below the horizontal).
+    pub head_tilt_down_rad: f64,
     pub state: NavState,
     /// The new path when the navigator (re)planned this tick; `Some` of an empty path when it
     /// dropped its path (blocked, unreachable).
@@ -94,12 +102,19 @@ enum Phase {
     Stuck,
 }
 
+/// A view to take at the goal: a heading and the head's tilt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct View {
+    heading: f64,
+    tilt: f64,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 struct Turning {
-    /// Headings still to visit.
-    todo: Vec<f64>,
-    /// The heading being turned to, since when, and since when it is held within tolerance.
-    current: Option<(f64, f64)>,
+    /// Views still to take.
+    todo: Vec<View>,
+    /// The view being taken and since when, and since when it is held within tolerance.
+    current: Option<(View, f64)>,
     hold_since: Option<f64>,
 }
 
@@ -135,6 +150,8 @@ pub struct Navigator {
     prev_cmd: (f64, f64),
     last_time_s: Option<f64>,
     n_replans: u32,
+    /// The head's tilt as its joint last reported it (`None`: no report, taken as reached).
+    head_tilt: Option<f64>,
 }
 
 impl Navigator {
@@ -150,6 +167,7 @@ impl Navigator {
             prev_cmd: (0.0, 0.0),
             last_time_s: None,
             n_replans: 0,
+            head_tilt: None,
         }
     }
 
@@ -175,12 +193,14 @@ impl Navigator {
         if let Some(current) = self.goal.as_mut()
             && current.seq == goal.seq
         {
-            // The same target with other headings (the planner drops those no longer needed):
+            // The same target with other views (the planner drops those no longer needed):
             // turning goes on through the new ones, nearest first.
-            if current.headings != goal.headings {
+            if current.headings != goal.headings || current.tilts != goal.tilts {
                 current.headings = goal.headings;
+                current.tilts = goal.tilts;
+                let views = goal_views(current, self.config.head_rest_rad);
                 if let Phase::Turning(turning) = &mut self.phase {
-                    turning.retarget(&current.headings);
+                    turning.retarget(views);
                 }
             }
             return;
@@ -199,6 +219,11 @@ impl Navigator {
 
     pub fn goal(&self) -> Option<&Goal> {
         self.goal.as_ref()
+    }
+
+    /// Takes the camera head's tilt as its joint reports it (radians below the horizontal).
+    pub fn set_head(&mut self, tilt_down_rad: f64) {
+        self.head_tilt = tilt_down_rad.is_finite().then_some(tilt_down_rad);
     }
 
     /// The current path, if any.
@@ -247,8 +272,13 @@ impl Navigator {
         if was_driving {
             self.map_dirty = false;
         }
+        let head_tilt_down_rad = match &self.phase {
+            Phase::Turning(Turning { current: Some((view, _)), .. }) => view.tilt,
+            _ => self.config.head_rest_rad,
+        };
         NavOutput {
             cmd,
+            head_tilt_down_rad,
             state: self.state(),
             path: path_out,
             n_replans: self.n_replans,
@@ -265,7 +295,7 @@ impl Navigator {
         let here = [pose.x, pose.y];
         let cfg = &self.config;
         if self.drive.track.is_none() && point_distance(here, goal.position) <= cfg.goal_tolerance_m {
-            self.phase = turning_phase(goal);
+            self.phase = turning_phase(goal, cfg.head_rest_rad);
             return;
         }
         let Some(cm) = &self.costmap else {
@@ -295,7 +325,8 @@ impl Navigator {
             let (s, _) = track.project(here);
             let remaining = track.length_m() - s;
             if !replan && point_distance(here, track.end()) <= cfg.goal_tolerance_m {
-                self.phase = if self.drive.approaching { Phase::Unreachable } else { turning_phase(goal) };
+                self.phase =
+                    if self.drive.approaching { Phase::Unreachable } else { turning_phase(goal, cfg.head_rest_rad) };
                 return;
             }
             progress_m = (self.drive.progress.1 - remaining).max(0.0);
@@ -369,7 +400,7 @@ impl Navigator {
         let Phase::Turning(turning) = &mut self.phase else {
             return Desired::Stop;
         };
-        match turning.step(&self.config, pose, time_s) {
+        match turning.step(&self.config, pose, self.head_tilt, time_s) {
             Some(desired) => desired,
             None => {
                 self.phase = Phase::Arrived;
@@ -379,18 +410,30 @@ impl Navigator {
     }
 }
 
-fn turning_phase(goal: &Goal) -> Phase {
-    let todo = goal.headings.iter().copied().filter(|h| h.is_finite()).collect();
-    Phase::Turning(Turning { todo, current: None, hold_since: None })
+/// The goal's views with a finite heading, each with its tilt (the rest tilt where it has none).
+fn goal_views(goal: &Goal, rest: f64) -> Vec<View> {
+    let tilt = |k: usize| goal.tilts.get(k).copied().filter(|t| t.is_finite()).unwrap_or(rest);
+    let views = goal.headings.iter().enumerate().map(|(k, h)| View { heading: *h, tilt: tilt(k) });
+    views.filter(|v| v.heading.is_finite()).collect()
+}
+
+fn turning_phase(goal: &Goal, rest: f64) -> Phase {
+    Phase::Turning(Turning { todo: goal_views(goal, rest), current: None, hold_since: None })
+}
+
+impl View {
+    /// The same view, within a thousandth of a radian.
+    fn same(&self, other: &View) -> bool {
+        normalize_angle(self.heading - other.heading).abs() < 1e-3 && (self.tilt - other.tilt).abs() < 1e-3
+    }
 }
 
 impl Turning {
-    /// Takes new headings to turn through. The heading being turned to stays when it is among
-    /// them (within a thousandth of a radian), so that its hold goes on.
-    fn retarget(&mut self, headings: &[f64]) {
-        let mut todo: Vec<f64> = headings.iter().copied().filter(|h| h.is_finite()).collect();
+    /// Takes new views. The view being taken stays when it is among them, so that its hold
+    /// goes on.
+    fn retarget(&mut self, mut todo: Vec<View>) {
         if let Some((current, _)) = self.current {
-            match todo.iter().position(|h| normalize_angle(h - current).abs() < 1e-3) {
+            match todo.iter().position(|v| v.same(&current)) {
                 Some(i) => {
                     todo.remove(i);
                 }
@@ -403,27 +446,31 @@ impl Turning {
         self.todo = todo;
     }
 
-    /// The turn towards the current heading, or `None` when every heading is done.
-    fn step(&mut self, cfg: &NavigatorConfig, pose: &Pose2, time_s: f64) -> Option<Desired> {
+    /// The turn towards the current view, or `None` when every view is taken. `head` is the
+    /// head's reported tilt (`None`: taken as at the view's).
+    fn step(&mut self, cfg: &NavigatorConfig, pose: &Pose2, head: Option<f64>, time_s: f64) -> Option<Desired> {
         let tol = cfg.heading_tolerance_deg.to_radians();
+        let tilt_tol = cfg.tilt_tolerance_deg.to_radians();
         loop {
-            let (heading, since) = match self.current {
+            let (view, since) = match self.current {
                 Some(c) => c,
                 None => {
-                    // The nearest heading still to visit.
+                    // The nearest view still to take: by heading, then by tilt.
+                    let tilt_error = |v: &View| head.map_or(0.0, |t| (v.tilt - t).abs());
                     let (i, _) = self.todo.iter().enumerate().min_by(|a, b| {
-                        let da = normalize_angle(a.1 - pose.yaw).abs();
-                        let db = normalize_angle(b.1 - pose.yaw).abs();
-                        da.total_cmp(&db).then(a.0.cmp(&b.0))
+                        let da = normalize_angle(a.1.heading - pose.yaw).abs();
+                        let db = normalize_angle(b.1.heading - pose.yaw).abs();
+                        da.total_cmp(&db).then(tilt_error(a.1).total_cmp(&tilt_error(b.1))).then(a.0.cmp(&b.0))
                     })?;
-                    let h = self.todo.remove(i);
-                    self.current = Some((h, time_s));
+                    let v = self.todo.remove(i);
+                    self.current = Some((v, time_s));
                     self.hold_since = None;
-                    (h, time_s)
+                    (v, time_s)
                 }
             };
-            let error = normalize_angle(heading - pose.yaw);
-            if error.abs() <= tol {
+            let error = normalize_angle(view.heading - pose.yaw);
+            let tilted = head.is_none_or(|t| (view.tilt - t).abs() <= tilt_tol);
+            if error.abs() <= tol && tilted {
                 let held = *self.hold_since.get_or_insert(time_s);
                 if time_s - held < cfg.heading_hold_s {
                     return Some(Desired::Turn(turn_rate(cfg, error)));

@@ -40,6 +40,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         for o in odometry.take(tick)? {
             tracker.add_odometry(o.payload().header.stamp_ns, pose_from_msg(&o.payload().pose));
             odometry_source_ns = o.payload().header.source_ns;
+            navigator.set_head(o.payload().head_tilt_down_rad);
         }
         if let Some(g) = grids.latest(tick)? {
             let g = g.payload();
@@ -62,6 +63,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                     seq: t.target_seq,
                     position: [t.target.x_m, t.target.y_m],
                     headings: t.target.headings_rad[..n].iter().map(|h| f64::from(*h)).collect(),
+                    tilts: t.target.tilts_down_rad[..n].iter().map(|t| f64::from(*t)).collect(),
                     approach: t.target.kind() == Ok(ViewpointKind::Exploration),
                 });
             } else {
@@ -88,6 +90,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         cmd_out.publish(tick, source, |m| {
             m.linear_mps = out.cmd.0;
             m.angular_radps = out.cmd.1;
+            m.head_tilt_down_rad = out.head_tilt_down_rad;
+            m.head = 1;
         })?;
         if let Some(path) = &out.path {
             path_out.publish(tick, source, |m| {

@@ -79,7 +79,7 @@ fn without_a_goal_the_navigator_is_idle_and_still() {
 #[test]
 fn without_a_map_the_navigator_waits() {
     let mut nav = Navigator::new(&NavigatorConfig::default());
-    nav.set_goal(Goal { seq: 1, position: [3.0, 1.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [3.0, 1.0], headings: vec![], tilts: vec![], approach: false });
     let out = nav.tick(Pose2::new(1.0, 1.0, 0.0), 0.0);
     assert_eq!((out.state, out.cmd, out.goal_seq), (NavState::Driving, (0.0, 0.0), 1));
 }
@@ -90,7 +90,7 @@ fn a_second_step_at_the_same_time_replaces_the_command_instead_of_accelerating_a
     let cfg = NavigatorConfig::default();
     let mut once = Navigator::new(&cfg);
     once.set_map(&grid, 1);
-    once.set_goal(Goal { seq: 1, position: [5.0, 2.0], headings: vec![], approach: false });
+    once.set_goal(Goal { seq: 1, position: [5.0, 2.0], headings: vec![], tilts: vec![], approach: false });
     let mut twice = once.clone();
     let pose = Pose2::new(1.0, 2.0, 0.0);
     for i in 0..4 {
@@ -110,7 +110,7 @@ fn reaches_a_goal_behind_a_block_and_turns_to_its_headings() {
     let mut nav = Navigator::new(&cfg);
     nav.set_map(&grid, 1);
     let headings = vec![1.5, -2.0];
-    nav.set_goal(Goal { seq: 7, position: [5.0, 2.0], headings: headings.clone(), approach: false });
+    nav.set_goal(Goal { seq: 7, position: [5.0, 2.0], headings: headings.clone(), tilts: vec![], approach: false });
     let mut seen = Vec::new();
     let mut last_state = NavState::Driving;
     let mut turning_at = Vec::new();
@@ -153,7 +153,7 @@ fn headings_dropped_while_turning_are_not_turned_to() {
     nav.set_map(&grid, 1);
     // At the goal facing east: 0.5 rad first (nearest), then 3.0; 3.0 is dropped once the
     // robot turns, and the same goal with a new heading list takes -1.0 instead.
-    let goal = |headings: Vec<f64>| Goal { seq: 4, position: [2.0, 2.0], headings, approach: false };
+    let goal = |headings: Vec<f64>| Goal { seq: 4, position: [2.0, 2.0], headings, tilts: vec![], approach: false };
     nav.set_goal(goal(vec![0.5, 3.0]));
     let mut updated = false;
     let mut yaws = Vec::new();
@@ -178,14 +178,14 @@ fn an_exploration_goal_out_of_reach_is_approached_then_reported_unreachable() {
     let cfg = NavigatorConfig::default();
     let mut nav = Navigator::new(&cfg);
     nav.set_map(&grid, 1);
-    nav.set_goal(Goal { seq: 1, position: [6.5, 2.0], headings: vec![0.0], approach: true });
+    nav.set_goal(Goal { seq: 1, position: [6.5, 2.0], headings: vec![0.0], tilts: vec![], approach: true });
     let mut states = Vec::new();
     let (pose, out, _) = run(&mut nav, Pose2::new(1.0, 2.0, 0.0), 60.0, |nav, _, _| states.push(nav.state()));
     assert_eq!(out.state, NavState::Unreachable, "{pose:?}");
     assert!(states.contains(&NavState::Driving) && !states.contains(&NavState::Turning), "{states:?}");
     assert!(pose.x > 4.0 && pose.x < 5.0, "stopped before the wall: {pose:?}");
     // Already as near as it gets: unreachable at once.
-    nav.set_goal(Goal { seq: 2, position: [6.5, 2.0], headings: vec![0.0], approach: true });
+    nav.set_goal(Goal { seq: 2, position: [6.5, 2.0], headings: vec![0.0], tilts: vec![], approach: true });
     assert_eq!(nav.tick(pose, 60.0).state, NavState::Unreachable);
 }
 
@@ -201,13 +201,13 @@ fn a_goal_in_a_closed_room_is_unreachable() {
     let grid = room(6.0, 4.0, &walls);
     let mut nav = Navigator::new(&NavigatorConfig::default());
     nav.set_map(&grid, 1);
-    nav.set_goal(Goal { seq: 1, position: [4.8, 1.8], headings: vec![0.0], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [4.8, 1.8], headings: vec![0.0], tilts: vec![], approach: false });
     let out = nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.0);
     assert_eq!(out.state, NavState::Unreachable);
     assert_eq!(out.cmd, (0.0, 0.0));
     // It stays unreachable until a new goal comes.
     assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.05).state, NavState::Unreachable);
-    nav.set_goal(Goal { seq: 2, position: [2.0, 3.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 2, position: [2.0, 3.0], headings: vec![], tilts: vec![], approach: false });
     assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.1).state, NavState::Driving);
 }
 
@@ -216,17 +216,17 @@ fn a_goal_deep_inside_an_obstacle_is_unreachable_and_one_near_its_edge_is_not() 
     let grid = room(6.0, 4.0, &[([2.5, 1.0], [4.5, 3.0])]);
     let mut nav = Navigator::new(&NavigatorConfig::default());
     nav.set_map(&grid, 1);
-    nav.set_goal(Goal { seq: 1, position: [3.5, 2.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [3.5, 2.0], headings: vec![], tilts: vec![], approach: false });
     assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.0).state, NavState::Unreachable);
     // 0.1 m inside the block's edge: the nearest passable cell is 0.47 m away.
-    nav.set_goal(Goal { seq: 2, position: [2.6, 2.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 2, position: [2.6, 2.0], headings: vec![], tilts: vec![], approach: false });
     let out = nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.05);
     assert_eq!(out.state, NavState::Driving);
     let path = out.path.expect("planned");
     let end = path[path.len() - 1];
     assert!((end[0] - 2.6).hypot(end[1] - 2.0) <= 0.5, "{end:?}");
     // And a goal outside the grid.
-    nav.set_goal(Goal { seq: 3, position: [30.0, 2.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 3, position: [30.0, 2.0], headings: vec![], tilts: vec![], approach: false });
     assert_eq!(nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.1).state, NavState::Unreachable);
 }
 
@@ -235,7 +235,7 @@ fn replans_when_a_new_obstacle_blocks_the_path() {
     let cfg = NavigatorConfig::default();
     let mut nav = Navigator::new(&cfg);
     nav.set_map(&room(8.0, 4.0, &[]), 1);
-    nav.set_goal(Goal { seq: 1, position: [7.0, 2.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [7.0, 2.0], headings: vec![], tilts: vec![], approach: false });
     let blocked = room(8.0, 4.0, &[([3.5, 1.2], [4.5, 2.8])]);
     let cm = CostMap::build(&blocked, 2, &cfg);
     let mut min_dist = f64::INFINITY;
@@ -256,7 +256,7 @@ fn a_replanned_path_goes_around_the_new_obstacle() {
     let cfg = NavigatorConfig::default();
     let mut nav = Navigator::new(&cfg);
     nav.set_map(&room(8.0, 4.0, &[]), 1);
-    nav.set_goal(Goal { seq: 1, position: [7.0, 2.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [7.0, 2.0], headings: vec![], tilts: vec![], approach: false });
     let first = nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.0).path.expect("first plan");
     let blocked = room(8.0, 4.0, &[([3.5, 1.2], [4.5, 2.8])]);
     nav.set_map(&blocked, 1);
@@ -275,7 +275,7 @@ fn a_robot_that_makes_no_progress_replans_once_then_reports_stuck() {
     let cfg = NavigatorConfig::default();
     let mut nav = Navigator::new(&cfg);
     nav.set_map(&room(8.0, 4.0, &[]), 1);
-    nav.set_goal(Goal { seq: 1, position: [7.0, 2.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [7.0, 2.0], headings: vec![], tilts: vec![], approach: false });
     // The wheels spin but the pose never changes.
     let pose = Pose2::new(1.0, 2.0, 0.0);
     let mut t = 0.0;
@@ -307,7 +307,7 @@ fn replans_on_a_map_that_keeps_changing_do_not_hide_a_robot_that_does_not_move()
     // Blocks alternately the north and the south way past x = 4, so every map blocks the last path.
     let north = room(8.0, 4.0, &[([3.5, 1.6], [4.5, 4.0])]);
     let south = room(8.0, 4.0, &[([3.5, 0.0], [4.5, 2.4])]);
-    nav.set_goal(Goal { seq: 1, position: [7.0, 2.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [7.0, 2.0], headings: vec![], tilts: vec![], approach: false });
     let pose = Pose2::new(1.0, 2.0, 0.0);
     let mut t = 0.0;
     let mut out = None;
@@ -331,7 +331,7 @@ fn a_goal_that_gets_cut_off_while_driving_becomes_unreachable_after_the_wait() {
     let cfg = NavigatorConfig::default();
     let mut nav = Navigator::new(&cfg);
     nav.set_map(&room(8.0, 4.0, &[]), 1);
-    nav.set_goal(Goal { seq: 1, position: [7.0, 2.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [7.0, 2.0], headings: vec![], tilts: vec![], approach: false });
     let wall = room(8.0, 4.0, &[([4.0, 0.0], [4.1, 4.0])]);
     let (_, out, t) = run(&mut nav, Pose2::new(1.0, 2.0, 0.0), 30.0, |nav, t, _| {
         if t > 1.0 {
@@ -351,7 +351,7 @@ fn a_robot_close_to_a_wall_first_turns_away_then_escapes() {
     let cm = CostMap::build(&grid, 1, &cfg);
     // 0.3 m from the south wall's cells, facing it.
     let start = Pose2::new(2.0, 0.33, -std::f64::consts::FRAC_PI_2);
-    nav.set_goal(Goal { seq: 1, position: [2.0, 3.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [2.0, 3.0], headings: vec![], tilts: vec![], approach: false });
     let mut min_dist = f64::INFINITY;
     let (pose, out, _) = run(&mut nav, start, 30.0, |_, _, pose| min_dist = min_dist.min(cm.dist_at([pose.x, pose.y])));
     assert_eq!(out.state, NavState::Arrived, "{pose:?}");
@@ -362,12 +362,12 @@ fn a_robot_close_to_a_wall_first_turns_away_then_escapes() {
 fn a_new_goal_replaces_the_old_one_and_the_same_seq_is_ignored() {
     let mut nav = Navigator::new(&NavigatorConfig::default());
     nav.set_map(&room(6.0, 4.0, &[]), 1);
-    nav.set_goal(Goal { seq: 1, position: [5.0, 2.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [5.0, 2.0], headings: vec![], tilts: vec![], approach: false });
     let a = nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.0);
     assert_eq!(a.path.as_ref().and_then(|p| p.last().copied()), Some([5.0, 2.0]));
-    nav.set_goal(Goal { seq: 1, position: [1.0, 3.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [1.0, 3.0], headings: vec![], tilts: vec![], approach: false });
     assert_eq!(nav.goal().map(|g| g.position), Some([5.0, 2.0]));
-    nav.set_goal(Goal { seq: 2, position: [1.0, 3.0], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 2, position: [1.0, 3.0], headings: vec![], tilts: vec![], approach: false });
     let b = nav.tick(Pose2::new(1.0, 2.0, 0.0), 0.05);
     assert_eq!(b.goal_seq, 2);
     assert_eq!(b.path.as_ref().and_then(|p| p.last().copied()), Some([1.0, 3.0]));
@@ -405,7 +405,7 @@ proptest! {
         let mut t = 0.0;
         for (k, (x, y, yaw)) in poses.iter().enumerate() {
             let (gx, gy) = goals[k % goals.len()];
-            nav.set_goal(Goal { seq: (k % goals.len()) as u64 + 1, position: [gx, gy], headings: vec![*yaw], approach: false });
+            nav.set_goal(Goal { seq: (k % goals.len()) as u64 + 1, position: [gx, gy], headings: vec![*yaw], tilts: vec![], approach: false });
             let mut pose = Pose2::new(*x, *y, *yaw);
             for _ in 0..ticks_per_pose {
                 let out = nav.tick(pose, t);
@@ -426,4 +426,62 @@ proptest! {
         }
         prop_assert_eq!(prev, (0.0, 0.0));
     }
+}
+
+/// Issue 18: a view is a heading and a tilt of the camera head. While driving the head rests;
+/// at the goal the navigator sends each view's tilt and holds a view only once the head's joint
+/// reports it, so a view looking up at the same heading as one looking straight takes its own
+/// hold.
+#[test]
+fn views_tilt_the_head_and_are_held_only_once_it_is_there() {
+    let grid = room(4.0, 4.0, &[]);
+    let cfg = NavigatorConfig::default();
+    let rest = cfg.head_rest_rad;
+    let mut nav = Navigator::new(&cfg);
+    nav.set_map(&grid, 1);
+    let up = -0.4;
+    nav.set_goal(Goal {
+        seq: 1,
+        position: [2.5, 2.0],
+        headings: vec![0.0, 0.0],
+        tilts: vec![rest, up],
+        approach: false,
+    });
+    // The head turns at 1 rad/s towards what is commanded, reported a tick late.
+    let (mut pose, mut head, mut t) = (Pose2::new(1.5, 2.0, 0.0), rest, 0.0);
+    let mut held_up_for = 0.0;
+    let mut commanded = Vec::new();
+    for _ in 0..600 {
+        nav.set_head(head);
+        let out = nav.tick(pose, t);
+        if out.state == NavState::Arrived {
+            break;
+        }
+        if out.state == NavState::Driving {
+            assert_eq!(out.head_tilt_down_rad, rest, "the head rests while driving");
+        }
+        if commanded.last() != Some(&out.head_tilt_down_rad) {
+            commanded.push(out.head_tilt_down_rad);
+        }
+        if (head - up).abs() <= cfg.tilt_tolerance_deg.to_radians() {
+            held_up_for += DT;
+        }
+        head += (out.head_tilt_down_rad - head).clamp(-DT, DT);
+        let (v, w) = out.cmd;
+        pose = Pose2::new(pose.x + v * DT * pose.yaw.cos(), pose.y + v * DT * pose.yaw.sin(), pose.yaw + w * DT);
+        t += DT;
+    }
+    assert_eq!(nav.state(), NavState::Arrived, "after {t} s");
+    assert_eq!(commanded, vec![rest, up], "straight first (the head is there), then up");
+    assert!(held_up_for >= cfg.heading_hold_s - 1e-9, "held up for {held_up_for} s");
+    // A head that never gets there: the view times out like a heading.
+    let mut stuck = Navigator::new(&cfg);
+    stuck.set_map(&grid, 1);
+    stuck.set_goal(Goal { seq: 2, position: [2.0, 2.0], headings: vec![0.0], tilts: vec![up], approach: false });
+    stuck.set_head(rest);
+    let mut t = 0.0;
+    while stuck.tick(Pose2::new(2.0, 2.0, 0.0), t).state != NavState::Arrived && t < 30.0 {
+        t += DT;
+    }
+    assert!((cfg.heading_timeout_s..cfg.heading_timeout_s + 1.0).contains(&t), "{t} s");
 }

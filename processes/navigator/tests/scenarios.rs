@@ -75,13 +75,18 @@ fn drive(
         // The navigator sees the pose of two ticks ago.
         seen.push_back(truth);
         let old = seen.pop_front().unwrap_or(truth);
+        nav.set_head(now.head_tilt_down_rad);
         let out = nav.tick(estimate(old, now.time_s), now.time_s);
         if out.state == NavState::Turning {
             leg.turning_yaws.push(truth.yaw);
         }
         let done = out.state.is_final();
         leg.final_state = out.state;
-        let cmd = VelocityCmd { linear_mps: out.cmd.0, angular_radps: out.cmd.1 };
+        let cmd = VelocityCmd {
+            linear_mps: out.cmd.0,
+            angular_radps: out.cmd.1,
+            head_tilt_down_rad: Some(out.head_tilt_down_rad),
+        };
         leg.last = Some(out);
         if done || now.time_s - start.time_s > max_s {
             break;
@@ -118,7 +123,7 @@ fn reaches_a_goal_around_an_obstacle_and_turns_to_its_headings() {
     let mut nav = Navigator::new(&cfg);
     nav.set_map(&ground_truth_map(&env), 1);
     let headings = vec![std::f64::consts::FRAC_PI_2, -2.5];
-    nav.set_goal(Goal { seq: 1, position: [7.0, 2.5], headings: headings.clone(), approach: false });
+    nav.set_goal(Goal { seq: 1, position: [7.0, 2.5], headings: headings.clone(), tilts: vec![], approach: false });
     let leg = drive(&mut sim, &mut nav, &footprints, 120.0, |_, _| {});
     let end = sim.state().ground_truth;
     eprintln!(
@@ -145,7 +150,7 @@ fn replans_around_an_obstacle_the_map_learns_about_on_the_way() {
     let mut nav = Navigator::new(&NavigatorConfig::default());
     nav.set_map(&ground_truth_map(&room_env(false)), 1);
     let full_map = ground_truth_map(&env);
-    nav.set_goal(Goal { seq: 1, position: [7.0, 2.5], headings: vec![], approach: false });
+    nav.set_goal(Goal { seq: 1, position: [7.0, 2.5], headings: vec![], tilts: vec![], approach: false });
     let mut first_path = None;
     let leg = drive(&mut sim, &mut nav, &footprints, 120.0, |nav, truth| {
         if first_path.is_none() {
@@ -213,7 +218,7 @@ fn random_goals(env_name: &str, n_goals: usize, min_clearance_m: f64, seed: u64)
     for k in 0..n_goals {
         let goal = g.index_center(candidates[rng.below(candidates.len())]);
         let headings = vec![rng.angle(), rng.angle()];
-        nav.set_goal(Goal { seq: k as u64 + 1, position: goal, headings, approach: false });
+        nav.set_goal(Goal { seq: k as u64 + 1, position: goal, headings, tilts: vec![], approach: false });
         let leg = drive(&mut sim, &mut nav, &footprints, 300.0, |_, _| {});
         let end = sim.state().ground_truth;
         eprintln!(
@@ -320,7 +325,7 @@ fn drives_to_goals_in_a_map_that_grows_on_the_way_in_environment_a() {
             break;
         }
         let goal = g.index_center(candidates[rng.below(candidates.len())]);
-        nav.set_goal(Goal { seq: k + 1, position: goal, headings: vec![rng.angle()], approach: false });
+        nav.set_goal(Goal { seq: k + 1, position: goal, headings: vec![rng.angle()], tilts: vec![], approach: false });
         let leg = drive(&mut sim, &mut nav, &footprints, 300.0, |nav, truth| {
             if tick.is_multiple_of(10) {
                 map.sense(truth);

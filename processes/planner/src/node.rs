@@ -25,6 +25,7 @@ fn sets_from_msg(sets: &ViewpointSets) -> SetsUpdate {
             kind: v.kind().ok()?,
             position: [v.x_m, v.y_m],
             headings_rad: v.headings_rad[..usize::from(v.n_headings).min(MAX_VIEWPOINT_HEADINGS)].to_vec(),
+            tilts_down_rad: v.tilts_down_rad[..usize::from(v.n_headings).min(MAX_VIEWPOINT_HEADINGS)].to_vec(),
             object_ids: v.object_ids[..usize::from(v.n_objects).min(MAX_VIEWPOINT_HEADINGS)].to_vec(),
         })
     });
@@ -41,7 +42,8 @@ fn sets_from_msg(sets: &ViewpointSets) -> SetsUpdate {
 }
 
 fn viewpoint(c: &Candidate) -> vantage_msg::Viewpoint {
-    viewpoint_to_msg(c.id, c.kind, c.position, c.headings_rad.iter().copied(), &c.object_ids, 0)
+    let views = c.headings_rad.iter().copied().zip(c.tilts_down_rad.iter().copied());
+    viewpoint_to_msg(c.id, c.kind, c.position, views, &c.object_ids, 0)
 }
 
 pub fn run(args: &StageArgs) -> anyhow::Result<()> {

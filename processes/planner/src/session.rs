@@ -139,7 +139,7 @@ impl fmt::Display for Event {
 /// The name of the planner's recorded stream (`shared/record`).
 pub const STREAM: &str = "planner";
 /// Its format version: bump it whenever [`Recorded`] or a type inside it changes.
-pub const STREAM_VERSION: u32 = 2;
+pub const STREAM_VERSION: u32 = 3;
 
 /// One record of the planner's stream: first its configuration and the robot description (the
 /// configuration's robot fields are not serialized: apply the description again on replay), then
@@ -272,6 +272,7 @@ mod tests {
             kind: ViewpointKind::Exploration,
             position: [x, 0.0],
             headings_rad: vec![0.0],
+            tilts_down_rad: vec![0.0],
             object_ids: vec![],
         }
     }

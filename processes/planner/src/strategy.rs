@@ -90,9 +90,11 @@ pub struct Candidate {
     pub kind: ViewpointKind,
     /// Map frame, metres.
     pub position: [f64; 2],
-    /// The headings the robot turns to at the viewpoint: towards the coverage targets, or
-    /// facing the objects to verify. The navigator turns to them before it reports arrival.
+    /// The views the robot takes at the viewpoint: the headings it turns to (towards the
+    /// coverage targets, or facing the objects to verify) and the camera head's tilt at each
+    /// (radians below the horizontal). The navigator takes them before it reports arrival.
     pub headings_rad: Vec<f32>,
+    pub tilts_down_rad: Vec<f32>,
     /// For a verification viewpoint: the objects it verifies.
     pub object_ids: Vec<u32>,
 }
@@ -564,15 +566,16 @@ impl Planner {
         Some(Trigger::TargetReached)
     }
 
-    /// The target keeps its `seq` but takes the generator's current headings: a coverage
-    /// viewpoint drops the headings whose targets the camera saw on the way.
+    /// The target keeps its `seq` but takes the generator's current views: a coverage
+    /// viewpoint drops the views whose targets the camera saw on the way.
     fn refresh_target(&mut self, input: &PlannerInput<'_>) {
         let Some(target) = self.target.as_mut() else { return };
         let c = &mut target.candidate;
         if let Some(now) = input.candidates.iter().find(|x| x.kind == c.kind && x.id == c.id)
-            && now.headings_rad != c.headings_rad
+            && (now.headings_rad != c.headings_rad || now.tilts_down_rad != c.tilts_down_rad)
         {
             c.headings_rad.clone_from(&now.headings_rad);
+            c.tilts_down_rad.clone_from(&now.tilts_down_rad);
         }
     }
 

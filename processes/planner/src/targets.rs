@@ -185,6 +185,7 @@ mod tests {
             kind: ViewpointKind::Exploration,
             position: [x, 0.0],
             headings_rad: vec![0.0],
+            tilts_down_rad: vec![0.0],
             object_ids: vec![],
         }
     }

@@ -301,6 +301,8 @@ pub struct Rgbd {
     noise: Vec<f64>,
     /// The world's boxes binned by image tile for the frame's pose.
     view: PinholeView,
+    /// The camera head's tilt now (radians below the horizontal).
+    tilt_down_rad: f64,
 }
 
 impl Rgbd {
@@ -323,7 +325,14 @@ impl Rgbd {
             rng: ChaCha8Rng::seed_from_u64(config.seed ^ NOISE_SEED_SALT),
             noise: Vec::new(),
             view: PinholeView::new(),
+            tilt_down_rad: config.tilt_down_rad,
         }
+    }
+
+    /// Takes the camera head's tilt (radians below the horizontal): the next frames are
+    /// rendered at it. Until the first call, the configuration's `tilt_down_rad`.
+    pub fn set_tilt_down(&mut self, tilt_down_rad: f64) {
+        self.tilt_down_rad = tilt_down_rad;
     }
 
     pub fn config(&self) -> &RgbdConfig {
@@ -361,7 +370,7 @@ impl Rgbd {
     pub fn render_with(&mut self, world: &World, robot: &Pose2, out: &mut Frame, path: CastPath) {
         let c = &self.config;
         let pinhole = c.pinhole();
-        let pose = c.camera_pose(robot);
+        let pose = Pose3::sensor_on_robot(robot, c.mount_x_m, c.height_m, self.tilt_down_rad);
         *out = Frame {
             width: c.width,
             height: c.height,
@@ -374,7 +383,7 @@ impl Rgbd {
             range_max_m: c.range_max_m,
             mount_x_m: c.mount_x_m,
             mount_z_m: c.height_m,
-            tilt_down_rad: c.tilt_down_rad,
+            tilt_down_rad: self.tilt_down_rad,
             depth_m: std::mem::take(&mut out.depth_m),
             instance: std::mem::take(&mut out.instance),
         };

@@ -49,6 +49,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
         if let Some(gt) = gt.filter(|_| tick.is_due(config.rate_hz)) {
             let gt = gt.payload();
             let started = Instant::now();
+            rgbd.set_tilt_down(gt.head_tilt_down_rad);
             rgbd.render_into(&world, &Pose2::new(gt.pose.x_m, gt.pose.y_m, gt.pose.yaw_rad), &mut frame);
             render_time.record_ns(started.elapsed().as_nanos() as u64);
             let n = frame.depth_m.len();

@@ -61,6 +61,36 @@ pub struct SimConfig {
     pub odometry_noise: OdometryNoise,
     /// The run's seed; per-component seeds are derived from it.
     pub seed: u64,
+    /// The camera head: `robot.camera` of the robot description, not keys of the process's
+    /// configuration.
+    #[serde(skip)]
+    pub head: HeadModel,
+}
+
+/// The camera head's joint: where it rests, how far and how fast it tilts (radians below the
+/// horizontal). A fixed camera has a range of one tilt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadModel {
+    pub rest_rad: f64,
+    pub range_rad: [f64; 2],
+    pub speed_radps: f64,
+}
+
+impl HeadModel {
+    /// The head of `robot`'s camera.
+    pub fn of(robot: &RobotDescription) -> HeadModel {
+        HeadModel {
+            rest_rad: robot.camera.tilt_down_rad(),
+            range_rad: robot.camera.tilt_range_rad(),
+            speed_radps: robot.camera.tilt_speed_radps(),
+        }
+    }
+}
+
+impl Default for HeadModel {
+    fn default() -> Self {
+        HeadModel::of(&RobotDescription::DEFAULT)
+    }
 }
 
 impl Default for SimConfig {
@@ -77,6 +107,7 @@ impl Default for SimConfig {
             contact_release_m: 0.03,
             odometry_noise: OdometryNoise::default(),
             seed: 0,
+            head: HeadModel::default(),
         }
     }
 }
@@ -89,6 +120,7 @@ impl SimConfig {
     /// Takes the body from the robot description.
     pub fn apply_robot(&mut self, robot: &RobotDescription) {
         self.robot_radius_m = robot.body.radius_m;
+        self.head = HeadModel::of(robot);
     }
 
     /// Checks every value; the error names the key as the configuration file writes it.
@@ -113,11 +145,13 @@ impl SimConfig {
     }
 }
 
-/// A differential-drive velocity command: forward speed and counter-clockwise turn rate.
+/// A differential-drive velocity command: forward speed and counter-clockwise turn rate, and
+/// where the camera head is to tilt (radians below the horizontal; `None`: to its rest tilt).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct VelocityCmd {
     pub linear_mps: f64,
     pub angular_radps: f64,
+    pub head_tilt_down_rad: Option<f64>,
 }
 
 /// A planar velocity in the robot's frame.
@@ -147,6 +181,8 @@ pub struct SimStep {
     pub new_collision: bool,
     /// The robot touches an obstacle at the end of this tick.
     pub in_contact: bool,
+    /// The camera head's tilt at the end of this tick (radians below the horizontal).
+    pub head_tilt_down_rad: f64,
 }
 
 /// The simulated robot and its world.
@@ -169,6 +205,7 @@ pub struct Sim {
     collisions_total: u32,
     new_collision: bool,
     in_contact: bool,
+    head_tilt_down_rad: f64,
 }
 
 impl std::fmt::Debug for Sim {
@@ -236,6 +273,7 @@ impl Sim {
             collisions_total: 0,
             new_collision: false,
             in_contact: false,
+            head_tilt_down_rad: config.head.rest_rad,
         };
         // Starting against an obstacle is a contact but not a collision.
         sim.in_contact = sim.touches(&sim.contact_shape);
@@ -258,13 +296,20 @@ impl Sim {
             collisions_total: self.collisions_total,
             new_collision: self.new_collision,
             in_contact: self.in_contact,
+            head_tilt_down_rad: self.head_tilt_down_rad,
         }
     }
 
-    /// Advances the simulation by one tick under `cmd`. Non-finite commands count as zero.
+    /// Advances the simulation by one tick under `cmd`. Non-finite commands count as zero (a
+    /// non-finite tilt as the rest tilt); the head turns at its speed towards the commanded tilt
+    /// clamped to its range.
     pub fn step(&mut self, cmd: VelocityCmd) -> SimStep {
         let c = &self.config;
         let dt = c.dt_s();
+        let head = &c.head;
+        let tilt = cmd.head_tilt_down_rad.filter(|t| t.is_finite()).unwrap_or(head.rest_rad);
+        let tilt = tilt.clamp(head.range_rad[0], head.range_rad[1]);
+        self.head_tilt_down_rad = approach(self.head_tilt_down_rad, tilt, head.speed_radps * dt);
         let target_v = finite_or_zero(cmd.linear_mps).clamp(-c.max_lin_mps, c.max_lin_mps);
         let target_w = finite_or_zero(cmd.angular_radps).clamp(-c.max_ang_radps, c.max_ang_radps);
         let dv_max = c.max_lin_acc_mps2 * dt;

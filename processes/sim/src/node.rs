@@ -25,7 +25,11 @@ fn take_commands(
 ) -> Result<(), StageError> {
     for s in cmd_vel.take(tick)? {
         let c = s.payload();
-        *last_cmd = Some((VelocityCmd { linear_mps: c.linear_mps, angular_radps: c.angular_radps }, c.header.stamp_ns));
+        let head_tilt_down_rad = (c.head != 0).then_some(c.head_tilt_down_rad);
+        *last_cmd = Some((
+            VelocityCmd { linear_mps: c.linear_mps, angular_radps: c.angular_radps, head_tilt_down_rad },
+            c.header.stamp_ns,
+        ));
     }
     Ok(())
 }
@@ -63,6 +67,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             m.pose = pose_msg(&state.odometry);
             m.linear_mps = state.odom_twist.linear_mps;
             m.angular_radps = state.odom_twist.angular_radps;
+            m.head_tilt_down_rad = state.head_tilt_down_rad;
         })?;
         ground_truth.publish(&tick, source, |m| {
             m.pose = pose_msg(&state.ground_truth);
@@ -70,6 +75,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             m.angular_radps = state.true_twist.angular_radps;
             m.collisions_total = state.collisions_total;
             m.in_contact = u8::from(state.in_contact);
+            m.head_tilt_down_rad = state.head_tilt_down_rad;
         })?;
         if state.new_collision {
             eprintln!(

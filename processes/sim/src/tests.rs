@@ -6,7 +6,7 @@ fn noiseless() -> SimConfig {
 }
 
 fn cmd(linear_mps: f64, angular_radps: f64) -> VelocityCmd {
-    VelocityCmd { linear_mps, angular_radps }
+    VelocityCmd { linear_mps, angular_radps, head_tilt_down_rad: None }
 }
 
 /// A wall whose near face is the line x = 1.9, from y = -2 to y = 2.
@@ -305,4 +305,29 @@ fn the_radius_comes_from_the_robot_description_not_the_configuration() {
     let mut c = SimConfig::default();
     c.apply_robot(&robot);
     assert_eq!(c.robot_radius_m, 0.3);
+}
+
+/// Issue 18: the camera head turns at its speed towards the commanded tilt, within its range,
+/// back to rest without a command; a fixed camera never moves.
+#[test]
+fn the_head_tilts_at_its_speed_within_its_range() {
+    let cfg = noiseless();
+    let head = cfg.head;
+    let mut sim = Sim::with_obstacles(&[], Pose2::IDENTITY, &cfg);
+    assert_eq!(sim.state().head_tilt_down_rad, head.rest_rad);
+    let up = VelocityCmd { head_tilt_down_rad: Some(-2.0), ..cmd(0.0, 0.0) };
+    let one = sim.step(up).head_tilt_down_rad;
+    assert!((head.rest_rad - one - head.speed_radps * cfg.dt_s()).abs() < 1e-12, "{one}");
+    let end = run(&mut sim, up, 100);
+    assert_eq!(end.head_tilt_down_rad, head.range_rad[0], "clamped to the most upward tilt");
+    let back = run(&mut sim, cmd(0.0, 0.0), 100);
+    assert_eq!(back.head_tilt_down_rad, head.rest_rad);
+    let nan = VelocityCmd { head_tilt_down_rad: Some(f64::NAN), ..cmd(0.0, 0.0) };
+    assert_eq!(sim.step(nan).head_tilt_down_rad, head.rest_rad);
+    let mut robot = RobotDescription::DEFAULT;
+    robot.camera.head.enabled = false;
+    let mut fixed_cfg = noiseless();
+    fixed_cfg.apply_robot(&robot);
+    let mut fixed = Sim::with_obstacles(&[], Pose2::IDENTITY, &fixed_cfg);
+    assert_eq!(run(&mut fixed, up, 50).head_tilt_down_rad, robot.camera.tilt_down_rad());
 }

@@ -185,7 +185,11 @@ fn drive_through(env: Environment, seed: u64, seconds: f64, config: &SlamConfig)
             estimate.push(step.pose);
         }
         let cmd = follower.step(&state.ground_truth);
-        state = sim.step(VelocityCmd { linear_mps: cmd.linear_mps, angular_radps: cmd.angular_radps });
+        state = sim.step(VelocityCmd {
+            linear_mps: cmd.linear_mps,
+            angular_radps: cmd.angular_radps,
+            head_tilt_down_rad: None,
+        });
     }
     Drive { truth, odometry, estimate, slam, env }
 }

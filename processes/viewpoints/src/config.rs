@@ -53,6 +53,21 @@ pub struct ViewpointConfig {
     pub max_incidence_deg: f64,
     /// Headings are chosen so that every target lies at least this far inside the field of view.
     pub heading_margin_deg: f64,
+    /// The camera head (`robot.camera`): the camera's height, its vertical field of view, its
+    /// rest tilt and the tilts it can take (both the rest tilt for the fixed camera), radians
+    /// below the horizontal.
+    #[serde(skip)]
+    pub camera: CameraHead,
+    /// With a tilting head, a surface's top counts as seen once a frame's view reached this far
+    /// above its highest point (see `heights`)...
+    pub top_margin_m: f64,
+    /// ...or this high: what stands higher is not looked for. Until then its targets are not
+    /// covered and their viewpoints look up. 2 m: the tops of shelves and what stands on them
+    /// (objects on 1.8 m furniture reach about 2.1 m, and a view that reaches 2 m above the
+    /// shelf's edge sees over it); from 1 m away the head sees a wall up to 2.3 m.
+    pub look_up_to_m: f64,
+    /// Every this many pixels of a depth frame, in each direction, go into the surface tops.
+    pub depth_sample_step: usize,
 
     /// The robot's radius.
     #[serde(skip)]
@@ -147,6 +162,10 @@ impl Default for ViewpointConfig {
             camera_hfov_deg: ROBOT.camera.hfov_deg,
             max_incidence_deg: ROBOT.camera.max_incidence_deg,
             heading_margin_deg: 2.0,
+            camera: CameraHead::of(&ROBOT),
+            top_margin_m: 0.1,
+            look_up_to_m: 2.0,
+            depth_sample_step: 4,
             robot_radius_m: ROBOT.body.radius_m,
             path_margin_m: ROBOT.body.clearance_margin_m,
             viewpoint_margin_m: 0.1,
@@ -171,6 +190,32 @@ impl Default for ViewpointConfig {
     }
 }
 
+/// The camera's head as the viewpoints plan it (see `ViewpointConfig::camera`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CameraHead {
+    pub height_m: f64,
+    pub vfov_rad: f64,
+    pub rest_rad: f64,
+    pub range_rad: [f64; 2],
+}
+
+impl CameraHead {
+    pub fn of(robot: &RobotDescription) -> CameraHead {
+        CameraHead {
+            height_m: robot.camera.height_m,
+            vfov_rad: robot.camera.vfov_rad(),
+            rest_rad: robot.camera.tilt_down_rad(),
+            range_rad: robot.camera.tilt_range_rad(),
+        }
+    }
+}
+
+impl Default for CameraHead {
+    fn default() -> Self {
+        CameraHead::of(&ROBOT)
+    }
+}
+
 impl ViewpointConfig {
     /// Takes the occupancy thresholds, the camera's range, field of view and incidence limit,
     /// the radius and the clearance margin (the navigator's inflation margin) from the robot
@@ -184,6 +229,7 @@ impl ViewpointConfig {
         self.max_incidence_deg = robot.camera.max_incidence_deg;
         self.robot_radius_m = robot.body.radius_m;
         self.path_margin_m = robot.body.clearance_margin_m;
+        self.camera = CameraHead::of(robot);
     }
 
     /// Checks that the values make sense together.
@@ -218,11 +264,18 @@ impl ViewpointConfig {
             ("recompletion_growth_m2", self.recompletion_growth_m2),
             ("coverage_match_m", self.coverage_match_m),
             ("incremental_growth_m2", self.incremental_growth_m2),
+            ("top_margin_m", self.top_margin_m),
         ];
+        if !(self.look_up_to_m > 0.0 && self.look_up_to_m <= 5.0) {
+            return bad(&format!("look_up_to_m must be in (0, 5], got {}", self.look_up_to_m));
+        }
         for (name, v) in non_negative {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(&format!("{name} must be non-negative and finite, got {v}"));
             }
+        }
+        if self.depth_sample_step == 0 {
+            return bad("depth_sample_step must be at least 1");
         }
         if self.camera_range_min_m >= self.camera_range_max_m {
             return bad("camera_range_min_m must be below camera_range_max_m");
@@ -245,6 +298,11 @@ impl ViewpointConfig {
     /// never less than the path clearance, since a viewpoint must be reachable).
     pub fn viewpoint_clearance_m(&self) -> f64 {
         (self.robot_radius_m + self.viewpoint_margin_m).max(self.path_clearance_m())
+    }
+
+    /// Whether the camera tilts: surface tops are tracked and viewpoints plan tilts.
+    pub fn tilting(&self) -> bool {
+        self.camera.range_rad[1] > self.camera.range_rad[0]
     }
 
     /// [`ViewpointConfig::coverage_match_m`] in cells of `resolution_m` (at least 1).

@@ -9,6 +9,7 @@
 //! the field of view) that bring all its targets into view. A real frame ([`CoverageState::observe`])
 //! is limited by the field of view.
 
+use crate::heights::{SurfaceTops, ViewReach};
 use crate::map::headings_towards;
 use crate::setcover::{ExactBudget, exact_set_cover, greedy_set_cover, plain_greedy_set_cover};
 use crate::skeleton::{junctions, skeleton};
@@ -429,17 +430,24 @@ pub fn coverage_candidates(
 }
 
 /// What a set of real camera frames has covered, keyed by cell so that it survives target
-/// re-extraction when the map grows. A target counts as covered when a seen cell lies within
+/// re-extraction when the map grows. A target counts as seen when a seen cell lies within
 /// `match_cells` of its cell (Chebyshev distance; 1 by default): a surface that the map moves
-/// by a few cells stays covered.
+/// by a few cells stays seen. With a tilting camera ([`CoverageState::track_tops`]) a seen
+/// target is covered once no surface within `match_cells` is open ([`SurfaceTops`]); otherwise
+/// seen is covered.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CoverageState {
     geometry: GridGeometry,
     seen: Vec<bool>,
-    /// Cells with a seen cell within `match_cells`: what [`CoverageState::is_covered`] asks,
+    /// Cells with a seen cell within `match_cells`: what [`CoverageState::is_seen`] asks,
     /// kept as cells are seen.
     near_seen: Vec<bool>,
     match_cells: i64,
+    tops: Option<SurfaceTops>,
+    /// Cells with a target that a frame looked up at (see [`CoverageState::observe`]), and the
+    /// cells within `match_cells` of one.
+    looked_up: Vec<bool>,
+    near_looked_up: Vec<bool>,
 }
 
 /// The camera of one frame, in the plane: where it is, where it looks, what it measures. Take
@@ -452,6 +460,17 @@ pub struct CameraView {
     pub hfov_rad: f64,
     pub range_min_m: f64,
     pub range_max_m: f64,
+    /// How high the view reaches, for a tilting head.
+    pub vertical: Option<VerticalView>,
+}
+
+/// The upper edge of a tilting head's view: the camera's height, the elevation of the edge
+/// above the horizontal in this frame, and at the head's most upward tilt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VerticalView {
+    pub height_m: f64,
+    pub upper_edge_rad: f64,
+    pub highest_edge_rad: f64,
 }
 
 impl CoverageState {
@@ -462,7 +481,37 @@ impl CoverageState {
     /// A state whose targets count as covered when a seen cell lies within `match_cells`.
     pub fn with_match(geometry: GridGeometry, match_cells: usize) -> CoverageState {
         let n = geometry.n_cells();
-        CoverageState { geometry, seen: vec![false; n], near_seen: vec![false; n], match_cells: match_cells as i64 }
+        CoverageState {
+            geometry,
+            seen: vec![false; n],
+            near_seen: vec![false; n],
+            match_cells: match_cells as i64,
+            tops: None,
+            looked_up: vec![false; n],
+            near_looked_up: vec![false; n],
+        }
+    }
+
+    /// Tracks the surfaces' tops from here on (a tilting camera): a top counts as seen once a
+    /// view reached `margin_m` above it or `cap_m` high.
+    pub fn track_tops(&mut self, margin_m: f64, cap_m: f64) {
+        self.tops = Some(SurfaceTops::new(self.geometry, margin_m, cap_m));
+    }
+
+    /// The surface tops, when tracked.
+    pub fn tops(&self) -> Option<&SurfaceTops> {
+        self.tops.as_ref()
+    }
+
+    /// Takes one frame's depth points (map frame) into the surface tops, when tracked. Returns
+    /// how many cells' surfaces opened or closed.
+    pub fn observe_tops(&mut self, view: &ViewReach, points: impl IntoIterator<Item = [f64; 3]>) -> usize {
+        self.tops.as_mut().map_or(0, |tops| tops.observe(view, points))
+    }
+
+    /// The highest open surface top near the target at `p`, when tops are tracked and one is.
+    pub fn open_top_near(&self, p: [f64; 2]) -> Option<f64> {
+        self.tops.as_ref()?.open_top_near(p, self.match_cells)
     }
 
     /// Moves the seen cells onto another grid geometry (the map was resized or moved).
@@ -470,11 +519,20 @@ impl CoverageState {
         if geometry == self.geometry {
             return;
         }
-        let old = std::mem::replace(self, CoverageState::with_match(geometry, self.match_cells.max(0) as usize));
+        let mut old = std::mem::replace(self, CoverageState::with_match(geometry, self.match_cells.max(0) as usize));
         for (i, s) in old.seen.iter().enumerate() {
             if *s && let Some(j) = geometry.world_to_index(old.geometry.index_center(i)) {
                 self.see(j);
             }
+        }
+        for (i, s) in old.looked_up.iter().enumerate() {
+            if *s && let Some(j) = geometry.world_to_index(old.geometry.index_center(i)) {
+                self.look_up(j);
+            }
+        }
+        if let Some(mut tops) = old.tops.take() {
+            tops.rebase(geometry);
+            self.tops = Some(tops);
         }
     }
 
@@ -487,15 +545,17 @@ impl CoverageState {
 
     /// Marks cell `i` as seen, and the cells within `match_cells` of it as near a seen one.
     fn see(&mut self, i: usize) {
-        if self.seen[i] {
-            return;
+        if !self.seen[i] {
+            self.seen[i] = true;
+            mark_near(&self.geometry, self.match_cells, i, &mut self.near_seen);
         }
-        self.seen[i] = true;
-        let g = &self.geometry;
-        let (c, r) = g.cell(i);
-        let m = self.match_cells.max(0) as usize;
-        for rr in r.saturating_sub(m)..=(r + m).min(g.height - 1) {
-            self.near_seen[rr * g.width + c.saturating_sub(m)..=rr * g.width + (c + m).min(g.width - 1)].fill(true);
+    }
+
+    /// Marks cell `i` as looked up at, and the cells within `match_cells` of it.
+    fn look_up(&mut self, i: usize) {
+        if !self.looked_up[i] {
+            self.looked_up[i] = true;
+            mark_near(&self.geometry, self.match_cells, i, &mut self.near_looked_up);
         }
     }
 
@@ -504,9 +564,20 @@ impl CoverageState {
         self.seen.iter().filter(|s| **s).count()
     }
 
-    /// Whether the target at world point `p` is covered: a seen cell lies within `match_cells`
-    /// of its cell.
+    /// Whether the target at world point `p` is covered: seen, and with tracked tops, looked up
+    /// at or with no open surface near it.
     pub fn is_covered(&self, p: [f64; 2]) -> bool {
+        self.is_seen(p) && (self.tops.is_none() || self.looked_up_near(p) || self.open_top_near(p).is_none())
+    }
+
+    /// Whether a frame looked up at a target within `match_cells` of the cell holding `p`.
+    fn looked_up_near(&self, p: [f64; 2]) -> bool {
+        self.geometry.world_to_index(p).is_some_and(|i| self.near_looked_up[i])
+    }
+
+    /// Whether the target at world point `p` was seen: a seen cell lies within `match_cells` of
+    /// its cell.
+    pub fn is_seen(&self, p: [f64; 2]) -> bool {
         let g = &self.geometry;
         let (c, r) = g.world_to_cell_unchecked(p);
         if g.contains(c, r) {
@@ -525,8 +596,11 @@ impl CoverageState {
     }
 
     /// Marks every target the frame saw: within the camera's range and horizontal field of
-    /// view, in line of sight, at an incidence within the limit. Returns how many targets this
-    /// frame covered that were not covered before.
+    /// view, in line of sight, at an incidence within the limit. With tracked tops, a seen target
+    /// with an open surface near it is also looked up at when the view's upper edge reached,
+    /// at the target's distance, what the tops ask ([`SurfaceTops::needed_m`]) or as high as the
+    /// head can look from there. Returns how many targets this frame covered that were not
+    /// covered before.
     pub fn observe(
         &mut self,
         view: &MapView,
@@ -561,12 +635,29 @@ impl CoverageState {
         );
         for k in hits {
             let t = &targets.targets[k as usize];
-            if !self.is_covered(t.pos) {
-                newly += 1;
-            }
+            let was_covered = self.is_covered(t.pos);
             self.see(t.cell);
+            if let (Some(tops), Some(vertical)) = (&self.tops, &camera.vertical)
+                && let Some(top) = tops.open_top_near(t.pos, self.match_cells)
+            {
+                let d = (t.pos[0] - camera.position[0]).hypot(t.pos[1] - camera.position[1]);
+                let reach = |edge: f64| vertical.height_m + d * edge.tan();
+                if reach(vertical.upper_edge_rad) + 1e-6 >= tops.needed_m(top).min(reach(vertical.highest_edge_rad)) {
+                    self.look_up(t.cell);
+                }
+            }
+            newly += usize::from(!was_covered && self.is_covered(t.pos));
         }
         newly
+    }
+}
+
+/// Marks the cells within `m` (Chebyshev) of cell `i`.
+fn mark_near(g: &GridGeometry, m: i64, i: usize, near: &mut [bool]) {
+    let (c, r) = g.cell(i);
+    let m = m.max(0) as usize;
+    for rr in r.saturating_sub(m)..=(r + m).min(g.height - 1) {
+        near[rr * g.width + c.saturating_sub(m)..=rr * g.width + (c + m).min(g.width - 1)].fill(true);
     }
 }
 
@@ -890,6 +981,7 @@ mod tests {
             hfov_rad: 58f64.to_radians(),
             range_min_m: 0.5,
             range_max_m: 4.5,
+            vertical: None,
         };
         let newly = state.observe(&view, &targets, &camera, &cfg);
         assert!(newly > 0);
@@ -905,6 +997,67 @@ mod tests {
             }
         }
         assert_eq!(state.observe(&view, &targets, &camera, &cfg), 0, "nothing new the second time");
+    }
+
+    /// Issue 18: with a tilting head, the south wall seen at the rest tilt, its points filling
+    /// the view's upper edge, is open: seen but not covered. A frame looking up to 2 m covers
+    /// it; one looking up too little does not.
+    #[test]
+    fn an_open_wall_is_covered_once_a_frame_looked_up_at_it() {
+        let cfg = ViewpointConfig::default();
+        let view = MapView::new(&room(false), &cfg).expect("view");
+        let targets = CoverageTargets::extract(&view);
+        let g = view.geometry;
+        let mut state = CoverageState::with_match(g, 3);
+        state.track_tops(cfg.top_margin_m, cfg.look_up_to_m);
+        let position = g.cell_center(60, 40);
+        let edge = |tilt_down: f64| 0.5 * cfg.camera.vfov_rad - tilt_down;
+        let camera = |tilt_down: f64| CameraView {
+            position,
+            yaw_rad: -std::f64::consts::FRAC_PI_2,
+            hfov_rad: 58f64.to_radians(),
+            range_min_m: 0.5,
+            range_max_m: 4.5,
+            vertical: Some(VerticalView {
+                height_m: 1.2,
+                upper_edge_rad: edge(tilt_down),
+                highest_edge_rad: edge(cfg.camera.range_rad[0]),
+            }),
+        };
+        // The wall's face (y = 0.05 m) up to where each view's upper edge meets it.
+        let wall = |tilt_down: f64| {
+            let reach = ViewReach { origin: [position[0], position[1], 1.2], upper_edge_rad: edge(tilt_down) };
+            let mut points = Vec::new();
+            for k in -20..=20 {
+                let x = position[0] + 0.05 * f64::from(k);
+                let top = reach.height_at((x - position[0]).hypot(position[1] - 0.05)).min(2.5);
+                points.extend((0..=(top / 0.05) as usize).map(|j| [x, 0.05, 0.05 * j as f64]));
+            }
+            (reach, points)
+        };
+        let south = target_at(&targets, &g, 60, 1).pos;
+        let (reach, points) = wall(cfg.camera.rest_rad);
+        assert!(state.observe_tops(&reach, points) > 0);
+        state.observe(&view, &targets, &camera(cfg.camera.rest_rad), &cfg);
+        assert!(state.is_seen(south) && !state.is_covered(south), "open: {:?}", state.open_top_near(south));
+        // 2 m from the wall, 9.7 degrees down reaches 1.64 m there: not enough.
+        let (reach, points) = wall(0.17);
+        state.observe_tops(&reach, points);
+        state.observe(&view, &targets, &camera(0.17), &cfg);
+        assert!(!state.is_covered(south));
+        // Looking up to 2 m covers it, measured at the target even where no depth point fell.
+        let tilt = crate::heights::up_tilt(2.0, 1.2, cfg.camera.vfov_rad, cfg.look_up_to_m, cfg.camera.range_rad);
+        let mut looked = state.clone();
+        assert!(looked.observe(&view, &targets, &camera(tilt), &cfg) > 0);
+        assert!(looked.is_covered(south) && looked.open_top_near(south).is_some());
+        // And the wall's points up to 2 m close its top.
+        let (reach, points) = wall(tilt);
+        assert!(state.observe_tops(&reach, points) > 0);
+        assert!(state.is_covered(south) && state.open_top_near(south).is_none());
+        // A fixed camera covers what it sees.
+        let mut fixed = CoverageState::with_match(g, 3);
+        fixed.observe(&view, &targets, &camera(cfg.camera.rest_rad), &cfg);
+        assert!(fixed.is_covered(south));
     }
 
     #[test]

@@ -309,6 +309,7 @@ mod tests {
         let objects = [ObjectReport {
             id: 1,
             position: [1.75, 1.75],
+            height_m: 0.8,
             low_confidence: true,
             verified: false,
             verify_distance_m: Some(3.0),

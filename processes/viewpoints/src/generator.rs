@@ -8,15 +8,16 @@
 //! reached or gave up on are settled, so that the completion flags stay true to what the robot
 //! can do. The rules that are not in the paper are documented where they are decided.
 
+use crate::heights::{ViewReach, up_tilt};
 use crate::{
     COVERAGE_TRIGGERS, CameraView, CoverageResult, CoverageState, CoverageTargets, DistanceField, FrontierCluster,
-    LowConfidenceObject, MapView, Regenerator, ViewpointConfig, ViewpointError, coverage_layers,
+    LowConfidenceObject, MapView, Regenerator, VerticalView, ViewpointConfig, ViewpointError, coverage_layers,
     coverage_viewpoints_with, crop_to_known, exploration_viewpoint, frontiers, headings_towards,
     verification_viewpoints,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
-use vantage_geometry::{Pose2, point_distance};
+use vantage_geometry::{Pose2, Pose3, normalize_angle, point_distance};
 use vantage_grid::Grid;
 use vantage_robot::RobotDescription;
 pub use vantage_vocab::{NavState, ViewpointKind, ViewpointTriggers};
@@ -48,15 +49,23 @@ const SAME_VE_M: f64 = 1.0;
 const STANDING_SPEED_MPS: f64 = 0.05;
 
 /// One camera frame, at the robot's estimated pose at its stamp.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CameraFrame {
     pub stamp_ns: u64,
     pub robot: Pose2,
-    /// The camera's distance ahead of the robot's centre.
+    /// The camera's distance ahead of the robot's centre, its height above the floor and its
+    /// tilt (radians below the horizontal) when the frame was taken.
     pub mount_x_m: f64,
+    pub height_m: f64,
+    pub tilt_down_rad: f64,
     pub hfov_rad: f64,
+    pub vfov_rad: f64,
     pub range_min_m: f64,
     pub range_max_m: f64,
+    /// The frame's surface points ([`crate::heights::surface_points`]: every
+    /// `depth_sample_step`-th pixel, in millimetres in the camera's mount frame, x forward, y
+    /// left, z up): the surface tops' input. Empty for a fixed camera.
+    pub points_mm: Vec<[i16; 3]>,
 }
 
 /// One object of the detector's map.
@@ -64,6 +73,8 @@ pub struct CameraFrame {
 pub struct ObjectReport {
     pub id: u32,
     pub position: [f64; 2],
+    /// The height of its centre above the floor.
+    pub height_m: f64,
     /// First seen below th_o.
     pub low_confidence: bool,
     /// Some observation reached th_o.
@@ -116,7 +127,10 @@ pub struct Viewpoint {
     pub id: u32,
     pub kind: ViewpointKind,
     pub pos: [f64; 2],
+    /// The views to take there: the headings to turn to and the head's tilt at each (radians
+    /// below the horizontal; a heading may come twice, looking straight and up).
     pub headings_rad: Vec<f64>,
+    pub tilts_down_rad: Vec<f64>,
     /// Coverage: the targets it was chosen for (world positions).
     pub targets: Vec<[f64; 2]>,
     /// Verification: the objects it verifies.
@@ -239,14 +253,14 @@ pub struct GeneratorOutput {
 /// The name of the generator's recorded input stream (`vantage_record`).
 pub const STREAM: &str = "viewpoints";
 /// Its format version: bump it whenever [`Recorded`] or a type inside it changes.
-pub const STREAM_VERSION: u32 = 3;
+pub const STREAM_VERSION: u32 = 4;
 
 /// One record of the generator's stream: first its configuration (with the robot description
 /// applied to it), then one step per tick, its input and what it returned. Replaying the inputs
 /// through a new [`Generator`] must give the same outputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Recorded {
-    Config { config: ViewpointConfig, robot: RobotDescription },
+    Config { config: ViewpointConfig, robot: Box<RobotDescription> },
     Step { input: GeneratorInput, output: GeneratorOutput },
 }
 
@@ -459,7 +473,11 @@ impl Generator {
             Some(s) => s.rebase(cropped.geometry),
             None => {
                 let cells = self.cfg.coverage_match_cells(cropped.geometry.resolution_m);
-                self.coverage = Some(CoverageState::with_match(cropped.geometry, cells));
+                let mut state = CoverageState::with_match(cropped.geometry, cells);
+                if self.cfg.tilting() {
+                    state.track_tops(self.cfg.top_margin_m, self.cfg.look_up_to_m);
+                }
+                self.coverage = Some(state);
             }
         }
         let targets = CoverageTargets::extract(&view);
@@ -467,7 +485,8 @@ impl Generator {
         Ok(())
     }
 
-    /// A camera frame marks the coverage targets it saw. True when it covered new ones.
+    /// A camera frame marks the coverage targets it saw, and its depth points the surface
+    /// tops. True when it covered new targets or opened or closed a surface's top.
     fn observe(&mut self, frame: &CameraFrame) -> bool {
         let (Some(map), Some(state)) = (&self.map, &mut self.coverage) else {
             return false;
@@ -476,14 +495,33 @@ impl Generator {
         if !self.cfg.cover_while_driving && !standing(previous, (frame.stamp_ns, frame.robot)) {
             return false;
         }
+        // The surface tops first: the frame's targets are looked up at against them.
+        let mut flipped = 0;
+        let upper_edge_rad = 0.5 * frame.vfov_rad - frame.tilt_down_rad;
+        if !frame.points_mm.is_empty() {
+            let pose = Pose3::sensor_on_robot(&frame.robot, frame.mount_x_m, frame.height_m, frame.tilt_down_rad);
+            let view = ViewReach { origin: pose.translation, upper_edge_rad };
+            let (m, t) = (pose.rotation_matrix(), pose.translation);
+            let points = frame.points_mm.iter().map(|p| {
+                let p = p.map(|x| f64::from(x) * 1e-3);
+                [0, 1, 2].map(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + t[r])
+            });
+            flipped = state.observe_tops(&view, points);
+        }
         let camera = CameraView {
             position: frame.robot.transform_point([frame.mount_x_m, 0.0]),
             yaw_rad: frame.robot.yaw,
             hfov_rad: frame.hfov_rad,
             range_min_m: frame.range_min_m,
             range_max_m: frame.range_max_m,
+            vertical: self.cfg.tilting().then(|| VerticalView {
+                height_m: frame.height_m,
+                upper_edge_rad,
+                highest_edge_rad: 0.5 * frame.vfov_rad - self.cfg.camera.range_rad[0],
+            }),
         };
-        state.observe(&map.view, &map.targets, &camera, &self.cfg) > 0
+        let newly = state.observe(&map.view, &map.targets, &camera, &self.cfg);
+        newly > 0 || flipped > 0
     }
 
     /// A new object map: the objects still to verify; verified ones leave their viewpoints.
@@ -497,6 +535,7 @@ impl Generator {
                 Some(LowConfidenceObject {
                     id: o.id,
                     position: o.position,
+                    height_m: o.height_m,
                     verify_distance_m: o.verify_distance_m?,
                     seen_from_rad: o.seen_from_rad,
                     avoid: None,
@@ -646,17 +685,16 @@ impl Generator {
             flags.material = true;
         }
         let Some(state) = &self.coverage else { return Ok(()) };
-        // Coverage viewpoints whose targets the camera meanwhile saw are no longer needed; the
-        // others keep only the headings their uncovered targets need (the robot does not turn to
-        // a wall it saw on the way). Fewer headings are no re-plan.
+        // Coverage viewpoints whose targets the camera meanwhile covered are no longer needed;
+        // the others keep only the views their uncovered targets need (the robot does not turn
+        // to a wall it saw on the way). Fewer views are no re-plan.
         let before = self.sets.vc.len();
         self.sets.vc.retain(|vp| vp.targets.iter().any(|p| !state.is_covered(*p)));
         flags.material |= self.sets.vc.len() != before;
         for vp in &mut self.sets.vc {
-            let open = vp.targets.iter().copied().filter(|p| !state.is_covered(*p));
-            let headings = headings_towards(vp.pos, open, self.cfg.sector_width_rad());
-            if headings != vp.headings_rad {
-                vp.headings_rad = headings;
+            let views = coverage_views(vp.pos, &vp.targets, state, &self.cfg);
+            if views != (vp.headings_rad.clone(), vp.tilts_down_rad.clone()) {
+                (vp.headings_rad, vp.tilts_down_rad) = views;
                 flags.changed = true;
             }
         }
@@ -694,6 +732,7 @@ impl Generator {
             kind: ViewpointKind::Exploration,
             pos,
             headings_rad: vec![],
+            tilts_down_rad: vec![],
             targets: vec![],
             objects: vec![],
         });
@@ -756,6 +795,7 @@ impl Generator {
                 kind: ViewpointKind::Verification,
                 pos: vp.pos,
                 headings_rad: vp.headings_rad.clone(),
+                tilts_down_rad: vp.tilts_down_rad.clone(),
                 targets: vec![],
                 objects: vp.object_ids.clone(),
             })
@@ -848,12 +888,15 @@ impl Sets {
         let (worth, petty): (Vec<_>, Vec<_>) =
             result.viewpoints.iter().partition(|vp| vp.targets.len() >= cfg.min_targets_per_viewpoint);
         for vp in worth {
+            let targets = positions(&vp.targets);
+            let (headings_rad, tilts_down_rad) = coverage_views(vp.pos, &targets, state, cfg);
             self.vc.push(Viewpoint {
                 id: take_id(next_id),
                 kind: ViewpointKind::Coverage,
                 pos: vp.pos,
-                headings_rad: vp.headings_rad.clone(),
-                targets: positions(&vp.targets),
+                headings_rad,
+                tilts_down_rad,
+                targets,
                 objects: vec![],
             });
         }
@@ -865,6 +908,44 @@ impl Sets {
         let n_petty = petty.iter().map(|vp| vp.targets.len()).sum();
         Ok((result, n_petty))
     }
+}
+
+/// The views a coverage viewpoint at `pos` takes of those of its `targets` not covered yet.
+/// With the fixed camera: a heading at the rest tilt for each sector of the targets not seen yet.
+/// With a tilting head, for each sector of the targets not covered (not seen yet, or with an
+/// open top): a view at the rest tilt when some target in it is not seen yet, then one looking
+/// up to `look_up_to_m` ([`up_tilt`]; a target not seen yet is expected to go on above the rest
+/// view, and its up view goes once the rest view shows its top). At most [`crate::MAX_HEADINGS`]
+/// sectors.
+fn coverage_views(
+    pos: [f64; 2],
+    targets: &[[f64; 2]],
+    state: &CoverageState,
+    cfg: &ViewpointConfig,
+) -> (Vec<f64>, Vec<f64>) {
+    let sector = cfg.sector_width_rad();
+    let head = &cfg.camera;
+    if !cfg.tilting() {
+        let headings = headings_towards(pos, targets.iter().copied().filter(|p| !state.is_seen(*p)), sector);
+        let tilts = vec![head.rest_rad; headings.len()];
+        return (headings, tilts);
+    }
+    // (position, seen)
+    let open: Vec<([f64; 2], bool)> =
+        targets.iter().filter(|p| !state.is_covered(**p)).map(|p| (*p, state.is_seen(*p))).collect();
+    let (mut headings, mut tilts) = (Vec::new(), Vec::new());
+    for h in headings_towards(pos, open.iter().map(|(p, _)| *p), sector) {
+        let off = |p: [f64; 2]| normalize_angle((p[1] - pos[1]).atan2(p[0] - pos[0]) - h).abs();
+        let inside: Vec<&([f64; 2], bool)> = open.iter().filter(|(p, _)| off(*p) <= 0.5 * sector + 1e-9).collect();
+        if inside.iter().any(|(_, seen)| !seen) {
+            headings.push(h);
+            tilts.push(head.rest_rad);
+        }
+        let nearest = inside.iter().map(|(p, _)| point_distance(pos, *p)).fold(f64::INFINITY, f64::min);
+        headings.push(h);
+        tilts.push(up_tilt(nearest, head.height_m, head.vfov_rad, cfg.look_up_to_m, head.range_rad));
+    }
+    (headings, tilts)
 }
 
 /// The next id, counted up.
@@ -980,6 +1061,7 @@ mod tests {
         let object = |id| LowConfidenceObject {
             id,
             position: [1.0, 2.0],
+            height_m: 0.8,
             verify_distance_m: 3.0,
             seen_from_rad: None,
             avoid: None,

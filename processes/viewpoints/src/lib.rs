@@ -32,16 +32,17 @@ pub mod coverage;
 mod draw;
 pub mod frontier;
 mod generator;
+pub mod heights;
 mod map;
 pub mod setcover;
 pub mod skeleton;
 mod timing;
 pub mod verification;
 
-pub use config::ViewpointConfig;
+pub use config::{CameraHead, ViewpointConfig};
 pub use coverage::{
     CameraView, CandidateKind, CoverageCandidate, CoverageLayers, CoverageResult, CoverageState, CoverageTarget,
-    CoverageTargets, CoverageViewpoint, coverage_candidates, coverage_layers, coverage_viewpoints,
+    CoverageTargets, CoverageViewpoint, VerticalView, coverage_candidates, coverage_layers, coverage_viewpoints,
     coverage_viewpoints_with, informative_band, target_visible, visibility,
 };
 pub use draw::{Image, InspectionLayers, draw_png, inspect, render};

@@ -10,7 +10,7 @@ use vantage_runtime::convert::{grid_from_msg, pinhole_from_msg, pose_from_msg, v
 use vantage_runtime::{PoseTracker, Stage, StageArgs};
 use vantage_viewpoints::{
     CameraFrame, Generator, GeneratorInput, NavReport, ObjectReport, Recorded, STREAM, STREAM_VERSION, TourTarget,
-    Viewpoint, ViewpointConfig,
+    Viewpoint, ViewpointConfig, heights::surface_points,
 };
 
 /// The environment variable naming the folder that recorded input streams go to.
@@ -26,7 +26,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
     let mut recording = match std::env::var_os(RECORD_ENV) {
         Some(dir) => {
             let mut w = StreamWriter::create(&Path::new(&dir).join("viewpoints.stream"), STREAM, STREAM_VERSION)?;
-            w.write(&Recorded::Config { config: cfg.clone(), robot })?;
+            w.write(&Recorded::Config { config: cfg.clone(), robot: Box::new(robot) })?;
             Some(w)
         }
         None => None,
@@ -63,13 +63,25 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
             let f = f.payload();
             if let Some(robot) = tracker.pose_at(f.header.stamp_ns) {
                 let camera = pinhole_from_msg(f);
+                // Only a tilting head plans from the surfaces' heights.
+                let (height_m, tilt_down_rad) = (f64::from(f.mount_z_m), f64::from(f.tilt_down_rad));
+                let n = camera.width * camera.height;
+                let points_mm = if cfg.tilting() {
+                    surface_points(&f.depth_m[..n], &camera, height_m, tilt_down_rad, cfg.depth_sample_step)
+                } else {
+                    Vec::new()
+                };
                 input.frames.push(CameraFrame {
                     stamp_ns: f.header.stamp_ns,
                     robot,
                     mount_x_m: f64::from(f.mount_x_m),
+                    height_m,
+                    tilt_down_rad,
                     hfov_rad: camera.hfov_rad(),
+                    vfov_rad: camera.vfov_rad(),
                     range_min_m: camera.range_min_m,
                     range_max_m: camera.range_max_m,
+                    points_mm,
                 });
             }
         }
@@ -79,6 +91,7 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 ObjectReport {
                     id: o.id,
                     position: [o.position_m[0], o.position_m[1]],
+                    height_m: o.position_m[2],
                     low_confidence: flags.contains(ObjectFlags::LOW_CONFIDENCE),
                     verified: flags.contains(ObjectFlags::VERIFIED),
                     verify_distance_m: classes.d_verify_m(o.class_id),
@@ -143,6 +156,6 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
 }
 
 fn to_msg(p: &Viewpoint) -> ViewpointMsg {
-    let headings = p.headings_rad.iter().map(|h| *h as f32);
-    viewpoint_to_msg(p.id, p.kind, p.pos, headings, &p.objects, p.targets.len() as u32)
+    let views = p.headings_rad.iter().zip(&p.tilts_down_rad).map(|(h, t)| (*h as f32, *t as f32));
+    viewpoint_to_msg(p.id, p.kind, p.pos, views, &p.objects, p.targets.len() as u32)
 }

@@ -19,6 +19,7 @@
 //! shortest path from the robot (path distance, not Euclidean: a point behind a wall is not
 //! near). An object no cell can verify is reported as unverifiable.
 
+use crate::heights::aim_tilts;
 use crate::map::headings_towards;
 use crate::{DistanceField, MAX_HEADINGS, MapView, ViewpointConfig, ViewpointError};
 use vantage_geometry::point_distance;
@@ -30,6 +31,8 @@ pub struct LowConfidenceObject {
     pub id: u32,
     /// Estimated position in the map frame.
     pub position: [f64; 2],
+    /// The estimated height of its centre above the floor: the head aims at it.
+    pub height_m: f64,
     /// The class's maximum verification distance (laptop 4 m, vase 3 m, ...).
     pub verify_distance_m: f64,
     /// The bearing from the object to a camera that saw it, when known: only cells on that side
@@ -56,8 +59,10 @@ pub struct VerificationViewpoint {
     pub pos: [f64; 2],
     /// At most [`MAX_HEADINGS`] objects.
     pub object_ids: Vec<u32>,
-    /// Headings that bring every object into the field of view (one when they fit together).
+    /// Headings that bring every object into the field of view (one when they fit together),
+    /// and the head's tilt at each, aimed at the heights of its objects.
     pub headings_rad: Vec<f64>,
+    pub tilts_down_rad: Vec<f64>,
     pub path_distance_m: f64,
 }
 
@@ -227,11 +232,14 @@ pub fn verification_viewpoints(
         let pos = g.index_center(cell);
         let mut object_ids: Vec<u32> = members.iter().map(|&m| objects[m].id).collect();
         object_ids.sort_unstable();
+        let headings_rad = headings_towards(pos, members.iter().map(|&m| objects[m].position), sector);
+        let aims: Vec<([f64; 2], f64)> = members.iter().map(|&m| (objects[m].position, objects[m].height_m)).collect();
         viewpoints.push(VerificationViewpoint {
             cell,
             pos,
             object_ids,
-            headings_rad: headings_towards(pos, members.iter().map(|&m| objects[m].position), sector),
+            tilts_down_rad: aim_tilts(pos, &headings_rad, &aims, sector, &cfg.camera),
+            headings_rad,
             path_distance_m: f64::from(d),
         });
     }
@@ -340,7 +348,14 @@ mod tests {
     }
 
     fn obj(id: u32, x: f64, y: f64, d: f64) -> LowConfidenceObject {
-        LowConfidenceObject { id, position: [x, y], verify_distance_m: d, seen_from_rad: None, avoid: None }
+        LowConfidenceObject {
+            id,
+            position: [x, y],
+            height_m: 0.4,
+            verify_distance_m: d,
+            seen_from_rad: None,
+            avoid: None,
+        }
     }
 
     #[test]

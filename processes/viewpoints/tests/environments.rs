@@ -160,6 +160,7 @@ fn frames_taken_on_the_way_cover_targets_and_shrink_v_c() {
                 hfov_rad: cfg.camera_hfov_deg.to_radians(),
                 range_min_m: cfg.camera_range_min_m,
                 range_max_m: cfg.camera_range_max_m,
+                vertical: None,
             };
             state.observe(&k.view, &targets, &camera, &cfg);
             n_frames += 1;
@@ -204,6 +205,7 @@ fn every_object_gets_a_verification_viewpoint_or_is_reported_in_a_to_d() {
             .map(|(i, o)| LowConfidenceObject {
                 id: i as u32,
                 position: o.center,
+                height_m: o.base_z_m + 0.5 * o.size[2],
                 verify_distance_m: verify_distance(o.class_id),
                 seen_from_rad: None,
                 avoid: None,

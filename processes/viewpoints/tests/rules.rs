@@ -109,6 +109,7 @@ fn low_confidence_object(id: u32, x: f64, y: f64) -> ObjectReport {
     ObjectReport {
         id,
         position: [x, y],
+        height_m: 0.8,
         low_confidence: true,
         verified: false,
         verify_distance_m: Some(3.0),

@@ -309,9 +309,9 @@ describe! {
         real_time_factor,
     }
     StageAck { header, kind [codes = "ack_kind"], pid, compute_ns, stage_name [unit = "zero-padded UTF-8"] }
-    VelocityCmd { header, linear_mps, angular_radps }
-    Odometry { header, pose, linear_mps, angular_radps }
-    GroundTruthPose { header, pose, linear_mps, angular_radps, collisions_total, in_contact, reserved }
+    VelocityCmd { header, linear_mps, angular_radps, head_tilt_down_rad, head, reserved }
+    Odometry { header, pose, linear_mps, angular_radps, head_tilt_down_rad }
+    GroundTruthPose { header, pose, linear_mps, angular_radps, head_tilt_down_rad, collisions_total, in_contact, reserved }
     ContactEvent { header, pose, collisions_total, reserved }
     LaserScan {
         header,
@@ -377,6 +377,7 @@ describe! {
         x_m,
         y_m,
         headings_rad [count = "n_headings"],
+        tilts_down_rad [count = "n_headings"],
         object_ids [count = "n_objects"],
         n_targets,
         reserved2,

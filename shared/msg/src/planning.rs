@@ -4,11 +4,12 @@ use crate::header::{Header, Pose2Msg, impl_message};
 use iceoryx2::prelude::{PlacementDefault, ZeroCopySend};
 use vantage_vocab::{MissionPhase, NavState, Termination, UnknownBits, UnknownCode, ViewpointKind, ViewpointTriggers};
 
-/// The most headings a viewpoint can ask for, and the most objects it can verify.
-pub const MAX_VIEWPOINT_HEADINGS: usize = 8;
+/// The most views (heading and tilt) a viewpoint can ask for, and the most objects it can
+/// verify: a coverage viewpoint looks straight and up in up to 8 sectors.
+pub const MAX_VIEWPOINT_HEADINGS: usize = 16;
 
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, PlacementDefault)]
-#[type_name("vantage::msg::Viewpoint/v1")]
+#[type_name("vantage::msg::Viewpoint/v2")]
 #[repr(C)]
 pub struct Viewpoint {
     /// Stable while the viewpoint exists; new viewpoints get new ids.
@@ -20,8 +21,11 @@ pub struct Viewpoint {
     pub reserved: u8,
     pub x_m: f64,
     pub y_m: f64,
-    /// Headings the robot turns to at the viewpoint to see its targets or objects.
+    /// The views the robot takes at the viewpoint to see its targets or objects, in order:
+    /// the heading it turns to and the head's tilt there (radians below the horizontal; a
+    /// heading may come twice, with two tilts).
     pub headings_rad: [f32; MAX_VIEWPOINT_HEADINGS],
+    pub tilts_down_rad: [f32; MAX_VIEWPOINT_HEADINGS],
     /// For a verification viewpoint: the ids of the objects it verifies.
     pub object_ids: [u32; MAX_VIEWPOINT_HEADINGS],
     /// For a coverage viewpoint: how many targets it covers.
@@ -40,7 +44,7 @@ impl Viewpoint {
 pub const MAX_VIEWPOINTS: usize = 512;
 
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, PlacementDefault)]
-#[type_name("vantage::msg::ViewpointSets/v1")]
+#[type_name("vantage::msg::ViewpointSets/v2")]
 #[repr(C)]
 pub struct ViewpointSets {
     pub header: Header,
@@ -78,7 +82,7 @@ impl ViewpointSets {
 
 /// The planner's tour over the current viewpoints and its first element, the target.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, PlacementDefault)]
-#[type_name("vantage::msg::Tour/v1")]
+#[type_name("vantage::msg::Tour/v2")]
 #[repr(C)]
 pub struct Tour {
     pub header: Header,

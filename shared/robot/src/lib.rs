@@ -126,12 +126,33 @@ pub struct CameraDescription {
     pub mount_x_m: f64,
     /// The camera's height above the floor.
     pub height_m: f64,
-    /// How far the optical axis is pitched below the horizontal.
+    /// How far the optical axis is pitched below the horizontal: the fixed camera's tilt, and
+    /// the head's rest tilt (where it points while the robot drives).
     pub tilt_down_deg: f64,
     pub rate_hz: f64,
     /// A surface seen at more than this angle from its normal does not count as covered.
     pub max_incidence_deg: f64,
     pub noise: DepthNoise,
+    pub head: Head,
+}
+
+/// The camera's head. It tilts; it does not pan, the robot turns in place instead (the paper's
+/// headings). A head that is not `enabled` is the paper's fixed camera at `tilt_down_deg`.
+///
+/// Tilts are degrees below the horizontal, so a negative tilt looks up. The default range,
+/// 30 degrees up to 45 down, with the 45 degree vertical field of view sees from 52.5 degrees
+/// above the horizon: the top of a 1.8 m shelf from 1.6 m away and more, the floor at the
+/// robot's feet from 1 m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Head {
+    pub enabled: bool,
+    /// The most upward tilt (the smallest tilt down).
+    pub tilt_down_min_deg: f64,
+    /// The most downward tilt.
+    pub tilt_down_max_deg: f64,
+    /// How fast the head tilts.
+    pub tilt_speed_deg_s: f64,
 }
 
 impl RobotDescription {
@@ -163,6 +184,7 @@ impl RobotDescription {
             rate_hz: 5.0,
             max_incidence_deg: 80.0,
             noise: DepthNoise::KINECT,
+            head: Head { enabled: true, tilt_down_min_deg: -30.0, tilt_down_max_deg: 45.0, tilt_speed_deg_s: 60.0 },
         },
     };
 
@@ -214,6 +236,12 @@ impl Default for LrfDescription {
 impl Default for CameraDescription {
     fn default() -> Self {
         RobotDescription::DEFAULT.camera
+    }
+}
+
+impl Default for Head {
+    fn default() -> Self {
+        RobotDescription::DEFAULT.camera.head
     }
 }
 
@@ -270,7 +298,53 @@ impl CameraDescription {
         }
         check::non_negative("noise.base_m", self.noise.base_m)?;
         check::non_negative("noise.quad_per_m", self.noise.quad_per_m)?;
-        check::finite("noise.offset_m", self.noise.offset_m)
+        check::finite("noise.offset_m", self.noise.offset_m)?;
+        let h = &self.head;
+        check::within("head.tilt_down_min_deg", h.tilt_down_min_deg, -90.0, 90.0)?;
+        check::within("head.tilt_down_max_deg", h.tilt_down_max_deg, -90.0, 90.0)?;
+        check::positive("head.tilt_speed_deg_s", h.tilt_speed_deg_s)?;
+        if h.enabled && !(h.tilt_down_min_deg <= self.tilt_down_deg && self.tilt_down_deg <= h.tilt_down_max_deg) {
+            return Err(ConfigError::new(
+                "tilt_down_deg",
+                self.tilt_down_deg,
+                format!("must lie within the head's range [{}, {}]", h.tilt_down_min_deg, h.tilt_down_max_deg),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The tilts (radians down) the camera can take: the head's range, or the fixed tilt.
+    pub fn tilt_range_rad(&self) -> [f64; 2] {
+        if self.head.enabled {
+            [self.head.tilt_down_min_deg.to_radians(), self.head.tilt_down_max_deg.to_radians()]
+        } else {
+            [self.tilt_down_rad(); 2]
+        }
+    }
+
+    /// How far the head tilts per second, radians (0 for the fixed camera).
+    pub fn tilt_speed_radps(&self) -> f64 {
+        if self.head.enabled { self.head.tilt_speed_deg_s.to_radians() } else { 0.0 }
+    }
+
+    /// What the report says of the camera.
+    pub fn mount_name(&self) -> String {
+        if self.head.enabled {
+            format!(
+                "tilting head, {} to {} deg down at {} deg/s, rest {} deg",
+                self.head.tilt_down_min_deg,
+                self.head.tilt_down_max_deg,
+                self.head.tilt_speed_deg_s,
+                self.tilt_down_deg
+            )
+        } else {
+            format!("fixed, {} deg down", self.tilt_down_deg)
+        }
+    }
+
+    /// The vertical field of view in radians.
+    pub fn vfov_rad(&self) -> f64 {
+        self.vfov_deg.to_radians()
     }
 
     /// The horizontal field of view in radians.
@@ -382,6 +456,8 @@ mod tests {
             ("robot.camera.tilt_down_deg = 95", |d| d.camera.tilt_down_deg = 95.0),
             ("robot.camera.max_incidence_deg = 0", |d| d.camera.max_incidence_deg = 0.0),
             ("robot.camera.noise.base_m = -0.1", |d| d.camera.noise.base_m = -0.1),
+            ("robot.camera.head.tilt_speed_deg_s = 0", |d| d.camera.head.tilt_speed_deg_s = 0.0),
+            ("robot.camera.tilt_down_deg = 50: must lie within the head's range", |d| d.camera.tilt_down_deg = 50.0),
         ];
         for (expected, spoil) in cases {
             let mut d = RobotDescription::default();

@@ -67,21 +67,22 @@ pub fn grid_to_msg(grid: &Grid<i8>, m: &mut OccupancyGrid) -> Result<(), String>
 }
 
 /// A viewpoint message from its parts: the generator's viewpoints and the planner's tour stops
-/// both go through here. Headings and objects beyond the message's `MAX_VIEWPOINT_HEADINGS`
-/// are dropped; `n_targets` is the number of coverage targets it sees (0 where unknown).
+/// both go through here. `views` are (heading, tilt) pairs. Views and objects beyond the
+/// message's `MAX_VIEWPOINT_HEADINGS` are dropped; `n_targets` is the number of coverage
+/// targets it sees (0 where unknown).
 pub fn viewpoint_to_msg(
     id: u32,
     kind: ViewpointKind,
     position: [f64; 2],
-    headings_rad: impl IntoIterator<Item = f32>,
+    views: impl IntoIterator<Item = (f32, f32)>,
     object_ids: &[u32],
     n_targets: u32,
 ) -> Viewpoint {
     let mut v =
         Viewpoint { id, kind: kind.code(), x_m: position[0], y_m: position[1], n_targets, ..Default::default() };
     let mut n_headings = 0u8;
-    for (dst, h) in v.headings_rad.iter_mut().zip(headings_rad) {
-        *dst = h;
+    for ((heading, tilt), (h, t)) in v.headings_rad.iter_mut().zip(v.tilts_down_rad.iter_mut()).zip(views) {
+        (*heading, *tilt) = (h, t);
         n_headings += 1;
     }
     v.n_headings = n_headings;
@@ -103,15 +104,17 @@ mod tests {
 
     #[test]
     fn viewpoint_parts_beyond_the_message_capacity_are_dropped() {
-        let headings: Vec<f32> = (0..12).map(|k| k as f32 * 0.1).collect();
-        let objects: Vec<u32> = (100..112).collect();
-        let v = viewpoint_to_msg(7, ViewpointKind::Verification, [1.5, -2.0], headings.iter().copied(), &objects, 3);
+        let headings: Vec<f32> = (0..20).map(|k| k as f32 * 0.1).collect();
+        let objects: Vec<u32> = (100..120).collect();
+        let views = headings.iter().map(|h| (*h, -h));
+        let v = viewpoint_to_msg(7, ViewpointKind::Verification, [1.5, -2.0], views, &objects, 3);
         assert_eq!((v.id, v.kind(), v.x_m, v.y_m, v.n_targets), (7, Ok(ViewpointKind::Verification), 1.5, -2.0, 3));
         assert_eq!(usize::from(v.n_headings), MAX_VIEWPOINT_HEADINGS);
         assert_eq!(usize::from(v.n_objects), MAX_VIEWPOINT_HEADINGS);
         assert_eq!(v.headings_rad[..], headings[..MAX_VIEWPOINT_HEADINGS]);
+        assert_eq!(v.tilts_down_rad[3], -headings[3]);
         assert_eq!(v.object_ids[..], objects[..MAX_VIEWPOINT_HEADINGS]);
-        let short = viewpoint_to_msg(1, ViewpointKind::Coverage, [0.0, 0.0], [0.5], &[], 0);
+        let short = viewpoint_to_msg(1, ViewpointKind::Coverage, [0.0, 0.0], [(0.5, 0.2)], &[], 0);
         assert_eq!((short.n_headings, short.n_objects, short.headings_rad[1]), (1, 0, 0.0));
     }
 }

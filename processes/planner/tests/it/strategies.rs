@@ -10,7 +10,7 @@ use vantage_planner::{
 };
 
 fn vp(id: u32, kind: ViewpointKind, x: f64, y: f64) -> Candidate {
-    Candidate { id, kind, position: [x, y], headings_rad: vec![0.5], object_ids: Vec::new() }
+    Candidate { id, kind, position: [x, y], headings_rad: vec![0.5], tilts_down_rad: vec![0.3], object_ids: Vec::new() }
 }
 
 /// A scripted viewpoint generator.
