@@ -108,7 +108,12 @@ fn a_foxglove_client_receives_the_grid_and_the_pose_while_a_real_time_mission_ru
                 );
                 let subscription = u32::from_le_bytes(bytes[1..5].try_into().unwrap()) as usize;
                 let payload: Value = serde_json::from_slice(&bytes[13..]).unwrap();
-                received.entry(wanted[subscription - 1]).or_insert(payload);
+                // SLAM's grid of tick 0, before its first scan, has no cells: a client that
+                // connects early sees it first; the test waits for a map.
+                let empty_grid = payload["column_count"].as_u64() == Some(0);
+                if !empty_grid {
+                    received.entry(wanted[subscription - 1]).or_insert(payload);
+                }
             }
             _ => {}
         }
@@ -123,7 +128,9 @@ fn a_foxglove_client_receives_the_grid_and_the_pose_while_a_real_time_mission_ru
     }
     assert_eq!(channels.get("/map/grid").map(|c| c.1.as_str()), Some("foxglove.Grid"), "{channels:?}");
     assert_eq!(channels.get("/pose/estimate").map(|c| c.1.as_str()), Some("foxglove.PoseInFrame"), "{channels:?}");
-    let grid = received.get("/map/grid").unwrap_or_else(|| panic!("no grid within 60 s; got {:?}", received.keys()));
+    let grid = received
+        .get("/map/grid")
+        .unwrap_or_else(|| panic!("no grid with cells within 60 s; got {:?}", received.keys()));
     assert!(grid["column_count"].as_u64().unwrap() > 0 && !grid["data"].as_str().unwrap().is_empty(), "{grid}");
     let pose =
         received.get("/pose/estimate").unwrap_or_else(|| panic!("no pose within 60 s; got {:?}", received.keys()));
