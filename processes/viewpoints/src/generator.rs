@@ -9,6 +9,7 @@
 //! can do. The rules that are not in the paper are documented where they are decided.
 
 use crate::heights::{ViewReach, up_tilt};
+use crate::map::off_heading;
 use crate::{
     COVERAGE_TRIGGERS, CameraView, CoverageResult, CoverageState, CoverageTargets, DistanceField, FrontierCluster,
     LowConfidenceObject, MapView, Regenerator, VerticalView, ViewpointConfig, ViewpointError, coverage_layers,
@@ -17,7 +18,7 @@ use crate::{
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
-use vantage_geometry::{Pose2, Pose3, normalize_angle, point_distance};
+use vantage_geometry::{Pose2, Pose3, point_distance};
 use vantage_grid::Grid;
 use vantage_robot::RobotDescription;
 pub use vantage_vocab::{NavState, ViewpointKind, ViewpointTriggers};
@@ -935,8 +936,8 @@ fn coverage_views(
         targets.iter().filter(|p| !state.is_covered(**p)).map(|p| (*p, state.is_seen(*p))).collect();
     let (mut headings, mut tilts) = (Vec::new(), Vec::new());
     for h in headings_towards(pos, open.iter().map(|(p, _)| *p), sector) {
-        let off = |p: [f64; 2]| normalize_angle((p[1] - pos[1]).atan2(p[0] - pos[0]) - h).abs();
-        let inside: Vec<&([f64; 2], bool)> = open.iter().filter(|(p, _)| off(*p) <= 0.5 * sector + 1e-9).collect();
+        let inside: Vec<&([f64; 2], bool)> =
+            open.iter().filter(|(p, _)| off_heading(pos, h, *p) <= 0.5 * sector + 1e-9).collect();
         if inside.iter().any(|(_, seen)| !seen) {
             headings.push(h);
             tilts.push(head.rest_rad);

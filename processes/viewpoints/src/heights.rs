@@ -12,7 +12,7 @@
 //! fixed camera nothing is tracked and no surface is open.
 
 use crate::CameraHead;
-use vantage_geometry::normalize_angle;
+use crate::map::off_heading;
 use vantage_grid::GridGeometry;
 use vantage_robot::{Pinhole, optical_to_mount};
 
@@ -211,7 +211,7 @@ pub fn aim_tilts(
         let d = (p[0] - from[0]).hypot(p[1] - from[1]);
         aim_tilt(d, z, head.height_m, head.range_rad)
     };
-    let off = |h: f64, p: [f64; 2]| normalize_angle((p[1] - from[1]).atan2(p[0] - from[0]) - h).abs();
+    let off = |h: f64, p: [f64; 2]| off_heading(from, h, p);
     headings
         .iter()
         .map(|&h| {

@@ -229,6 +229,12 @@ pub fn occupancy_from_reachable(geometry: GridGeometry, reachable: &[bool]) -> G
     grid
 }
 
+/// How far the bearing from `from` to `p` is off `heading`, radians in `[0, pi]`: within half a
+/// sector of [`headings_towards`]'s heading, `p` is in that heading's sector.
+pub fn off_heading(from: [f64; 2], heading: f64, p: [f64; 2]) -> f64 {
+    vantage_geometry::normalize_angle((p[1] - from[1]).atan2(p[0] - from[0]) - heading).abs()
+}
+
 /// The headings from `from` that bring every one of `points` into a sector of `sector_rad`:
 /// [`sector_headings`] of their bearings, at most [`crate::MAX_HEADINGS`]. The one rule for the
 /// headings of coverage and verification viewpoints.

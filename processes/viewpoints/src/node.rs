@@ -65,9 +65,8 @@ pub fn run(args: &StageArgs) -> anyhow::Result<()> {
                 let camera = pinhole_from_msg(f);
                 // Only a tilting head plans from the surfaces' heights.
                 let (height_m, tilt_down_rad) = (f64::from(f.mount_z_m), f64::from(f.tilt_down_rad));
-                let n = camera.width * camera.height;
                 let points_mm = if cfg.tilting() {
-                    surface_points(&f.depth_m[..n], &camera, height_m, tilt_down_rad, cfg.depth_sample_step)
+                    surface_points(f.depths(), &camera, height_m, tilt_down_rad, cfg.depth_sample_step)
                 } else {
                     Vec::new()
                 };
